@@ -7,6 +7,7 @@ values, exceptions and callbacks.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 
@@ -35,8 +36,8 @@ def _cmd_netgen(args: argparse.Namespace) -> int:
 
     if args.rings < 1:
         raise CliError(f"--rings must be >= 1, got {args.rings}")
-    if not args.edge_miles > 0:
-        raise CliError(f"--edge-miles must be > 0, got {args.edge_miles}")
+    if not (math.isfinite(args.edge_miles) and args.edge_miles > 0):
+        raise CliError(f"--edge-miles must be a finite number > 0, got {args.edge_miles}")
     try:
         path = generate_network(args.rings, args.edge_miles, args.out)
     except NetgenError as exc:

@@ -175,7 +175,7 @@ class HexGrid:
         return self.neighbour(cell, e) < 0
 
     def boundary_index(self, cell: int, e: int) -> int:
-        """Position of boundary edge ``(cell, e)`` in rim order; ValueError if not a boundary edge."""
+        """Position of boundary edge ``(cell, e)`` in rim order; ValueError if it is not one."""
         k = self._boundary_lookup.get((self.check_cell(cell), check_edge("edge", e)))
         if k is None:
             raise ValueError(f"edge {e} of cell {self.coord(cell)} is not a boundary edge")

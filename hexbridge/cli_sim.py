@@ -1,0 +1,103 @@
+"""The simulation commands of the CLI: run (and, from the studies module, study,
+report, calibrate). Progress bars and summaries are printed here only."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+import time
+from pathlib import Path
+
+
+def add_commands(sub, CliError, positive_int) -> None:
+    r = sub.add_parser("run", help="run one scenario in SUMO with the hexbridge controller")
+    r.add_argument("scenario", help="scenario TOML file (e.g. scenarios/paper.toml)")
+    r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key, e.g. --set kt.mode=fixed (repeatable)")
+    r.add_argument("--out", default=None, help="run folder (default runs/<scenario>-s<seed>)")
+    r.add_argument("--gui", action="store_true", help="run through traci in sumo-gui")
+    r.add_argument("--check-invariants", action="store_true",
+                   help="check capacity, continuity and conservation while running")
+    r.add_argument("--stepping", choices=("event", "every"), default="event",
+                   help=argparse.SUPPRESS)
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.set_defaults(func=lambda a: _cmd_run(a, CliError))
+    try:
+        from . import cli_study
+    except ImportError:
+        return
+    cli_study.add_commands(sub, CliError, positive_int)
+
+
+def load_cli_scenario(path: str, sets: list[str], seed: int | None, CliError):
+    from .config import ConfigError, load_scenario, parse_override
+
+    try:
+        overrides = dict(parse_override(s) for s in sets)
+        if seed is not None and seed < 0:
+            raise ConfigError(f"--seed: must be an integer >= 0, got {seed}")
+        return load_scenario(path, overrides, seed=seed)
+    except ConfigError as exc:
+        raise CliError(str(exc)) from None
+
+
+def _cmd_run(args, CliError) -> int:
+    from .netgen import NetgenError
+    from .runner import RunError
+    from .simulation import default_run_dir, run_scenario
+    from .sumo_adapter import SumoError
+
+    sc = load_cli_scenario(args.scenario, args.set, args.seed, CliError)
+    out = Path(args.out) if args.out else default_run_dir(sc)
+    bar = None
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=None, unit="ac", desc=f"{sc.name} s{sc.seed}", file=sys.stderr,
+                   dynamic_ncols=True, mininterval=0.5)
+    last = [0]
+
+    def progress(t: float, arrived: int, total: int) -> None:
+        if bar is None:
+            return
+        if bar.total != total:
+            bar.total = total
+        if arrived != last[0]:
+            bar.update(arrived - last[0])
+            last[0] = arrived
+        bar.set_postfix_str(f"t={t:,.0f}s", refresh=False)
+
+    old = signal.getsignal(signal.SIGINT)
+    t0 = time.perf_counter()
+    try:
+        res, out = run_scenario(sc, out, gui=args.gui, check_invariants=args.check_invariants,
+                                stepping=args.stepping, progress=progress)
+    except (SumoError, RunError, NetgenError) as exc:
+        raise CliError(str(exc)) from None
+    finally:
+        signal.signal(signal.SIGINT, old)
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+    ac = res.aircraft
+    arrived = [a for a in ac if a["status"] == "arrived"]
+    mean_travel = sum(a["travel_s"] for a in arrived) / len(arrived) if arrived else math.nan
+    entered = [a for a in ac if not math.isnan(a["entry_s"])]
+    mean_delay = (sum(a["entry_delay_s"] for a in entered) / len(entered)) if entered else math.nan
+    ent = res.timeseries[-1]["entropy"] if res.timeseries else math.nan
+    by_status: dict[str, int] = {}
+    for a in ac:
+        by_status[a["status"]] = by_status.get(a["status"], 0) + 1
+    print(f"run {sc.name} seed {sc.seed}: {res.status}" + (f" ({res.message})" if res.message
+                                                          and res.status != "complete" else ""))
+    print(f"  aircraft        {len(arrived)}/{len(ac)} arrived  "
+          + "  ".join(f"{k}={v}" for k, v in sorted(by_status.items())))
+    print(f"  mean travel     {mean_travel:.1f} s (arrived aircraft)")
+    print(f"  mean entry delay {mean_delay:.1f} s (entered aircraft)")
+    print(f"  final entropy   {ent:.3f} bits (cumulative map)")
+    print(f"  wall time       {wall:.2f} s  (sim end t={res.end_s:,.0f} s)")
+    print(f"  results         {out}")
+    return 0 if res.status in ("complete", "gridlock", "max_time") else 130

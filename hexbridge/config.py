@@ -1,0 +1,477 @@
+"""Scenario files: TOML loaded into frozen, validated dataclasses.
+
+Every key is checked: an unknown key, a wrong type or a value out of range is a
+:class:`ConfigError` whose message names the key (``kt.range_miles``) and what
+is allowed. ``--set key=value`` overrides use the same dotted names.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from .geometry import MILE_M, N_EDGES, SQRT3, HexGrid
+
+PAPER_BATCH_SIZES = (4, 5, 4, 5, 40, 20, 10, 4, 5, 6, 4, 3, 10, 40, 20, 10, 5, 10, 30, 20, 10, 6,
+                     5, 3)
+PAPER_BATCH_INTERVAL_S = 500.0
+
+
+class ConfigError(ValueError):
+    """A scenario or study file is invalid; the message names the key."""
+
+
+@dataclass(frozen=True)
+class GridConfig:
+    rings: int = 5
+    edge_miles: float = 2.5
+    closed: tuple[tuple[int, int], ...] = ()  # cells (q, r) closed to traffic
+    u_scale: tuple[tuple[int, int, float], ...] = ()  # (q, r, factor) scaling U of a cell
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    speed_mph: float = 250.0
+    step_s: float = 1.0
+
+
+@dataclass(frozen=True)
+class HoldingConfig:
+    t_hold_s: float = 150.0
+    policy: str = "exclude-occupied"  # exclude-occupied | exclude-waited
+    max_in_airspace: int = 0  # self-limitation entry rule; 0 = off
+
+
+@dataclass(frozen=True)
+class KtConfig:
+    mode: str = "adaptive"  # adaptive | fixed
+    value: float = 0.0  # k_t in fixed mode
+    k_max: float = 6.024
+    slope: float = 0.0005
+    intercept: float = 15.193
+    update_s: float = 100.0
+    range_miles: float = 50.0
+
+
+@dataclass(frozen=True)
+class RoutingConfig:
+    view: str = "windowed"  # windowed | decayed | none
+    window_s: float = 500.0
+    tau_s: float = 500.0
+    min_arc_cost: float = 0.01
+    router: str = "hexbridge"  # hexbridge | sumo
+
+
+@dataclass(frozen=True)
+class PairConfig:
+    release_s: float
+    origin: tuple[int, int, int]  # (q, r, edge) of a boundary edge
+    dest: tuple[int, int, int]
+
+
+@dataclass(frozen=True)
+class TrafficConfig:
+    kind: str = "batches"  # batches | releases | pairs | constant
+    batch_sizes: tuple[int, ...] = PAPER_BATCH_SIZES
+    batch_times_s: tuple[float, ...] = tuple(PAPER_BATCH_INTERVAL_S * k for k in range(24))
+    releases_s: tuple[float, ...] = ()
+    pairs: tuple[PairConfig, ...] = ()
+    volume: int = 10  # constant: aircraft kept in the airspace
+    duration_s: float = 7200.0  # constant: releases stop after this
+    warmup_s: float = 1800.0  # constant: excluded from calibration statistics
+
+
+@dataclass(frozen=True)
+class EndConfig:
+    max_time_s: float = 40000.0
+    gridlock_s: float = 3600.0
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    sample_s: float = 10.0
+    fcd: bool = False
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str = "scenario"
+    seed: int = 1
+    grid: GridConfig = field(default_factory=GridConfig)
+    flight: FlightConfig = field(default_factory=FlightConfig)
+    holding: HoldingConfig = field(default_factory=HoldingConfig)
+    kt: KtConfig = field(default_factory=KtConfig)
+    routing: RoutingConfig = field(default_factory=RoutingConfig)
+    traffic: TrafficConfig = field(default_factory=TrafficConfig)
+    end: EndConfig = field(default_factory=EndConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+
+    @property
+    def speed_ms(self) -> float:
+        """Aircraft speed in metres per second."""
+        return self.flight.speed_mph * MILE_M / 3600.0
+
+    def make_grid(self) -> HexGrid:
+        return HexGrid(self.grid.rings, self.grid.edge_miles)
+
+    def to_dict(self) -> dict[str, Any]:
+        return _to_plain(dataclasses.asdict(self))
+
+
+SECTIONS: dict[str, type] = {
+    "grid": GridConfig,
+    "flight": FlightConfig,
+    "holding": HoldingConfig,
+    "kt": KtConfig,
+    "routing": RoutingConfig,
+    "traffic": TrafficConfig,
+    "end": EndConfig,
+    "output": OutputConfig,
+}
+
+
+def _to_plain(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _to_plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_to_plain(v) for v in obj]
+    return obj
+
+
+# -- value checkers ----------------------------------------------------------------
+
+def _num(key: str, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ConfigError(f"{key}: must be a number, got {v!r}")
+    v = float(v)
+    if math.isnan(v):
+        raise ConfigError(f"{key}: must be a number, got nan")
+    return v
+
+
+def _int(key: str, v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ConfigError(f"{key}: must be an integer, got {v!r}")
+    return v
+
+
+def _positive(key: str, v: Any, finite: bool = True) -> float:
+    x = _num(key, v)
+    if not x > 0 or (finite and math.isinf(x)):
+        raise ConfigError(f"{key}: must be a {'finite ' if finite else ''}number > 0, got {v!r}")
+    return x
+
+
+def _nonneg(key: str, v: Any, finite: bool = True) -> float:
+    x = _num(key, v)
+    if x < 0 or (finite and math.isinf(x)):
+        raise ConfigError(f"{key}: must be a {'finite ' if finite else ''}number >= 0, got {v!r}")
+    return x
+
+
+def _choice(key: str, v: Any, allowed: tuple[str, ...]) -> str:
+    if not isinstance(v, str) or v not in allowed:
+        raise ConfigError(f"{key}: must be one of {', '.join(allowed)}; got {v!r}")
+    return v
+
+
+def _edge_triplet(key: str, v: Any) -> tuple[int, int, int]:
+    if not isinstance(v, (list, tuple)) or len(v) != 3:
+        raise ConfigError(f"{key}: must be [q, r, edge], got {v!r}")
+    q, r, e = (_int(f"{key}[{k}]", x) for k, x in enumerate(v))
+    if not 0 <= e < N_EDGES:
+        raise ConfigError(f"{key}: edge must be in 0..5, got {e}")
+    return q, r, e
+
+
+def _cell_pair(key: str, v: Any) -> tuple[int, int]:
+    if not isinstance(v, (list, tuple)) or len(v) != 2:
+        raise ConfigError(f"{key}: must be [q, r], got {v!r}")
+    return _int(f"{key}[0]", v[0]), _int(f"{key}[1]", v[1])
+
+
+def _section(cls: type, data: Any, prefix: str) -> Any:
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{prefix}: must be a table, got {type(data).__name__}")
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(
+            f"{prefix}.{unknown[0]}: unknown key; allowed keys are {', '.join(sorted(names))}"
+        )
+    return cls(**dict(data))
+
+
+def _validate(sc: Scenario) -> Scenario:
+    g, fl, h, kt, ro, tr, en, out = (sc.grid, sc.flight, sc.holding, sc.kt, sc.routing,
+                                     sc.traffic, sc.end, sc.output)
+    if not isinstance(sc.name, str) or not sc.name or any(c in sc.name for c in "/\\\0"):
+        raise ConfigError(f"name: must be a non-empty string without path separators, "
+                          f"got {sc.name!r}")
+    seed = _int("seed", sc.seed)
+    if seed < 0:
+        raise ConfigError(f"seed: must be an integer >= 0, got {seed}")
+    rings = _int("grid.rings", g.rings)
+    if rings < 1:
+        raise ConfigError(f"grid.rings: must be an integer >= 1, got {rings}")
+    edge_miles = _positive("grid.edge_miles", g.edge_miles)
+    grid = HexGrid(rings, edge_miles)
+    if not isinstance(g.closed, (list, tuple)):
+        raise ConfigError(f"grid.closed: must be a list of [q, r], got {g.closed!r}")
+    closed = tuple(_cell_pair(f"grid.closed[{k}]", c) for k, c in enumerate(g.closed))
+    for k, (q, r) in enumerate(closed):
+        if (q, r) not in grid.index:
+            raise ConfigError(f"grid.closed[{k}]: cell ({q}, {r}) is not in the grid")
+    if not isinstance(g.u_scale, (list, tuple)):
+        raise ConfigError(f"grid.u_scale: must be a list of [q, r, factor], got {g.u_scale!r}")
+    u_scale = []
+    for k, item in enumerate(g.u_scale):
+        if not isinstance(item, (list, tuple)) or len(item) != 3:
+            raise ConfigError(f"grid.u_scale[{k}]: must be [q, r, factor], got {item!r}")
+        q, r = _int(f"grid.u_scale[{k}][0]", item[0]), _int(f"grid.u_scale[{k}][1]", item[1])
+        if (q, r) not in grid.index:
+            raise ConfigError(f"grid.u_scale[{k}]: cell ({q}, {r}) is not in the grid")
+        u_scale.append((q, r, _positive(f"grid.u_scale[{k}][2]", item[2])))
+    speed = _positive("flight.speed_mph", fl.speed_mph)
+    step = _positive("flight.step_s", fl.step_s)
+    shortest_crossing_s = SQRT3 / 2.0 * edge_miles / speed * 3600.0
+    if step > shortest_crossing_s:
+        raise ConfigError(
+            f"flight.step_s: must not exceed the shortest cell crossing "
+            f"({shortest_crossing_s:.2f} s at {speed:g} mph), got {step:g}"
+        )
+    if speed * MILE_M / 3600.0 > 1000.0:
+        raise ConfigError(f"flight.speed_mph: must be <= {1000.0 * 3600 / MILE_M:.0f} "
+                          f"(the network's edge speed), got {speed:g}")
+    t_hold = _nonneg("holding.t_hold_s", h.t_hold_s)
+    policy = _choice("holding.policy", h.policy, ("exclude-occupied", "exclude-waited"))
+    mia = _int("holding.max_in_airspace", h.max_in_airspace)
+    if mia < 0:
+        raise ConfigError(f"holding.max_in_airspace: must be >= 0 (0 = off), got {mia}")
+    mode = _choice("kt.mode", kt.mode, ("adaptive", "fixed"))
+    value = _nonneg("kt.value", kt.value)
+    k_max = _nonneg("kt.k_max", kt.k_max)
+    slope = _positive("kt.slope", kt.slope)
+    intercept = _num("kt.intercept", kt.intercept)
+    if math.isinf(intercept):
+        raise ConfigError(f"kt.intercept: must be finite, got {kt.intercept!r}")
+    kt_update = _positive("kt.update_s", kt.update_s)
+    kt_range = _positive("kt.range_miles", kt.range_miles)
+    view = _choice("routing.view", ro.view, ("windowed", "decayed", "none"))
+    window = _nonneg("routing.window_s", ro.window_s, finite=False)
+    tau = _positive("routing.tau_s", ro.tau_s)
+    mac = _positive("routing.min_arc_cost", ro.min_arc_cost)
+    router = _choice("routing.router", ro.router, ("hexbridge", "sumo"))
+    kind = _choice("traffic.kind", tr.kind, ("batches", "releases", "pairs", "constant"))
+    sizes = tuple(_int(f"traffic.batch_sizes[{k}]", x) for k, x in enumerate(_seq(
+        "traffic.batch_sizes", tr.batch_sizes)))
+    times = tuple(_nonneg(f"traffic.batch_times_s[{k}]", x) for k, x in enumerate(_seq(
+        "traffic.batch_times_s", tr.batch_times_s)))
+    releases = tuple(_nonneg(f"traffic.releases_s[{k}]", x) for k, x in enumerate(_seq(
+        "traffic.releases_s", tr.releases_s)))
+    pairs_raw = _seq("traffic.pairs", tr.pairs)
+    pairs = []
+    for k, p in enumerate(pairs_raw):
+        key = f"traffic.pairs[{k}]"
+        if isinstance(p, PairConfig):
+            p = dataclasses.asdict(p)
+        if not isinstance(p, Mapping):
+            raise ConfigError(f"{key}: must be a table with release_s, origin, dest")
+        extra = sorted(set(p) - {"release_s", "origin", "dest"})
+        if extra:
+            raise ConfigError(f"{key}.{extra[0]}: unknown key; allowed keys are dest, origin, "
+                              f"release_s")
+        for req in ("release_s", "origin", "dest"):
+            if req not in p:
+                raise ConfigError(f"{key}.{req}: missing")
+        o = _edge_triplet(f"{key}.origin", p["origin"])
+        d = _edge_triplet(f"{key}.dest", p["dest"])
+        for nm, (q, r, e) in (("origin", o), ("dest", d)):
+            if (q, r) not in grid.index:
+                raise ConfigError(f"{key}.{nm}: cell ({q}, {r}) is not in the grid")
+            if grid.neighbours[grid.index[(q, r)], e] >= 0:
+                raise ConfigError(f"{key}.{nm}: edge {e} of cell ({q}, {r}) is not a boundary edge")
+        if o == d:
+            raise ConfigError(f"{key}.dest: must differ from the origin")
+        pairs.append(PairConfig(_nonneg(f"{key}.release_s", p["release_s"]), o, d))
+    volume = _int("traffic.volume", tr.volume)
+    duration = _positive("traffic.duration_s", tr.duration_s)
+    warmup = _nonneg("traffic.warmup_s", tr.warmup_s)
+    if kind == "batches":
+        if len(sizes) != len(times):
+            raise ConfigError(
+                f"traffic.batch_times_s: must have one time per batch size "
+                f"({len(sizes)} sizes, {len(times)} times)"
+            )
+        if not sizes or any(s < 0 for s in sizes) or sum(sizes) < 1:
+            raise ConfigError("traffic.batch_sizes: must be integers >= 0 with at least one "
+                              "aircraft in all")
+    elif kind == "releases" and not releases:
+        raise ConfigError("traffic.releases_s: must list at least one release time")
+    elif kind == "pairs" and not pairs:
+        raise ConfigError("traffic.pairs: must list at least one origin/destination pair")
+    elif kind == "constant":
+        if volume < 1 or volume > grid.n_cells:
+            raise ConfigError(f"traffic.volume: must be in 1..{grid.n_cells} (one aircraft per "
+                              f"cell), got {volume}")
+        if warmup >= duration:
+            raise ConfigError(f"traffic.warmup_s: must be < traffic.duration_s ({duration:g}), "
+                              f"got {warmup:g}")
+    max_time = _positive("end.max_time_s", en.max_time_s)
+    gridlock = _positive("end.gridlock_s", en.gridlock_s)
+    sample = _positive("output.sample_s", out.sample_s)
+    if not isinstance(out.fcd, bool):
+        raise ConfigError(f"output.fcd: must be true or false, got {out.fcd!r}")
+    closed_set = set(closed)
+    for k, pc in enumerate(pairs):
+        for nm, (q, r, _e) in (("origin", pc.origin), ("dest", pc.dest)):
+            if (q, r) in closed_set:
+                raise ConfigError(f"traffic.pairs[{k}].{nm}: cell ({q}, {r}) is closed")
+    return Scenario(
+        name=sc.name,
+        seed=seed,
+        grid=GridConfig(rings, edge_miles, closed, tuple(u_scale)),
+        flight=FlightConfig(speed, step),
+        holding=HoldingConfig(t_hold, policy, mia),
+        kt=KtConfig(mode, value, k_max, slope, intercept, kt_update, kt_range),
+        routing=RoutingConfig(view, window, tau, mac, router),
+        traffic=TrafficConfig(kind, sizes, times, releases, tuple(pairs), volume, duration,
+                              warmup),
+        end=EndConfig(max_time, gridlock),
+        output=OutputConfig(sample, out.fcd),
+    )
+
+
+def _seq(key: str, v: Any) -> tuple[Any, ...]:
+    if not isinstance(v, (list, tuple)):
+        raise ConfigError(f"{key}: must be a list, got {v!r}")
+    return tuple(v)
+
+
+def scenario_from_dict(data: Mapping[str, Any]) -> Scenario:
+    """Build and validate a :class:`Scenario` from a parsed TOML mapping."""
+    if not isinstance(data, Mapping):
+        raise ConfigError("scenario: must be a table")
+    top = {"name", "seed", *SECTIONS}
+    unknown = sorted(set(data) - top)
+    if unknown:
+        raise ConfigError(f"{unknown[0]}: unknown key; allowed keys are {', '.join(sorted(top))}")
+    kwargs: dict[str, Any] = {}
+    for key in ("name", "seed"):
+        if key in data:
+            kwargs[key] = data[key]
+    for sec, cls in SECTIONS.items():
+        if sec in data:
+            kwargs[sec] = _section(cls, data[sec], sec)
+    return _validate(Scenario(**kwargs))
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parse ``key=value`` (value in TOML syntax; bare words are strings)."""
+    if "=" not in text:
+        raise ConfigError(f"--set {text!r}: must be key=value, e.g. kt.mode=fixed")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    if not key:
+        raise ConfigError(f"--set {text!r}: key is empty")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return key, value
+
+
+def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """Return a copy of ``data`` with dotted-key overrides applied (``kt.mode``: "fixed")."""
+    out: dict[str, Any] = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in data.items()}
+    for key, value in overrides.items():
+        parts = key.split(".")
+        if len(parts) == 1:
+            if parts[0] not in {"name", "seed"}:
+                raise ConfigError(f"{key}: unknown key; top-level keys are name, seed, "
+                                  f"and sections {', '.join(SECTIONS)}")
+            out[parts[0]] = value
+        elif len(parts) == 2:
+            sec, name = parts
+            if sec not in SECTIONS:
+                raise ConfigError(f"{key}: unknown section {sec!r}; sections are "
+                                  f"{', '.join(SECTIONS)}")
+            tbl = out.setdefault(sec, {})
+            if not isinstance(tbl, dict):
+                raise ConfigError(f"{sec}: must be a table")
+            tbl[name] = value
+        else:
+            raise ConfigError(f"{key}: keys are section.name, e.g. kt.mode")
+    return out
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    """Read a TOML file; errors name the file and TOML's own message."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{p}: cannot read ({exc})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+
+
+def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None,
+                  seed: int | None = None) -> Scenario:
+    """Load, override and validate a scenario file."""
+    data = load_toml(path)
+    data.setdefault("name", Path(path).stem)
+    data = apply_overrides(data, dict(overrides or {}))
+    if seed is not None:
+        data["seed"] = seed
+    return scenario_from_dict(data)
+
+
+def dump_toml(data: Mapping[str, Any]) -> str:
+    """Minimal TOML writer for resolved configs (tables, scalars, lists, inline tables)."""
+    lines: list[str] = []
+    scalars = {k: v for k, v in data.items() if not isinstance(v, Mapping)}
+    tables = {k: v for k, v in data.items() if isinstance(v, Mapping)}
+    for k, v in scalars.items():
+        lines.append(f"{k} = {_toml_value(v)}")
+    for name, tbl in tables.items():
+        sub_scalars = {k: v for k, v in tbl.items() if not isinstance(v, Mapping)}
+        lines.append("")
+        lines.append(f"[{name}]")
+        for k, v in sub_scalars.items():
+            lines.append(f"{k} = {_toml_value(v)}")
+        for k, v in tbl.items():
+            if isinstance(v, Mapping):
+                lines.append(f"{k} = {_toml_value(v)}")
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        if math.isnan(v):
+            return "nan"
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, Mapping):
+        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if v is None:
+        return '""'
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")

@@ -1,0 +1,152 @@
+"""Cost of crossing a cell (SPEC section 3). Engine-free: numpy only.
+
+For one cell with routing view ``T`` and the ownship's factor ``k_t``::
+
+    C = U + (1 - k_t * T / sum(T))
+
+``U`` is the unimpeded transit cost in miles; the traffic term is
+dimensionless and added to it as the publication does, so costs are in
+"miles" (cost units). Decided points (SPEC section 3): ``sum(T) = 0`` gives a
+traffic term of 1 for every pair, and every arc cost is floored at
+``min_arc_cost`` (default 0.01) so that Dijkstra sees non-negative arcs.
+``np.inf`` marks an unusable pair (closed cell).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .geometry import N_EDGES, HexGrid, check_edge
+
+DEFAULT_MIN_ARC_COST = 0.01
+
+
+def _check_kt(k_t: float) -> float:
+    if isinstance(k_t, bool) or not isinstance(k_t, (int, float, np.integer, np.floating)):
+        raise ValueError(f"k_t must be a finite number >= 0, got {k_t!r}")
+    k = float(k_t)
+    if not (math.isfinite(k) and k >= 0):
+        raise ValueError(f"k_t must be a finite number >= 0, got {k_t!r}")
+    return k
+
+
+def _check_min_arc_cost(min_arc_cost: float) -> float:
+    if isinstance(min_arc_cost, bool) or not isinstance(
+        min_arc_cost, (int, float, np.integer, np.floating)
+    ):
+        raise ValueError(f"min_arc_cost must be a finite number > 0, got {min_arc_cost!r}")
+    m = float(min_arc_cost)
+    if not (math.isfinite(m) and m > 0):
+        raise ValueError(f"min_arc_cost must be a finite number > 0, got {min_arc_cost!r}")
+    return m
+
+
+def _check_pattern(name: str, T, ndims: tuple[int, ...] = (2, 3)) -> np.ndarray:
+    arr = np.asarray(T, dtype=np.float64)
+    if arr.ndim not in ndims or arr.shape[-2:] != (N_EDGES, N_EDGES):
+        shapes = " or ".join("(6, 6)" if d == 2 else "(n, 6, 6)" for d in ndims)
+        raise ValueError(f"{name} must have shape {shapes}, got {arr.shape}")
+    if not np.isfinite(arr).all() or (arr < 0).any():
+        raise ValueError(f"{name} must hold finite counts >= 0")
+    return arr
+
+
+def _check_u(name: str, U, ndim: int) -> np.ndarray:
+    arr = np.asarray(U, dtype=np.float64)
+    if arr.ndim != ndim or arr.shape[-2:] != (N_EDGES, N_EDGES):
+        want = "(6, 6)" if ndim == 2 else "(n, 6, 6)"
+        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
+    if np.isnan(arr).any() or (arr < 0).any():
+        raise ValueError(f"{name} must hold costs >= 0 in miles (np.inf allowed), no NaN")
+    return arr
+
+
+def traffic_term(T: np.ndarray, k_t: float) -> np.ndarray:
+    """Dimensionless traffic term ``1 - k_t * T / sum(T)`` (SPEC section 3).
+
+    ``T`` is one cell's (6, 6) view or a stack (n, 6, 6) (traversal counts,
+    any non-negative weights); the sum is taken per cell. A cell with
+    ``sum(T) = 0`` gets 1 for every pair. ``k_t >= 0`` (dimensionless).
+    Returns an array of the shape of ``T``.
+    """
+    k = _check_kt(k_t)
+    arr = _check_pattern("T", T)
+    total = arr.sum(axis=(-2, -1), keepdims=True)
+    safe = np.where(total > 0, total, 1.0)
+    return 1.0 - k * arr / safe
+
+
+def scaled_u(grid: HexGrid, u_scale: np.ndarray | None = None) -> np.ndarray:
+    """(n, 6, 6) per-cell unimpeded cost in miles: ``grid.U`` times ``u_scale[cell]``.
+
+    ``u_scale`` is an (n,) array of finite factors > 0 (weather, restricted
+    areas); ``None`` means 1 for every cell.
+    """
+    n = grid.n_cells
+    if u_scale is None:
+        return np.broadcast_to(grid.U, (n, N_EDGES, N_EDGES)).copy()
+    sc = np.asarray(u_scale, dtype=np.float64)
+    if sc.shape != (n,):
+        raise ValueError(f"u_scale must have shape ({n},) (one factor per cell), got {sc.shape}")
+    if not (np.isfinite(sc).all() and (sc > 0).all()):
+        raise ValueError("u_scale must hold finite factors > 0")
+    return grid.U[None, :, :] * sc[:, None, None]
+
+
+def cell_costs(
+    U_cells: np.ndarray,
+    T: np.ndarray,
+    k_t: float,
+    min_arc_cost: float = DEFAULT_MIN_ARC_COST,
+    closed: np.ndarray | None = None,
+) -> np.ndarray:
+    """(n, 6, 6) arc costs ``max(U + traffic_term(T, k_t), min_arc_cost)`` (cost units, miles).
+
+    ``U_cells`` (n, 6, 6) miles (from :func:`scaled_u`; np.inf allowed for an
+    unusable pair), ``T`` (n, 6, 6) routing view, ``k_t >= 0``,
+    ``min_arc_cost > 0`` (miles), ``closed`` optional (n,) bool: every pair of
+    a closed cell costs np.inf.
+    """
+    u = _check_u("U_cells", U_cells, 3)
+    arr = _check_pattern("T", T, (3,))
+    if arr.shape != u.shape:
+        raise ValueError(f"T must have the shape of U_cells {u.shape}, got {arr.shape}")
+    floor = _check_min_arc_cost(min_arc_cost)
+    c = np.maximum(u + traffic_term(arr, k_t), floor)
+    if closed is not None:
+        cl = np.asarray(closed)
+        if cl.shape != (u.shape[0],) or cl.dtype != np.bool_:
+            raise ValueError(
+                f"closed must be a bool array of shape ({u.shape[0]},), got {cl.dtype} {cl.shape}"
+            )
+        c[cl] = np.inf
+    return c
+
+
+def hold_first_arc_costs(
+    U_cell: np.ndarray,
+    T_cell: np.ndarray,
+    k_t: float,
+    entry: int,
+    held: int,
+    min_arc_cost: float = DEFAULT_MIN_ARC_COST,
+) -> np.ndarray:
+    """(6,) cost (miles) of the first arc after a hold timeout (SPEC section 5).
+
+    The aircraft entered its cell through ``entry`` and is at the midpoint of
+    edge ``held``. Flying on to exit ``k`` costs the midpoint distance
+    ``U_cell[held, k]`` plus the traffic term of pair ``(entry, k)``, floored
+    at ``min_arc_cost``. ``k == held`` costs np.inf (``U_cell[held, held]``
+    is the U-turn cost, not a distance from the held point); ``k == entry`` is
+    allowed. ``U_cell`` (6, 6) miles, ``T_cell`` (6, 6) routing view.
+    """
+    u = _check_u("U_cell", U_cell, 2)
+    arr = _check_pattern("T_cell", T_cell, (2,))
+    i = check_edge("entry", entry)
+    j = check_edge("held", held)
+    floor = _check_min_arc_cost(min_arc_cost)
+    out = np.maximum(u[j, :] + traffic_term(arr, k_t)[i, :], floor)
+    out[j] = np.inf
+    return out

@@ -1,0 +1,70 @@
+"""Entropy of the traffic pattern map, the order metric (SPEC section 8).
+
+Per cell, with ``p_ij = T_ij / sum(T)``: ``H_cell = -sum p_ij log p_ij``
+(0 for an empty cell), in bits for the default base 2. Airspace entropy is the
+sum over cells; the count-weighted variant sums ``sum(T_cell) * H_cell``
+(bits times traversals) and never decreases as traversals are added.
+
+The SPEC's three reported variants map to these functions as follows:
+
+* airspace entropy: ``airspace_entropy(pm.cumulative())``;
+* count-weighted: ``weighted_entropy(pm.cumulative())``;
+* windowed: ``airspace_entropy(pm.windowed(now, W))``, the same formula on
+  the windowed view.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .geometry import N_EDGES
+
+
+def _check(T, base) -> tuple[np.ndarray, float]:
+    arr = np.asarray(T, dtype=np.float64)
+    if arr.ndim == 2:
+        arr = arr[None]
+    if arr.ndim != 3 or arr.shape[-2:] != (N_EDGES, N_EDGES):
+        raise ValueError(f"T must have shape (n, 6, 6) or (6, 6), got {np.shape(T)}")
+    if not np.isfinite(arr).all() or (arr < 0).any():
+        raise ValueError("T must hold finite counts >= 0")
+    if isinstance(base, bool) or not isinstance(base, (int, float, np.integer, np.floating)):
+        raise ValueError(f"base must be a finite number > 0 and != 1, got {base!r}")
+    b = float(base)
+    if not (math.isfinite(b) and b > 0 and b != 1):
+        raise ValueError(f"base must be a finite number > 0 and != 1, got {base!r}")
+    return arr, b
+
+
+def _cell_entropy(arr: np.ndarray, b: float) -> tuple[np.ndarray, np.ndarray]:
+    flat = arr.reshape(arr.shape[0], -1)
+    total = flat.sum(axis=1)
+    p = flat / np.where(total > 0, total, 1.0)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        terms = np.where(p > 0, p * np.log(np.where(p > 0, p, 1.0)), 0.0)
+    h = -terms.sum(axis=1) / math.log(b)
+    return np.maximum(h, 0.0), total
+
+
+def cell_entropy(T: np.ndarray, base: float = 2.0) -> np.ndarray:
+    """(n,) entropy of each cell's 6x6 distribution (bits for base 2; 0 for an
+    empty cell). ``T`` (n, 6, 6) counts; a single (6, 6) gives shape (1,)."""
+    arr, b = _check(T, base)
+    return _cell_entropy(arr, b)[0]
+
+
+def airspace_entropy(T: np.ndarray, base: float = 2.0) -> float:
+    """Airspace entropy: sum of :func:`cell_entropy` over cells (bits for base 2).
+    Pass the windowed view for the windowed variant."""
+    arr, b = _check(T, base)
+    return float(_cell_entropy(arr, b)[0].sum())
+
+
+def weighted_entropy(T: np.ndarray, base: float = 2.0) -> float:
+    """Count-weighted entropy ``sum over cells of sum(T_cell) * H_cell``
+    (bits times traversals for base 2)."""
+    arr, b = _check(T, base)
+    h, total = _cell_entropy(arr, b)
+    return float((total * h).sum())

@@ -1,0 +1,159 @@
+"""Adaptive traffic-following factor k_t (SPEC section 7). Engine-free: numpy only.
+
+Density in range: ``rho = n / A`` (aircraft per square mile), ``n`` the
+aircraft in the airspace within ``R_s`` miles of the ownship (ownship
+included, distance <= R_s), ``A`` the area of the ownship's range disc
+clipped to the airspace reference disc (decided, SPEC section 7).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import HexGrid
+
+
+def _finite(name: str, v, cond: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a finite number {cond}, got {v!r}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise ValueError(f"{name} must be a finite number {cond}, got {v!r}")
+    return x
+
+
+@dataclass(frozen=True)
+class KtCurve:
+    """Fitted sigmoid ``k_t = k_max / (1 + exp(-(rho / slope - intercept)))``.
+
+    ``rho`` in aircraft per square mile, ``slope`` in aircraft per square mile,
+    ``k_max`` and ``intercept`` dimensionless.
+
+    Note on the publication: it prints the exponent as
+    ``-rho/0.0005 - 15.193``; with that sign ``exp`` is ~e^-15 for every
+    density and k_t stays at 6.024, a typo. The intended form (its source
+    comment: ``y_max / (1 + e^(-(x/slope - intercept)))``) is used here: near
+    0 below 10 aircraft in the whole default airspace, near 6 above 18.
+    """
+
+    k_max: float = 6.024
+    slope: float = 0.0005
+    intercept: float = 15.193
+
+    def __post_init__(self) -> None:
+        if _finite("k_max", self.k_max, ">= 0") < 0:
+            raise ValueError(f"k_max must be a finite number >= 0, got {self.k_max!r}")
+        if not _finite("slope", self.slope, "> 0") > 0:
+            raise ValueError(f"slope must be a finite number > 0, got {self.slope!r}")
+        _finite("intercept", self.intercept, "")
+
+    def __call__(self, rho: float | np.ndarray) -> float | np.ndarray:
+        """k_t (dimensionless) for density ``rho`` (aircraft per sq mi, >= 0);
+        a float for a scalar, an array for an array."""
+        arr = np.asarray(rho, dtype=np.float64)
+        if not (arr >= 0).all() or not np.isfinite(arr).all():
+            raise ValueError("rho must be a finite density >= 0 (aircraft per square mile)")
+        # intended exponent -(rho/slope - intercept); NOT the printed -rho/slope - intercept
+        x = arr / self.slope - self.intercept
+        with np.errstate(under="ignore"):
+            e = np.exp(-np.abs(x))  # stable logistic, never overflows
+        k = np.where(x >= 0, self.k_max / (1.0 + e), self.k_max * e / (1.0 + e))
+        if np.ndim(rho) == 0:
+            return float(k)
+        return k
+
+
+def _check_range(range_miles) -> float:
+    if isinstance(range_miles, bool) or not isinstance(
+        range_miles, (int, float, np.integer, np.floating)
+    ):
+        raise ValueError(f"range_miles must be a number of miles > 0, got {range_miles!r}")
+    r = float(range_miles)
+    if math.isnan(r) or not r > 0:
+        raise ValueError(f"range_miles must be a number of miles > 0, got {range_miles!r}")
+    return r
+
+
+def _check_positions(positions) -> np.ndarray:
+    p = np.asarray(positions, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValueError(f"positions must have shape (m, 2) (miles), got {p.shape}")
+    if not np.isfinite(p).all():
+        raise ValueError("positions must be finite coordinates in miles")
+    return p
+
+
+def _clipped_areas(grid: HexGrid, positions: np.ndarray, r: float) -> np.ndarray:
+    """Vectorised :meth:`HexGrid.clipped_disc_area` (sq mi) for (m, 2) positions."""
+    big = grid.reference_diameter / 2.0
+    d = np.hypot(positions[:, 0], positions[:, 1])
+    out = np.zeros(d.shape)
+    inner = d <= abs(r - big)
+    out[inner] = math.pi * min(r, big) ** 2
+    part = ~inner & (d < r + big)
+    if part.any():
+        dp = d[part]
+        c1 = np.clip((dp * dp + r * r - big * big) / (2 * dp * r), -1.0, 1.0)
+        c2 = np.clip((dp * dp + big * big - r * r) / (2 * dp * big), -1.0, 1.0)
+        k = 0.5 * np.sqrt(
+            np.maximum(0.0, (-dp + r + big) * (dp + r - big) * (dp - r + big) * (dp + r + big))
+        )
+        out[part] = r * r * np.arccos(c1) + big * big * np.arccos(c2) - k
+    return out
+
+
+def density_in_range(grid: HexGrid, positions: np.ndarray, own: int, range_miles: float) -> float:
+    """Density around the ownship in aircraft per square mile.
+
+    ``positions`` (m, 2) miles of the aircraft in the airspace, ownship at row
+    ``own``; ``range_miles`` > 0 (math.inf allowed: the whole airspace). The
+    count includes the ownship and every aircraft at distance <= range; the
+    area is the range disc clipped to the reference disc (sq mi).
+    """
+    p = _check_positions(positions)
+    m = p.shape[0]
+    if isinstance(own, bool) or not isinstance(own, (int, np.integer)) or not 0 <= int(own) < m:
+        raise ValueError(f"own must be a row index of positions in 0..{m - 1}, got {own!r}")
+    r = _check_range(range_miles)
+    x, y = p[int(own)]
+    area = grid.clipped_disc_area(float(x), float(y), r)
+    if not area > 0:
+        raise ValueError(
+            f"positions[{int(own)}] = ({x}, {y}) is farther than range_miles from the airspace"
+        )
+    dist = np.hypot(p[:, 0] - x, p[:, 1] - y)
+    return float(np.count_nonzero(dist <= r)) / area
+
+
+def adaptive_kt(
+    grid: HexGrid,
+    positions: np.ndarray,
+    own: int,
+    range_miles: float,
+    curve: KtCurve | None = None,
+) -> float:
+    """Adaptive k_t (dimensionless) of aircraft ``own``: ``curve(density_in_range(...))``.
+    Arguments as :func:`density_in_range`; ``curve`` defaults to ``KtCurve()``."""
+    c = KtCurve() if curve is None else curve
+    return float(c(density_in_range(grid, positions, own, range_miles)))
+
+
+def densities_in_range(grid: HexGrid, positions: np.ndarray, range_miles: float) -> np.ndarray:
+    """(m,) densities (aircraft per sq mi) of every aircraft at once, each as
+    :func:`density_in_range` with that aircraft as ownship. ``positions`` (m, 2)
+    miles, ``range_miles`` > 0."""
+    p = _check_positions(positions)
+    r = _check_range(range_miles)
+    if p.shape[0] == 0:
+        return np.zeros(0)
+    area = _clipped_areas(grid, p, r)
+    if not (area > 0).all():
+        bad = int(np.argmin(area > 0))
+        raise ValueError(f"positions[{bad}] is farther than range_miles from the airspace")
+    diff = p[:, None, :] - p[None, :, :]
+    dist = np.hypot(diff[..., 0], diff[..., 1])
+    n = np.count_nonzero(dist <= r, axis=1)
+    return n / area

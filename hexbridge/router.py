@@ -1,0 +1,257 @@
+"""Least-cost routing over cell crossings (SPEC section 4). Engine-free.
+
+State graph: state ``cell * 6 + entry`` means "just entered ``cell`` through
+edge ``entry``"; after the ``6 n`` states come one goal node per boundary edge
+in ``grid.boundary`` order. From state ``(X, i)`` there is one arc per exit
+``j`` with weight ``costs[X, i, j]``: to state ``(Y, (j + 3) % 6)`` when ``Y``,
+the neighbour across ``j``, exists, otherwise (``j`` a boundary edge) to that
+edge's goal node. Only the destination's goal node is searched from, so arcs
+to the other goal nodes are dead ends: there are no usable arcs out of the
+grid but the one to the goal. U-turns (``j == i``) are ordinary arcs. Arcs into
+an excluded cell get weight ``np.inf``.
+
+The CSR structure of the transposed graph is built once per grid; a query
+only refreshes its weights and runs one Dijkstra from the goal
+(``scipy.sparse.csgraph.dijkstra``), which gives every state's cost-to-goal.
+Costs are in the units of the cost array (miles, SPEC section 3).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
+
+from .geometry import N_EDGES, HexGrid, check_edge
+
+TIE_RTOL = 1e-9  # first arcs within this relative tolerance of the best count as ties
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Result of a routing query.
+
+    ``exit_edge``: the first arc's exit edge (the only thing acted on);
+    ``cost``: total path cost (cost units, miles), first and final arcs
+    included; ``crossings``: ``(cell, entry_edge, exit_edge)`` for every cell
+    crossing of the path, the first in the current cell, the last leaving the
+    destination cell through the destination edge.
+    """
+
+    exit_edge: int
+    cost: float
+    crossings: tuple[tuple[int, int, int], ...]
+
+
+def _check_dest(grid: HexGrid, dest) -> int:
+    if (
+        isinstance(dest, bool)
+        or not isinstance(dest, (int, np.integer))
+        or not (0 <= int(dest) < grid.n_boundary)
+    ):
+        raise ValueError(f"dest must be a boundary index in 0..{grid.n_boundary - 1}, got {dest!r}")
+    return int(dest)
+
+
+def _check_costs(grid: HexGrid, costs) -> np.ndarray:
+    arr = np.asarray(costs, dtype=np.float64)
+    want = (grid.n_cells, N_EDGES, N_EDGES)
+    if arr.shape != want:
+        raise ValueError(f"costs must have shape {want}, got {arr.shape}")
+    if not (arr >= 0).all():
+        raise ValueError("costs must be >= 0 (np.inf for unusable pairs), no NaN")
+    return arr
+
+
+def _check_first(first_arc_costs) -> np.ndarray | None:
+    if first_arc_costs is None:
+        return None
+    arr = np.asarray(first_arc_costs, dtype=np.float64)
+    if arr.shape != (N_EDGES,):
+        raise ValueError(f"first_arc_costs must have shape (6,), got {arr.shape}")
+    if not (arr >= 0).all():
+        raise ValueError("first_arc_costs must be >= 0 (np.inf allowed), no NaN")
+    return arr
+
+
+def _check_excluded(grid: HexGrid, excluded) -> list[int]:
+    if excluded is None:
+        return []
+    if not isinstance(excluded, Iterable):
+        raise ValueError(f"excluded must be an iterable of cell indices, got {excluded!r}")
+    out = []
+    for c in excluded:
+        if (
+            isinstance(c, bool)
+            or not isinstance(c, (int, np.integer))
+            or not (0 <= int(c) < grid.n_cells)
+        ):
+            raise ValueError(f"excluded must hold cell indices in 0..{grid.n_cells - 1}, got {c!r}")
+        out.append(int(c))
+    return out
+
+
+class Router:
+    """Dijkstra router over the cell-crossing state graph of one grid."""
+
+    def __init__(self, grid: HexGrid):
+        if not isinstance(grid, HexGrid):
+            raise ValueError(f"grid must be a HexGrid, got {type(grid).__name__}")
+        self.grid = grid
+        n = grid.n_cells
+        self.n_states = N_EDGES * n
+        self.n_nodes = self.n_states + grid.n_boundary
+        nb = grid.neighbours
+        # target node of arc (X, i, j): independent of i
+        tgt = np.empty((n, N_EDGES), dtype=np.int64)
+        opp = (np.arange(N_EDGES) + 3) % N_EDGES
+        inside = nb >= 0
+        tgt[inside] = (nb * N_EDGES + opp[None, :])[inside]
+        bc, be = grid.boundary[:, 0], grid.boundary[:, 1]
+        tgt[bc, be] = self.n_states + np.arange(grid.n_boundary)
+        self._target = tgt  # (n, 6)
+        self._target_list = tgt.tolist()
+        self._nb_list = nb.tolist()
+        # one arc per cost entry, flat index X*36 + i*6 + j
+        src = np.repeat(np.arange(self.n_states), N_EDGES)
+        dst = np.repeat(tgt[:, None, :], N_EDGES, axis=1).reshape(-1)
+        order = np.argsort(dst, kind="stable")
+        self._order = order  # CSR data position -> flat cost index
+        counts = np.bincount(dst, minlength=self.n_nodes)
+        indptr = np.zeros(self.n_nodes + 1, dtype=np.int32)
+        np.cumsum(counts, out=indptr[1:])
+        self._indptr = indptr
+        # transposed graph: row = forward target, column = forward source
+        self._graph = sp.csr_matrix(
+            (np.zeros(order.size), src[order].astype(np.int32), indptr),
+            shape=(self.n_nodes, self.n_nodes),
+        )
+        self._data = self._graph.data
+        self._dest_cell = grid.boundary[:, 0].tolist()
+        self._dest_edge = grid.boundary[:, 1].tolist()
+
+    def plan(
+        self,
+        costs: np.ndarray,
+        cell: int,
+        entry: int,
+        dest: int,
+        excluded: Iterable[int] = (),
+        first_arc_costs: np.ndarray | None = None,
+    ) -> Plan | None:
+        """Least-cost path from state "just entered ``cell`` through ``entry``" to
+        boundary edge ``dest`` (row of ``grid.boundary``).
+
+        ``costs`` (n, 6, 6) arc costs (miles, np.inf = unusable), ``excluded``
+        cells that no arc may enter, ``first_arc_costs`` (6,) replacing
+        ``costs[cell, entry, :]`` for the first arc only (hold timeout). Ties
+        between first arcs within 1e-9 relative go to the smallest exit index.
+        Returns None if the goal cannot be reached.
+        """
+        grid = self.grid
+        c = grid.check_cell(cell)
+        i = check_edge("entry", entry)
+        d = _check_dest(grid, dest)
+        arr = _check_costs(grid, costs)
+        first = _check_first(first_arc_costs)
+        exc = _check_excluded(grid, excluded)
+
+        data = self._data
+        np.take(arr.reshape(-1), self._order, out=data)
+        indptr = self._indptr
+        for y in exc:
+            data[indptr[N_EDGES * y] : indptr[N_EDGES * y + N_EDGES]] = np.inf
+        goal = self.n_states + d
+        dist, pred = dijkstra(self._graph, directed=True, indices=goal, return_predecessors=True)
+
+        fac = arr[c, i, :] if first is None else first
+        excl = set(exc)
+        nbrow = self._nb_list[c]
+        trow = self._target_list[c]
+        dest_cell, dest_edge = self._dest_cell[d], self._dest_edge[d]
+        totals = np.full(N_EDGES, np.inf)
+        for j in range(N_EDGES):
+            if c == dest_cell and j == dest_edge:
+                totals[j] = fac[j]
+            elif nbrow[j] >= 0 and nbrow[j] not in excl:
+                totals[j] = fac[j] + dist[trow[j]]
+        best = float(totals.min())
+        if not np.isfinite(best):
+            return None
+        j0 = int(np.argmax(totals <= best + TIE_RTOL * best))
+        cost = float(totals[j0])
+
+        crossings = [(c, i, j0)]
+        node = goal if (c == dest_cell and j0 == dest_edge) else trow[j0]
+        n_states = self.n_states
+        while node != goal:
+            x, e = divmod(int(node), N_EDGES)
+            nxt = int(pred[node])
+            if nxt == goal:
+                crossings.append((x, e, dest_edge))
+            elif 0 <= nxt < n_states:
+                crossings.append((x, e, (nxt % N_EDGES + 3) % N_EDGES))
+            else:  # pragma: no cover - defensive: dist[node] is finite
+                raise RuntimeError("broken predecessor chain")
+            node = nxt
+        return Plan(exit_edge=j0, cost=cost, crossings=tuple(crossings))
+
+
+def reference_plan(
+    grid: HexGrid,
+    costs: np.ndarray,
+    cell: int,
+    entry: int,
+    dest: int,
+    excluded: Iterable[int] = (),
+    first_arc_costs: np.ndarray | None = None,
+) -> float | None:
+    """Test oracle: optimal path cost (miles) of the same query as :meth:`Router.plan`,
+    computed with a freshly built networkx graph; None if unreachable."""
+    import networkx as nx
+
+    c = grid.check_cell(cell)
+    i = check_edge("entry", entry)
+    d = _check_dest(grid, dest)
+    arr = _check_costs(grid, costs)
+    first = _check_first(first_arc_costs)
+    excl = set(_check_excluded(grid, excluded))
+    dest_cell, dest_edge = (int(v) for v in grid.boundary[d])
+
+    g = nx.DiGraph()
+    goal = "goal"
+
+    def arcs_out(x: int, weights) -> list[tuple[object, float]]:
+        out: list[tuple[object, float]] = []
+        for j in range(N_EDGES):
+            w = float(weights[j])
+            if not np.isfinite(w):
+                continue
+            if x == dest_cell and j == dest_edge:
+                out.append((goal, w))
+                continue
+            y = int(grid.neighbours[x, j])
+            if y < 0 or y in excl:
+                continue
+            out.append(((y, (j + 3) % N_EDGES), w))
+        return out
+
+    for x in range(grid.n_cells):
+        for e in range(N_EDGES):
+            for v, w in arcs_out(x, arr[x, e]):
+                g.add_edge((x, e), v, weight=w)
+    source: object = (c, i)
+    if first is not None:
+        source = "start"
+        g.add_node(source)
+        for v, w in arcs_out(c, first):
+            g.add_edge(source, v, weight=w)
+    if goal not in g or source not in g:
+        return None
+    try:
+        return float(nx.dijkstra_path_length(g, source, goal, weight="weight"))
+    except nx.NetworkXNoPath:
+        return None

@@ -1,0 +1,764 @@
+"""The co-simulation: SUMO flies the aircraft, the hexbridge controller decides.
+
+SPEC sections 4 to 9. One :class:`Controller` per run; all run state lives on
+it (no module globals), so a process can run one simulation after another.
+
+Timing conventions (SUMO 1.28, checked by the tests):
+
+* after ``simulation.step`` to time ``T`` the subscriptions give each vehicle's
+  lane position at ``T``; at constant speed ``v`` it reaches the end of its
+  current segment (a cell pair, or a hold move) at ``T + remaining / v``. The
+  controller acts at the start of the step during which that happens, so the
+  route of the next cell is set before SUMO moves the vehicle across;
+* every segment carries a stop at its end, set when the segment is entered, so
+  a vehicle can always be held there; the controller cancels it (or resumes the
+  stopped vehicle) when the next cell may be entered;
+* a held aircraft's move to a new exit (SPEC section 5) runs on a hold edge
+  that only the hold vehicle class may use; the controller switches the vehicle
+  to that class for the move and leaves it there (SUMO re-checks the whole
+  route, driven part included, against the class on every route change). Hold
+  edges carry a prohibitive global effort, so effort routing never picks one;
+* a vehicle added at ``T`` is placed at the end of its entry stub (the origin
+  midpoint) at ``T + step``: that is its entry time.
+
+Crossing times recorded are these continuous times, derived from SUMO's state.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import costs as costs_mod
+from . import entropy as entropy_mod
+from .config import Scenario
+from .geometry import MILE_M, N_EDGES, HexGrid, opposite
+from .kt import KtCurve, densities_in_range
+from .netgen import (
+    AIRCRAFT_VCLASS,
+    HOLD_VCLASS,
+    STUB_M,
+    entry_stub_id,
+    exit_stub_id,
+    hold_edge_id,
+    pair_edge_id,
+    uturn_edge_ids,
+)
+from .patternmap import PatternMap
+from .router import Plan, Router
+from .traffic import OdSampler, Release, initial_releases
+
+EPS_T = 1e-6
+BIG_EFFORT = 1.0e9  # effort of edges a route must not use (closed, excluded, hold edges)
+TINY_EFFORT = 1.0e-9  # positive baseline of edges outside the cost model (stubs, U-turn links)
+
+
+class RunError(RuntimeError):
+    """The run could not go on (SUMO disagreed with the controller, or failed)."""
+
+
+class InvariantError(RunError):
+    """A model invariant broke while running (only with check_invariants)."""
+
+
+@dataclass
+class Aircraft:
+    idx: int
+    id: str
+    release_s: float
+    origin: int  # boundary index
+    dest: int  # boundary index
+    origin_cell: int
+    origin_edge: int
+    dest_cell: int
+    dest_edge: int
+    status: str = "pending"  # pending | waiting | airborne | arrived
+    entry_s: float = math.nan
+    exit_s: float = math.nan
+    cell: int = -1
+    entry: int = -1
+    exit: int = -1  # the exit edge it is flying to
+    cell_enter_s: float = math.nan
+    phase: str = ""  # fly | hold | holdmove
+    seg: list[str] = field(default_factory=list)  # SUMO edges of the current segment
+    due_step: int = 0
+    hold_start: float = math.nan
+    held_edge: int = -1
+    holds: int = 0
+    hold_s: float = 0.0
+    kt: float = 0.0
+    next_kt_s: float = math.inf
+    path_m: float = 0.0
+    cells: int = 0
+    wake_step: int = -1
+    efforts: np.ndarray | None = None  # per-vehicle SUMO efforts currently set (sumo router)
+
+
+@dataclass
+class RunResult:
+    status: str  # complete | gridlock | max_time | interrupted
+    end_s: float
+    aircraft: list[dict[str, Any]]
+    traversals: list[dict[str, Any]]
+    decisions: list[dict[str, Any]]
+    timeseries: list[dict[str, Any]]
+    kt_history: list[dict[str, Any]]
+    wall_s: float
+    timings: dict[str, float]
+    holds: list[dict[str, Any]]
+    message: str = ""
+
+
+class Controller:
+    """The hexbridge controller coupled to one SUMO simulation through a SumoAdapter."""
+
+    def __init__(self, sc: Scenario, sumo: Any, grid: HexGrid | None = None,
+                 check_invariants: bool = False, stepping: str = "event",
+                 progress: Callable[[float, int, int], None] | None = None):
+        self.sc = sc
+        self.sumo = sumo
+        self.grid = grid or sc.make_grid()
+        self.check = check_invariants
+        if stepping not in ("event", "every"):
+            raise ValueError(f"stepping must be 'event' or 'every', got {stepping!r}")
+        self.stepping = stepping
+        self.progress = progress
+        g = self.grid
+        self.dt = sc.flight.step_s
+        self.v = sc.speed_ms
+        self.router = Router(g)
+        self.pmap = PatternMap(g.n_cells)
+        scale = np.ones(g.n_cells)
+        for q, r, f in sc.grid.u_scale:
+            scale[g.index[(q, r)]] = f
+        self.U_cells = costs_mod.scaled_u(g, scale)
+        self.closed = np.zeros(g.n_cells, dtype=bool)
+        for q, r in sc.grid.closed:
+            self.closed[g.index[(q, r)]] = True
+        self.curve = KtCurve(sc.kt.k_max, sc.kt.slope, sc.kt.intercept)
+        self.sampler = OdSampler(g, sc.seed)
+        self.aircraft: list[Aircraft] = []
+        for rel in initial_releases(sc, g, self.sampler):
+            self._new_aircraft(rel)
+        self.occupant = np.full(g.n_cells, -1, dtype=np.int64)
+        self.left_at = np.full(g.n_cells, -math.inf)
+        self.airborne: set[int] = set()
+        self.holders: set[int] = set()
+        self.waiting: list[int] = []
+        self.pending = sorted(range(len(self.aircraft)),
+                              key=lambda k: (self.aircraft[k].release_s, k))
+        self.pending_pos = 0
+        self.traversals: list[dict[str, Any]] = []
+        self.decisions: list[dict[str, Any]] = []
+        self.timeseries: list[dict[str, Any]] = []
+        self.kt_rows: list[dict[str, Any]] = []
+        self.hold_rows: list[dict[str, Any]] = []
+        self.last_change_s = 0.0
+        self.changed_step = -1  # step at which occupancy last changed
+        self.n_arrived = 0
+        self.timings = {"sumo_s": 0.0, "controller_s": 0.0, "routing_s": 0.0, "replans": 0}
+        self.const_released = len(self.aircraft)
+        # edge ids by (cell, i, j) for speed
+        self._pair_ids = [[[self._pair_edges(c, i, j) for j in range(N_EDGES)]
+                           for i in range(N_EDGES)] for c in range(g.n_cells)]
+        self._edge_pair: dict[str, tuple[int, int, int]] = {}
+        for c in range(g.n_cells):
+            for i in range(N_EDGES):
+                for j in range(N_EDGES):
+                    for e in self._pair_ids[c][i][j]:
+                        self._edge_pair[e] = (c, i, j)
+        self._baseline = None
+        if sc.routing.router == "sumo":
+            self._baseline = self._effort_array(
+                costs_mod.cell_costs(self.U_cells, np.zeros((g.n_cells, 6, 6)), 0.0,
+                                     sc.routing.min_arc_cost, self.closed))
+
+    # -- set-up helpers -----------------------------------------------------------
+    def _new_aircraft(self, rel: Release) -> Aircraft:
+        g = self.grid
+        idx = len(self.aircraft)
+        oc, oe = (int(x) for x in g.boundary[rel.origin])
+        dc, de = (int(x) for x in g.boundary[rel.dest])
+        a = Aircraft(idx, f"a{idx:05d}", float(rel.release_s), rel.origin, rel.dest, oc, oe, dc, de)
+        self.aircraft.append(a)
+        return a
+
+    def _pair_edges(self, c: int, i: int, j: int) -> list[str]:
+        q, r = self.grid.coord(c)
+        if i == j:
+            if self.grid.neighbours[c, i] < 0:
+                return []
+            return list(uturn_edge_ids(q, r, i))
+        return [pair_edge_id(q, r, i, j)]
+
+    def _effort_array(self, C: np.ndarray) -> np.ndarray:
+        """Costs as SUMO efforts: inf -> BIG; a U-turn's cost sits on its first half."""
+        E = np.where(np.isfinite(C), C, BIG_EFFORT)
+        d = np.arange(N_EDGES)
+        E[:, d, d] = np.maximum(E[:, d, d] - 2 * TINY_EFFORT, TINY_EFFORT)
+        return E
+
+    def setup_sumo(self) -> None:
+        """Vehicle type, global efforts (sumo router) and closed cells."""
+        s = self.sumo
+        s.define_vehicle_type(self.v)
+        g = self.grid
+        if self.sc.routing.router == "sumo":
+            base = self._baseline
+            for c in range(g.n_cells):
+                q, r = g.coord(c)
+                for i in range(N_EDGES):
+                    for j in range(N_EDGES):
+                        ids = self._pair_ids[c][i][j]
+                        if not ids:
+                            continue
+                        s.set_global_effort(ids[0], float(base[c, i, j]))
+                        for e in ids[1:]:
+                            s.set_global_effort(e, TINY_EFFORT)
+                    if g.neighbours[c, i] >= 0:
+                        for k in range(N_EDGES):
+                            if k != i:
+                                s.set_global_effort(hold_edge_id(q, r, i, k), BIG_EFFORT)
+                    else:
+                        s.set_global_effort(entry_stub_id(q, r, i), TINY_EFFORT)
+                        s.set_global_effort(exit_stub_id(q, r, i), TINY_EFFORT)
+        for c in np.flatnonzero(self.closed):
+            for i in range(N_EDGES):
+                for j in range(N_EDGES):
+                    for e in self._pair_ids[c][i][j]:
+                        s.disallow(e, [AIRCRAFT_VCLASS, HOLD_VCLASS])
+
+    # -- model views --------------------------------------------------------------
+    def routing_view(self, now: float) -> np.ndarray:
+        ro = self.sc.routing
+        if ro.view == "windowed":
+            return self.pmap.windowed(now, ro.window_s)
+        if ro.view == "decayed":
+            return self.pmap.decayed(now, ro.tau_s)
+        return self.pmap.cumulative()
+
+    def cost_array(self, now: float, kt: float) -> np.ndarray:
+        return costs_mod.cell_costs(self.U_cells, self.routing_view(now), kt,
+                                    self.sc.routing.min_arc_cost, self.closed)
+
+    def is_free(self, cell: int, t: float) -> bool:
+        return self.occupant[cell] < 0 and self.left_at[cell] <= t + EPS_T
+
+    # -- routing ------------------------------------------------------------------
+    def _plan_edges(self, plan: Plan) -> list[str]:
+        edges: list[str] = []
+        for c, i, j in plan.crossings:
+            edges += self._pair_ids[c][i][j]
+        c, _i, j = plan.crossings[-1]
+        q, r = self.grid.coord(c)
+        edges.append(exit_stub_id(q, r, j))
+        return edges
+
+    def _decide(self, a: Aircraft, now: float, reason: str, current_edge: str | None,
+                excluded: tuple[int, ...] = (), held: int = -1,
+                old_rest: list[str] | None = None) -> tuple[Plan, list[str]] | None:
+        """Plan from (a.cell, a.entry); returns the plan and the SUMO edges after the
+        current one. For a hold timeout the first arc starts at the held edge."""
+        t0 = _time.perf_counter()
+        C = self.cost_array(now, a.kt)
+        first = None
+        if reason == "hold_timeout":
+            first = costs_mod.hold_first_arc_costs(
+                self.U_cells[a.cell], self.routing_view(now)[a.cell], a.kt, a.entry, held,
+                self.sc.routing.min_arc_cost)
+        plan = self.router.plan(C, a.cell, a.entry, a.dest, excluded=excluded,
+                                first_arc_costs=first)
+        if plan is None:
+            self.timings["routing_s"] += _time.perf_counter() - t0
+            return None
+        if self.sc.routing.router == "sumo":
+            plan = self._sumo_route(a, C, first, excluded, held, current_edge, old_rest or [])
+        edges = self._plan_edges(plan)
+        if reason == "hold_timeout":
+            q, r = self.grid.coord(a.cell)
+            first_c, first_i, first_j = plan.crossings[0]
+            rest = self._plan_edges(plan)[len(self._pair_ids[first_c][first_i][first_j]):]
+            edges = [hold_edge_id(q, r, held, first_j)] + rest
+        self.timings["routing_s"] += _time.perf_counter() - t0
+        self.timings["replans"] += 1
+        q, r = self.grid.coord(a.cell)
+        self.decisions.append({
+            "aircraft_id": a.id, "t_s": now, "q": q, "r": r, "cell": a.cell,
+            "entry_edge": a.entry, "exit_edge": plan.exit_edge, "k_t": a.kt,
+            "path_cost": plan.cost, "reason": reason,
+            "held_edge": held if reason == "hold_timeout" else None,
+            "map_records": len(self.pmap), "excluded_cells": list(excluded),
+            "path_cells": len(plan.crossings),
+        })
+        return plan, edges
+
+    def _sumo_route(self, a: Aircraft, C: np.ndarray, first: np.ndarray | None,
+                    excluded: tuple[int, ...], held: int, current_edge: str | None,
+                    old_rest: list[str]) -> Plan:
+        """Let SUMO choose the route by per-vehicle efforts (rerouteEffort) and read it back
+        as a model path. Efforts are written only where they differ from what is set."""
+        s = self.sumo
+        g = self.grid
+        E = self._effort_array(C)
+        for x in excluded:
+            E[x] = BIG_EFFORT
+        if a.efforts is None:
+            a.efforts = self._baseline.copy()
+        diff = np.argwhere(E != a.efforts)
+        for c, i, j in diff:
+            ids = self._pair_ids[c][i][j]
+            if ids:
+                s.set_effort(a.id, ids[0], float(E[c, i, j]))
+        a.efforts = E
+        q, r = g.coord(a.cell)
+        hold_ids: list[str] = []
+        if first is not None:
+            for k in range(N_EDGES):
+                if k == held:
+                    continue
+                hid = hold_edge_id(q, r, held, k)
+                hold_ids.append(hid)
+                s.set_effort(a.id, hid, float(first[k]) if np.isfinite(first[k]) else BIG_EFFORT)
+            s.set_vclass(a.id, HOLD_VCLASS)
+        route = s.reroute_effort(a.id)
+        if first is not None:
+            for hid in hold_ids:
+                s.set_effort(a.id, hid, BIG_EFFORT)
+        plan = self._route_to_plan(a, route, current_edge, C, first, old_rest)
+        if plan is None:  # SUMO found nothing better than forbidden edges: keep the model's
+            raise RunError(f"{a.id}: SUMO route {route} does not follow the model's graph")
+        return plan
+
+    def _route_to_plan(self, a: Aircraft, route: tuple[str, ...], current_edge: str | None,
+                       C: np.ndarray, first: np.ndarray | None,
+                       old_rest: list[str]) -> Plan | None:
+        k = route.index(current_edge) + 1 if current_edge in route else 0
+        while k < len(route) and route[k] in old_rest:
+            k += 1
+        crossings: list[tuple[int, int, int]] = []
+        cost = 0.0
+        rest = route[k:]
+        pos = 0
+        if first is not None:
+            hid = rest[0]
+            if not hid.startswith("h"):
+                return None
+            kk = int(hid[-1])
+            crossings.append((a.cell, a.entry, kk))
+            cost += float(first[kk])
+            pos = 1
+        while pos < len(rest):
+            e = rest[pos]
+            if e.startswith("out"):
+                break
+            if e.startswith("in"):
+                pos += 1
+                continue
+            c, i, j = self._edge_pair[e]
+            crossings.append((c, i, j))
+            cost += float(C[c, i, j])
+            pos += len(self._pair_ids[c][i][j])
+        if not crossings or not math.isfinite(cost) or cost >= BIG_EFFORT:
+            return None
+        return Plan(exit_edge=crossings[0][2], cost=cost, crossings=tuple(crossings))
+
+    # -- events -------------------------------------------------------------------
+    def _schedule(self, a: Aircraft, k: int, rem_m: float) -> None:
+        """Next step at which ``a`` must be looked at: when its segment end is within a step."""
+        vdt = self.v * self.dt
+        n = max(0, math.ceil((rem_m - vdt) / vdt - 1e-9))
+        a.due_step = k + max(1, n) if n > 0 else k + 1
+
+    def _segment_remaining(self, a: Aircraft, road: str, pos: float) -> float:
+        try:
+            k = a.seg.index(road)
+        except ValueError:
+            raise RunError(
+                f"{a.id}: SUMO has it on {road!r}, the controller expected one of {a.seg}"
+            ) from None
+        rem = self.sumo.lane_length(road) - pos
+        for e in a.seg[k + 1:]:
+            rem += self.sumo.lane_length(e)
+        return rem
+
+    def _record_traversal(self, a: Aircraft, exit_edge: int, t: float) -> None:
+        q, r = self.grid.coord(a.cell)
+        self.pmap.record(a.cell, a.entry, exit_edge, t)
+        self.traversals.append({
+            "seq": len(self.traversals), "aircraft_id": a.id, "q": q, "r": r, "cell": a.cell,
+            "entry_edge": a.entry, "exit_edge": exit_edge, "enter_s": a.cell_enter_s,
+            "exit_s": t,
+        })
+
+    def _leave_cell(self, a: Aircraft, t: float, k: int) -> None:
+        self.occupant[a.cell] = -1
+        self.left_at[a.cell] = t
+        self.last_change_s = t
+        self.changed_step = k
+
+    def _start_segment(self, a: Aircraft, edges_after: list[str], n_seg: int) -> None:
+        a.seg = edges_after[:n_seg]
+        self.sumo.set_stop_at_end(a.id, a.seg[-1])
+
+    def _cross(self, a: Aircraft, t: float, k: int, road: str, stopped: bool) -> None:
+        """``a`` leaves its cell through ``a.exit`` at ``t`` into the neighbour."""
+        g = self.grid
+        j = a.exit
+        seg_end = a.seg[-1]
+        self._record_traversal(a, j, t)
+        nb = int(g.neighbours[a.cell, j])
+        self._leave_cell(a, t, k)
+        if self.check and self.occupant[nb] >= 0:
+            raise InvariantError(f"capacity: {a.id} enters cell {g.coord(nb)} at t={t:.2f} "
+                                 f"occupied by {self.aircraft[self.occupant[nb]].id}")
+        self.occupant[nb] = a.idx
+        a.cell, a.entry, a.cell_enter_s = nb, opposite(j), t
+        a.cells += 1
+        old_rest = a.seg[a.seg.index(road) + 1:]
+        res = self._decide(a, t, "enter", road, old_rest=old_rest)
+        if res is None:  # pragma: no cover - the graph is connected without exclusions
+            raise RunError(f"{a.id}: no route from cell {g.coord(nb)} to its destination")
+        plan, edges = res
+        a.exit = plan.exit_edge
+        a.phase = "fly"
+        s = self.sumo
+        if self.sc.routing.router == "hexbridge":
+            s.set_route(a.id, [road, *old_rest, *edges])
+        s.release_stop(a.id, seg_end, stopped)
+        c0, i0, j0 = plan.crossings[0]
+        self._start_segment(a, edges, len(self._pair_ids[c0][i0][j0]))
+        self._schedule(a, k, self._seg_length(a.seg) + (self.v * (t - k * self.dt)))
+
+    def _seg_length(self, seg: list[str]) -> float:
+        return sum(self.sumo.lane_length(e) for e in seg)
+
+    def _exit_airspace(self, a: Aircraft, t: float, k: int, stopped: bool) -> None:
+        self._record_traversal(a, a.exit, t)
+        self._leave_cell(a, t, k)
+        self.sumo.release_stop(a.id, a.seg[-1], stopped)
+        a.status, a.exit_s, a.phase = "arrived", t, ""
+        a.cells += 0
+        self.airborne.discard(a.idx)
+        self.holders.discard(a.idx)
+        self.n_arrived += 1
+        if self.sc.traffic.kind == "constant" and t < self.sc.traffic.duration_s:
+            rel = Release(t, *self.sampler.draw())
+            b = self._new_aircraft(rel)
+            b.status = "waiting"
+            self.waiting.append(b.idx)
+
+    def _reach_exit(self, a: Aircraft, t: float, k: int, road: str) -> None:
+        """``a`` reaches the midpoint of its exit edge at ``t`` (during step ``k``)."""
+        a.path_m += self._seg_length(a.seg)
+        if a.cell == a.dest_cell and a.exit == a.dest_edge:
+            self._exit_airspace(a, t, k, stopped=False)
+            return
+        nb = int(self.grid.neighbours[a.cell, a.exit])
+        if self.is_free(nb, t):
+            self._cross(a, t, k, road, stopped=False)
+            return
+        a.phase = "hold"
+        a.hold_start = t
+        a.held_edge = a.exit
+        a.holds += 1
+        self.holders.add(a.idx)
+        a.wake_step = math.ceil((t + self.sc.holding.t_hold_s) / self.dt - 1e-9)
+
+    def _try_release(self, a: Aircraft, k: int, road: str, stopped: bool) -> None:
+        T = k * self.dt
+        if T < a.hold_start - EPS_T:
+            return
+        g = self.grid
+        nb = int(g.neighbours[a.cell, a.exit])
+        if self.is_free(nb, T):
+            self._end_hold(a, T)
+            self._cross(a, T, k, road, stopped)
+            return
+        if T + EPS_T < a.hold_start + self.sc.holding.t_hold_s:
+            return
+        # hold timeout: replan from the same state with exclusions (SPEC section 5)
+        if self.sc.holding.policy == "exclude-occupied":
+            # "currently occupied" at T: a neighbour vacated later in this step counts
+            excluded = tuple(int(n) for n in g.neighbours[a.cell]
+                             if n >= 0 and not self.is_free(int(n), T))
+            free_nb = len(excluded) < int((g.neighbours[a.cell] >= 0).sum())
+            if not free_nb and a.cell != a.dest_cell:
+                a.wake_step = 2**62  # keep holding; look again when occupancy changes
+                return
+        else:
+            excluded = (nb,)
+        held = a.exit
+        res = self._decide(a, T, "hold_timeout", road, excluded=excluded, held=held)
+        if res is None:
+            a.wake_step = 2**62  # look again when occupancy changes
+            return
+        plan, edges = res
+        self._end_hold(a, T)
+        s = self.sumo
+        if self.sc.routing.router == "hexbridge":
+            s.set_vclass(a.id, HOLD_VCLASS)
+            s.set_route(a.id, [road, *edges])
+        s.release_stop(a.id, a.seg[-1], stopped)
+        a.exit = plan.exit_edge
+        a.phase = "holdmove"
+        self._start_segment(a, edges, 1)
+        self._schedule(a, k, self._seg_length(a.seg))
+
+    def _end_hold(self, a: Aircraft, T: float) -> None:
+        a.hold_s += T - a.hold_start
+        q, r = self.grid.coord(a.cell)
+        self.hold_rows.append({"aircraft_id": a.id, "q": q, "r": r, "cell": a.cell,
+                               "held_edge": a.held_edge, "start_s": a.hold_start, "end_s": T,
+                               "edge_id": a.seg[-1]})
+        self.holders.discard(a.idx)
+        a.hold_start = math.nan
+
+    # -- entries ------------------------------------------------------------------
+    def _entry_blocked_cells(self) -> set[int]:
+        """Cells that an airborne aircraft is holding to enter (they go first)."""
+        g = self.grid
+        return {int(g.neighbours[self.aircraft[h].cell, self.aircraft[h].exit])
+                for h in self.holders}
+
+    def _admit(self, k: int, positions: dict[int, np.ndarray]) -> None:
+        T = k * self.dt
+        while self.pending_pos < len(self.pending):
+            a = self.aircraft[self.pending[self.pending_pos]]
+            if a.release_s > T + EPS_T:
+                break
+            a.status = "waiting"
+            self.waiting.append(a.idx)
+            self.pending_pos += 1
+        if not self.waiting:
+            return
+        self.waiting.sort(key=lambda x: (self.aircraft[x].release_s, x))
+        blocked = self._entry_blocked_cells()
+        limit = self.sc.holding.max_in_airspace
+        t_enter = T + self.dt
+        kept: list[int] = []
+        for idx in self.waiting:
+            a = self.aircraft[idx]
+            c = a.origin_cell
+            if (c in blocked or not self.is_free(c, t_enter)
+                    or (limit and len(self.airborne) >= limit)):
+                kept.append(idx)
+                continue
+            self._enter(a, k, t_enter, positions)
+        self.waiting = kept
+
+    def _enter(self, a: Aircraft, k: int, t_enter: float,
+               positions: dict[int, np.ndarray]) -> None:
+        g = self.grid
+        self.occupant[a.origin_cell] = a.idx
+        a.status = "airborne"
+        a.entry_s = t_enter
+        a.cell, a.entry, a.cell_enter_s = a.origin_cell, a.origin_edge, t_enter
+        a.cells = 1
+        self.airborne.add(a.idx)
+        self.last_change_s = t_enter
+        self.changed_step = k
+        mid = g.midpoints[a.origin_cell, a.origin_edge]
+        positions[a.idx] = mid
+        self._update_kt([a], positions, t_enter)
+        a.next_kt_s = t_enter + self.sc.kt.update_s
+        q, r = g.coord(a.origin_cell)
+        stub = entry_stub_id(q, r, a.origin_edge)
+        if self.sc.routing.router == "sumo":
+            # SUMO routes from the vehicle's first edge: insert on a placeholder, reroute
+            plan0 = self.router.plan(self.cost_array(t_enter, a.kt), a.cell, a.entry, a.dest)
+            self.sumo.add_vehicle(a.id, [stub, *self._plan_edges(plan0)], STUB_M)
+        res = self._decide(a, t_enter, "enter", stub)
+        if res is None:
+            raise RunError(f"{a.id}: no route from its origin {g.coord(a.origin_cell)} edge "
+                           f"{a.origin_edge} to its destination")
+        plan, edges = res
+        if self.sc.routing.router == "hexbridge":
+            self.sumo.add_vehicle(a.id, [stub, *edges], STUB_M)
+        a.exit = plan.exit_edge
+        a.phase = "fly"
+        c0, i0, j0 = plan.crossings[0]
+        self._start_segment(a, edges, len(self._pair_ids[c0][i0][j0]))
+        # at k+1 it stands at the origin midpoint
+        self._schedule(a, k + 1, self._seg_length(a.seg))
+
+    # -- k_t ----------------------------------------------------------------------
+    def _update_kt(self, due: list[Aircraft], positions: dict[int, np.ndarray], t: float) -> None:
+        kt = self.sc.kt
+        if kt.mode == "fixed":
+            for a in due:
+                a.kt = kt.value
+                self.kt_rows.append({"aircraft_id": a.id, "t_s": t, "k_t": a.kt,
+                                     "rho": math.nan})
+            return
+        ids = sorted(positions)
+        P = np.array([positions[i] for i in ids])
+        rho_all = densities_in_range(self.grid, P, kt.range_miles)
+        where = {i: n for n, i in enumerate(ids)}
+        for a in due:
+            rho = float(rho_all[where[a.idx]])
+            a.kt = float(self.curve(rho))
+            self.kt_rows.append({"aircraft_id": a.id, "t_s": t, "k_t": a.kt, "rho": rho})
+
+    # -- sampling -----------------------------------------------------------------
+    def _sample(self, T: float) -> None:
+        cum = self.pmap.cumulative()
+        win = self.pmap.windowed(T, self.sc.routing.window_s)
+        kts = [self.aircraft[i].kt for i in self.airborne]
+        self.timeseries.append({
+            "t_s": T, "in_airspace": len(self.airborne), "waiting": len(self.waiting),
+            "holding": len(self.holders), "arrived": self.n_arrived,
+            "mean_kt": float(np.mean(kts)) if kts else math.nan,
+            "entropy": entropy_mod.airspace_entropy(cum),
+            "entropy_weighted": entropy_mod.weighted_entropy(cum),
+            "entropy_windowed": entropy_mod.airspace_entropy(win),
+        })
+
+    # -- main loop ----------------------------------------------------------------
+    def run(self) -> RunResult:
+        wall0 = _time.perf_counter()
+        sc = self.sc
+        s = self.sumo
+        dt = self.dt
+        k = 0
+        sample_every = max(1, round(sc.output.sample_s / dt))
+        max_step = math.floor(sc.end.max_time_s / dt + 1e-9)
+        status = "complete"
+        message = ""
+        try:
+            while True:
+                t0 = _time.perf_counter()
+                T = k * dt
+                state = s.state() if self.airborne else {}
+                positions = {}
+                if self.airborne and (sc.kt.mode == "adaptive"):
+                    tc = s.api.constants
+                    for idx in self.airborne:
+                        x, y = state[self.aircraft[idx].id][tc.VAR_POSITION]
+                        positions[idx] = np.array([x / MILE_M, y / MILE_M])
+                self._step(k, state, positions)
+                if k % sample_every == 0:
+                    self._sample(T)
+                if self.progress is not None:
+                    self.progress(T, self.n_arrived, len(self.aircraft))
+                self.timings["controller_s"] += _time.perf_counter() - t0
+                if self._all_done():
+                    if k % sample_every:
+                        self._sample(T)
+                    break
+                if self.airborne and T - self.last_change_s >= sc.end.gridlock_s - EPS_T:
+                    status = "gridlock"
+                    message = (f"no aircraft changed cell for {sc.end.gridlock_s:g} s "
+                               f"(since t={self.last_change_s:.1f} s) with "
+                               f"{len(self.airborne)} in the airspace")
+                    if k % sample_every:
+                        self._sample(T)
+                    break
+                if k >= max_step:
+                    status = "max_time"
+                    message = f"reached end.max_time_s = {sc.end.max_time_s:g}"
+                    if k % sample_every:
+                        self._sample(T)
+                    break
+                k_next = self._next_step(k, sample_every, max_step)
+                t1 = _time.perf_counter()
+                s.step_to(k_next * dt)
+                self.timings["sumo_s"] += _time.perf_counter() - t1
+                k = k_next
+        except KeyboardInterrupt:
+            status = "interrupted"
+            message = "interrupted by the user (SIGINT)"
+        return self._result(status, k * dt, _time.perf_counter() - wall0, message)
+
+    def _all_done(self) -> bool:
+        return (not self.airborne and not self.waiting
+                and self.pending_pos >= len(self.pending))
+
+    def _next_step(self, k: int, sample_every: int, max_step: int) -> int:
+        if self.stepping == "every":
+            return k + 1
+        cand = [k + sample_every - (k % sample_every), max_step]
+        if self.changed_step == k and (self.holders or self.waiting):
+            cand.append(k + 1)  # occupancy changed: holders and entrants look again
+        for idx in self.airborne:
+            a = self.aircraft[idx]
+            if a.phase == "hold":
+                cand.append(max(k + 1, a.wake_step))
+            else:
+                cand.append(a.due_step)
+            cand.append(max(k + 1, math.ceil(a.next_kt_s / self.dt - 1e-9)))
+        if self.pending_pos < len(self.pending):
+            rel = self.aircraft[self.pending[self.pending_pos]].release_s
+            cand.append(max(k + 1, math.ceil(rel / self.dt - 1e-9)))
+        if self.airborne:
+            cand.append(max(k + 1, math.ceil((self.last_change_s + self.sc.end.gridlock_s)
+                                             / self.dt - 1e-9)))
+        return max(k + 1, min(cand))
+
+    def _step(self, k: int, state: dict[str, dict[int, Any]],
+              positions: dict[int, np.ndarray]) -> None:
+        T = k * self.dt
+        tc = self.sumo.api.constants
+        # k_t updates first: every aircraft sees the same positions at T
+        due_kt = [self.aircraft[i] for i in sorted(self.airborne)
+                  if self.aircraft[i].next_kt_s <= T + EPS_T]
+        if due_kt:
+            self._update_kt(due_kt, positions, T)
+            for a in due_kt:
+                while a.next_kt_s <= T + EPS_T:
+                    a.next_kt_s += self.sc.kt.update_s
+        woken = self.changed_step == k - 1 or self.stepping == "every"
+        for idx in sorted(self.airborne):
+            a = self.aircraft[idx]
+            st = state.get(a.id)
+            if st is None:
+                raise RunError(f"{a.id}: in the airspace for the controller but not in SUMO "
+                               f"at t={T:g}")
+            road = st[tc.VAR_ROAD_ID]
+            if a.phase == "hold":
+                if woken or k >= a.wake_step or self.changed_step == k:
+                    stopped = bool(st[tc.VAR_STOPSTATE] & 1)
+                    self._try_release(a, k, road, stopped)
+                continue
+            if a.due_step > k:
+                continue
+            rem = self._segment_remaining(a, road, st[tc.VAR_LANEPOSITION])
+            if rem > self.v * self.dt + 1e-6:
+                self._schedule(a, k, rem)
+                continue
+            self._reach_exit(a, T + rem / self.v, k, road)
+        self._admit(k, positions)
+
+    def _result(self, status: str, end_s: float, wall_s: float, message: str) -> RunResult:
+        g = self.grid
+        rows = []
+        for a in self.aircraft:
+            oq, or_ = g.coord(a.origin_cell)
+            dq, dr = g.coord(a.dest_cell)
+            if a.status == "arrived":
+                st = "arrived"
+            elif a.status == "airborne":
+                st = "gridlock" if status == "gridlock" else "in_airspace"
+            else:
+                st = "waiting"
+            hold_s = a.hold_s + ((end_s - a.hold_start) if a.idx in self.holders else 0.0)
+            rows.append({
+                "aircraft_id": a.id, "origin_q": oq, "origin_r": or_, "origin_edge": a.origin_edge,
+                "dest_q": dq, "dest_r": dr, "dest_edge": a.dest_edge, "release_s": a.release_s,
+                "entry_s": a.entry_s, "exit_s": a.exit_s,
+                "travel_s": a.exit_s - a.entry_s if a.status == "arrived" else math.nan,
+                "entry_delay_s": (a.entry_s - a.release_s) if not math.isnan(a.entry_s)
+                else (max(0.0, end_s - a.release_s) if a.release_s <= end_s else math.nan),
+                "path_miles": a.path_m / MILE_M, "cells": a.cells, "holds": a.holds,
+                "hold_s": hold_s, "status": st,
+                "time_in_airspace_s": ((a.exit_s if a.status == "arrived" else end_s) - a.entry_s)
+                if not math.isnan(a.entry_s) else 0.0,
+                "origin_boundary": a.origin, "dest_boundary": a.dest,
+                "final_kt": a.kt,
+            })
+        return RunResult(status, end_s, rows, self.traversals, self.decisions, self.timeseries,
+                         self.kt_rows, wall_s, dict(self.timings), self.hold_rows, message)

@@ -1,0 +1,224 @@
+"""One scenario run end to end: network, SUMO, controller, run folder.
+
+``run_scenario`` is what the CLI, the studies and the tests call. The run
+folder holds ``config.resolved.toml``, SUMO's own outputs (tripinfo, summary,
+vehroute), ``run.sumocfg`` + ``routes.rou.xml`` that open the run in sumo-gui,
+the Parquet tables, and ``run.json`` written last (its ``complete`` flag says
+the folder is whole).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import time as _time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+from xml.sax.saxutils import quoteattr
+
+import pandas as pd
+
+from . import __version__
+from .config import Scenario, dump_toml
+from .netgen import NET_FILE, generate_network, network_matches
+from .outputs import atomic_write_parquet, atomic_write_text, write_marker
+from .runner import Controller, RunError, RunResult
+from .sumo_adapter import VTYPE, SumoAdapter, SumoError, sumo_options, sumo_version
+
+AIRCRAFT_COLUMNS = ["aircraft_id", "origin_q", "origin_r", "origin_edge", "dest_q", "dest_r",
+                    "dest_edge", "release_s", "entry_s", "exit_s", "travel_s", "entry_delay_s",
+                    "path_miles", "cells", "holds", "hold_s", "status"]
+TRAVERSAL_COLUMNS = ["aircraft_id", "q", "r", "entry_edge", "exit_edge", "enter_s", "exit_s"]
+DECISION_COLUMNS = ["aircraft_id", "t_s", "q", "r", "entry_edge", "exit_edge", "k_t",
+                    "path_cost", "reason", "held_edge"]
+TIMESERIES_COLUMNS = ["t_s", "in_airspace", "waiting", "mean_kt", "entropy", "entropy_weighted",
+                      "entropy_windowed"]
+
+
+def cache_root() -> Path:
+    """Where generated networks are cached (HEXBRIDGE_CACHE, else ~/.cache/hexbridge)."""
+    env = os.environ.get("HEXBRIDGE_CACHE")
+    if env:
+        return Path(env)
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "hexbridge"
+
+
+def network_for(sc: Scenario) -> Path:
+    """The cached network folder for the scenario's grid, generated on first use."""
+    d = cache_root() / "nets" / f"r{sc.grid.rings}_s{sc.grid.edge_miles:g}"
+    if not network_matches(d, sc.grid.rings, sc.grid.edge_miles):
+        generate_network(sc.grid.rings, sc.grid.edge_miles, d)
+    return d
+
+
+def default_run_dir(sc: Scenario) -> Path:
+    return Path("runs") / f"{sc.name}-s{sc.seed}"
+
+
+def _frame(rows: list[dict[str, Any]], columns: list[str]) -> pd.DataFrame:
+    if not rows:
+        return pd.DataFrame({c: pd.Series(dtype="float64") for c in columns})
+    df = pd.DataFrame(rows)
+    rest = [c for c in df.columns if c not in columns]
+    return df[[*columns, *rest]]
+
+
+def write_tables(res: RunResult, out: Path) -> dict[str, pd.DataFrame]:
+    tables = {
+        "aircraft": _frame(res.aircraft, AIRCRAFT_COLUMNS),
+        "traversals": _frame(res.traversals, TRAVERSAL_COLUMNS),
+        "decisions": _frame(res.decisions, DECISION_COLUMNS),
+        "timeseries": _frame(res.timeseries, TIMESERIES_COLUMNS),
+        "kt": _frame(res.kt_history, ["aircraft_id", "t_s", "k_t", "rho"]),
+        "holds": _frame(res.holds, ["aircraft_id", "q", "r", "held_edge", "start_s", "end_s"]),
+    }
+    if "held_edge" in tables["decisions"]:
+        tables["decisions"]["held_edge"] = tables["decisions"]["held_edge"].astype("Int64")
+    for name, df in tables.items():
+        atomic_write_parquet(out / f"{name}.parquet", df)
+    return tables
+
+
+def write_routes(res: RunResult, tables: dict[str, pd.DataFrame], vehroute: Path,
+                 out: Path, speed_ms: float) -> None:
+    """``routes.rou.xml``: the realised routes with holds as stops (from SUMO's vehroute
+    output), loadable in sumo-gui and replayable by SUMO alone."""
+    import sumolib
+
+    holds = tables["holds"]
+    by_veh: dict[str, list[tuple[str, float, float]]] = {}
+    for row in holds.itertuples(index=False):
+        by_veh.setdefault(row.aircraft_id, []).append((row.edge_id, row.start_s, row.end_s))
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<routes>",
+             f'    <vType id="{VTYPE}" vClass="aircraft" length="1" minGap="0" accel="1000" '
+             f'decel="1000" emergencyDecel="1000" apparentDecel="1000" sigma="0" tau="0.1" '
+             f'maxSpeed="{speed_ms:.4f}" speedFactor="1" speedDev="0"/>',
+             f'    <vType id="{VTYPE}_hold" vClass="custom1" length="1" minGap="0" accel="1000" '
+             f'decel="1000" emergencyDecel="1000" apparentDecel="1000" sigma="0" tau="0.1" '
+             f'maxSpeed="{speed_ms:.4f}" speedFactor="1" speedDev="0"/>']
+    if vehroute.is_file():
+        vehicles = []
+        for v in sumolib.xml.parse(str(vehroute), "vehicle"):
+            routes = v.getChild("route") if v.hasChild("route") else []
+            if not routes:
+                continue
+            edges = routes[-1].edges  # the realised route is the last one written
+            vehicles.append((float(v.depart), v.id, edges))
+        vehicles.sort()
+        for depart, vid, edges in vehicles:
+            vtype = VTYPE + ("_hold" if any(e.startswith("h") for e in edges.split()) else "")
+            lines.append(f'    <vehicle id={quoteattr(vid)} type="{vtype}" depart="{depart:.2f}" '
+                         f'departPos="last" departSpeed="max" arrivalPos="0">')
+            lines.append(f"        <route edges={quoteattr(edges)}/>")
+            for edge, _start, end in sorted(by_veh.get(vid, []), key=lambda x: x[1]):
+                until = math.ceil(end)
+                lines.append(f'        <stop lane="{edge}_0" endPos="-0.01" until="{until}"/>')
+            lines.append("    </vehicle>")
+    lines.append("</routes>")
+    atomic_write_text(out / "routes.rou.xml", "\n".join(lines) + "\n")
+
+
+def write_sumocfg(out: Path, net_rel: str, step_s: float) -> None:
+    text = f"""<?xml version="1.0" encoding="UTF-8"?>
+<!-- Opens this hexbridge run in sumo-gui: sumo-gui -c run.sumocfg -->
+<configuration>
+    <input>
+        <net-file value="{net_rel}"/>
+        <route-files value="routes.rou.xml"/>
+    </input>
+    <time>
+        <step-length value="{step_s:g}"/>
+    </time>
+    <processing>
+        <time-to-teleport value="-1"/>
+        <collision.action value="none"/>
+    </processing>
+</configuration>
+"""
+    atomic_write_text(out / "run.sumocfg", text)
+
+
+def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
+                 gui: bool = False, check_invariants: bool = False, stepping: str = "event",
+                 progress: Callable[[float, int, int], None] | None = None,
+                 net_dir: str | os.PathLike[str] | None = None,
+                 copy_net: bool = True) -> tuple[RunResult, Path]:
+    """Run one scenario in SUMO and write its run folder. Returns the result and folder.
+
+    Raises :class:`SumoError` if SUMO fails, :class:`RunError` if the controller cannot
+    go on; in both cases the folder is marked incomplete. A KeyboardInterrupt ends the
+    run with status ``interrupted`` and everything recorded is written.
+    """
+    out = Path(out_dir) if out_dir is not None else default_run_dir(sc)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RunError(f"--out {out}: cannot create the run folder ({exc.strerror})") from None
+    marker = out / "run.json"
+    if marker.exists():
+        marker.unlink()
+    netd = Path(net_dir) if net_dir is not None else network_for(sc)
+    net = netd / NET_FILE
+    if not net.is_file():
+        raise RunError(f"network file {net} is missing: run hexbridge netgen")
+    if copy_net:
+        shutil.copyfile(net, out / NET_FILE)
+        net_rel = NET_FILE
+    else:
+        net_rel = os.path.relpath(net, out)
+    resolved = sc.to_dict()
+    resolved["versions"] = {"hexbridge": __version__, "sumo": sumo_version()}
+    resolved["network"] = {"path": str(net.resolve())}
+    atomic_write_text(out / "config.resolved.toml", dump_toml(resolved))
+    outputs = {
+        "tripinfo-output": str(out / "tripinfo.xml"),
+        "summary-output": str(out / "summary.xml"),
+        "vehroute-output": str(out / "vehroutes.xml"),
+    }
+    if sc.output.fcd:
+        outputs["fcd-output"] = str(out / "fcd.xml")
+    adapter = SumoAdapter(gui=gui)
+    started = _time.time()
+    info: dict[str, Any] = {"complete": False, "scenario": sc.name, "seed": sc.seed,
+                            "started": started}
+    write_marker(out, info)
+    try:
+        adapter.start(sumo_options(str(net), sc.flight.step_s, outputs, sc.seed))
+        ctl = Controller(sc, adapter, check_invariants=check_invariants, stepping=stepping,
+                         progress=progress)
+        ctl.setup_sumo()
+        res = ctl.run()
+        if res.status == "complete":
+            _drain(adapter, sc.flight.step_s)
+    except (SumoError, RunError) as exc:
+        adapter.close()
+        info.update({"status": "error", "error": str(exc)})
+        write_marker(out, info)
+        raise
+    except Exception as exc:
+        adapter.close()
+        info.update({"status": "error", "error": f"{type(exc).__name__}: {exc}"})
+        write_marker(out, info)
+        raise
+    adapter.close()
+    tables = write_tables(res, out)
+    write_routes(res, tables, out / "vehroutes.xml", out, sc.speed_ms)
+    write_sumocfg(out, net_rel, sc.flight.step_s)
+    ac = tables["aircraft"]
+    info.update({
+        "complete": True, "status": res.status, "message": res.message, "end_s": res.end_s,
+        "wall_s": res.wall_s, "timings": res.timings, "aircraft": int(len(ac)),
+        "arrived": int((ac["status"] == "arrived").sum()) if len(ac) else 0,
+    })
+    write_marker(out, info)
+    return res, out
+
+
+def _drain(adapter: SumoAdapter, step_s: float) -> None:
+    """Let the last aircraft finish their exit stubs so SUMO records their arrival."""
+    for _ in range(100):
+        if adapter.simulation.getMinExpectedNumber() == 0:
+            return
+        adapter.step_to(adapter.time() + step_s)

@@ -1,0 +1,225 @@
+"""The one module that talks to SUMO (libsumo for batch runs, traci for sumo-gui).
+
+Everything else in hexbridge is engine-free. libsumo is imported lazily, so
+``import hexbridge`` works without SUMO, and a missing SUMO gives one clear
+sentence. libsumo allows one simulation per process; this adapter is used for
+one run at a time and closes it on exit.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from typing import Any
+
+from .netgen import AIRCRAFT_VCLASS
+
+VTYPE = "hexbridge_aircraft"
+STOP_FOREVER_S = 1.0e7  # a pre-emptive stop lasts until the controller releases it
+
+
+class SumoError(RuntimeError):
+    """SUMO could not start or failed while running; the message carries SUMO's own words."""
+
+
+def _ensure_sumo_home() -> None:
+    # The eclipse-sumo wheel knows its data folder; setting SUMO_HOME from it keeps
+    # SUMO's XML validation on and silences the "SUMO_HOME is not set" warning.
+    if not os.environ.get("SUMO_HOME"):
+        try:
+            import sumo  # the eclipse-sumo wheel
+
+            os.environ["SUMO_HOME"] = sumo.SUMO_HOME
+        except (ImportError, AttributeError):  # pragma: no cover - wheel missing
+            pass
+
+
+def sumo_version() -> str:
+    """Version string of the installed SUMO (from the libsumo package metadata)."""
+    try:
+        from importlib.metadata import version
+
+        return version("libsumo")
+    except Exception:  # pragma: no cover - metadata missing
+        return "unknown"
+
+
+def sumo_binary(name: str) -> str:
+    _ensure_sumo_home()
+    import sumolib
+
+    return sumolib.checkBinary(name)
+
+
+class SumoAdapter:
+    """A narrow facade over libsumo/traci for the hexbridge controller.
+
+    Lengths in metres, times in seconds, speeds in m/s.
+    """
+
+    def __init__(self, gui: bool = False):
+        _ensure_sumo_home()
+        self.gui = gui
+        try:
+            if gui:
+                import traci as api
+            else:
+                import libsumo as api
+        except ImportError as exc:
+            which = "traci" if gui else "libsumo"
+            raise SumoError(f"{which} is not installed ({exc}); pip install hexbridge "
+                            f"installs it") from None
+        self.api: Any = api
+        self.exc = api.TraCIException
+        self.started = False
+        self._sub_vars: tuple[int, ...] = ()
+        self._lane_len: dict[str, float] = {}
+
+    # -- lifecycle --------------------------------------------------------------
+    def start(self, args: Sequence[str]) -> None:
+        """Start SUMO with command line ``args`` (without the binary)."""
+        binary = sumo_binary("sumo-gui" if self.gui else "sumo")
+        try:
+            self.api.start([binary, *args])
+        except Exception as exc:  # libsumo raises TraCIException or FatalTraCIError
+            raise SumoError(f"SUMO failed to start: {_one_line(exc)}") from None
+        self.started = True
+        tc = self.api.constants
+        self._sub_vars = (tc.VAR_ROAD_ID, tc.VAR_LANEPOSITION, tc.VAR_POSITION, tc.VAR_SPEED,
+                          tc.VAR_STOPSTATE)
+        self.simulation = self.api.simulation
+        self.vehicle = self.api.vehicle
+
+    def close(self) -> None:
+        if self.started:
+            try:
+                self.api.close()
+            except Exception:  # noqa: BLE001 - closing a dead connection
+                pass
+            self.started = False
+
+    # -- network and types --------------------------------------------------------
+    def define_vehicle_type(self, speed_ms: float) -> None:
+        """The kinematic aircraft type of SUMO_NOTES.md (constant speed, instant accel)."""
+        vt = self.api.vehicletype
+        vt.copy("DEFAULT_VEHTYPE", VTYPE)
+        vt.setVehicleClass(VTYPE, AIRCRAFT_VCLASS)
+        vt.setLength(VTYPE, 1.0)
+        vt.setMinGap(VTYPE, 0.0)
+        vt.setAccel(VTYPE, 1000.0)
+        vt.setDecel(VTYPE, 1000.0)
+        vt.setEmergencyDecel(VTYPE, 1000.0)
+        vt.setApparentDecel(VTYPE, 1000.0)
+        vt.setImperfection(VTYPE, 0.0)
+        vt.setTau(VTYPE, 0.1)
+        vt.setMaxSpeed(VTYPE, speed_ms)
+        vt.setSpeedFactor(VTYPE, 1.0)
+        vt.setSpeedDeviation(VTYPE, 0.0)
+
+    def lane_length(self, edge: str) -> float:
+        n = self._lane_len.get(edge)
+        if n is None:
+            n = self._lane_len[edge] = float(self.api.lane.getLength(edge + "_0"))
+        return n
+
+    def set_global_effort(self, edge: str, effort: float) -> None:
+        self.api.edge.setEffort(edge, effort)
+
+    def disallow(self, edge: str, classes: Sequence[str]) -> None:
+        self.api.lane.setDisallowed(edge + "_0", list(classes))
+
+    # -- time -------------------------------------------------------------------
+    def time(self) -> float:
+        return float(self.simulation.getTime())
+
+    def step_to(self, t: float) -> None:
+        """Advance to time ``t`` (one or several steps in one call)."""
+        try:
+            self.simulation.step(t)
+        except self.exc as exc:
+            raise SumoError(f"SUMO failed at t={self.time():g}: {_one_line(exc)}") from None
+
+    # -- vehicles -----------------------------------------------------------------
+    def add_vehicle(self, veh: str, edges: Sequence[str], depart_pos: float) -> None:
+        """Insert ``veh`` now on ``edges[0]`` at ``depart_pos``, full speed, arriving at
+        the start of the last edge (the exit stub)."""
+        rid = "r_" + veh
+        self.api.route.add(rid, list(edges))
+        self.vehicle.add(veh, rid, typeID=VTYPE, depart="now", departPos=f"{depart_pos:.4f}",
+                         departSpeed="max", arrivalPos="0")
+        self.vehicle.subscribe(veh, self._sub_vars)
+
+    def state(self) -> dict[str, dict[int, Any]]:
+        """Subscription results of every vehicle: road id, lane position, (x, y), speed."""
+        return self.vehicle.getAllSubscriptionResults()
+
+    def set_route(self, veh: str, edges: Sequence[str]) -> None:
+        self.vehicle.setRoute(veh, list(edges))
+
+    def route(self, veh: str) -> tuple[str, ...]:
+        return tuple(self.vehicle.getRoute(veh))
+
+    def route_index(self, veh: str) -> int:
+        return int(self.vehicle.getRouteIndex(veh))
+
+    def set_effort(self, veh: str, edge: str, effort: float) -> None:
+        self.vehicle.setEffort(veh, edge, effort)
+
+    def reroute_effort(self, veh: str) -> tuple[str, ...]:
+        self.vehicle.rerouteEffort(veh)
+        return tuple(self.vehicle.getRoute(veh))
+
+    def set_vclass(self, veh: str, vclass: str) -> None:
+        self.vehicle.setVehicleClass(veh, vclass)
+
+    def set_stop_at_end(self, veh: str, edge: str) -> None:
+        """A stop at the end of ``edge`` (on the vehicle's route) lasting until released."""
+        self.vehicle.setStop(veh, edge, pos=self.lane_length(edge), laneIndex=0,
+                             duration=STOP_FOREVER_S)
+
+    def release_stop(self, veh: str, edge: str, stopped: bool) -> None:
+        """Let ``veh`` go on past the end of ``edge``: resume if it is stopped there,
+        else cancel the pending stop (SUMO: duration 0 cancels a stop)."""
+        if stopped:
+            self.vehicle.resume(veh)
+        else:
+            self.vehicle.setStop(veh, edge, pos=self.lane_length(edge), laneIndex=0,
+                                 duration=0)
+
+    def arrived_ids(self) -> tuple[str, ...]:
+        return tuple(self.simulation.getArrivedIDList())
+
+    def teleported_ids(self) -> tuple[str, ...]:
+        return tuple(self.simulation.getStartingTeleportIDList())
+
+    @property
+    def vars(self) -> tuple[int, ...]:
+        return self._sub_vars
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text if text else type(exc).__name__
+
+
+def sumo_options(net: str, step_s: float, outputs: dict[str, str], seed: int,
+                 end_s: float | None = None) -> list[str]:
+    """SUMO command line options of a hexbridge run (SUMO_NOTES.md 'Vehicles')."""
+    args = [
+        "-n", net,
+        "--step-length", f"{step_s:g}",
+        "--time-to-teleport", "-1",
+        "--collision.action", "none",
+        "--no-step-log", "true",
+        "--seed", str(int(seed)),
+        "--duration-log.disable", "true",
+        "--tripinfo-output.write-unfinished", "true",
+        "--vehroute-output.exit-times", "true",
+        "--vehroute-output.write-unfinished", "true",
+    ]
+    for opt, path in outputs.items():
+        args += [f"--{opt}", path]
+    if end_s is not None and math.isfinite(end_s):
+        args += ["--end", f"{end_s:g}"]
+    return args

@@ -1,0 +1,70 @@
+"""Traffic: release schedules and origin/destination draws (SPEC section 9).
+
+A seed fixes every draw. Origins and destinations are drawn uniformly from the
+boundary edges; they differ and do not share a vertex. The draws use their own
+random stream, so configurations compared under one seed see identical
+origin/destination sets whatever else they change.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import ConfigError, Scenario
+from .geometry import HexGrid
+
+
+@dataclass(frozen=True)
+class Release:
+    """One aircraft to release: time (s) and boundary indices (rows of grid.boundary)."""
+
+    release_s: float
+    origin: int
+    dest: int
+
+
+class OdSampler:
+    """Draws (origin, destination) boundary indices: uniform, distinct, no shared vertex."""
+
+    def __init__(self, grid: HexGrid, seed: int):
+        self.grid = grid
+        self.rng = np.random.default_rng([int(seed), 0x0D])
+        self.allowed = ~grid.boundary_adjacency  # excludes equal and vertex-sharing edges
+
+    def draw(self) -> tuple[int, int]:
+        nb = self.grid.n_boundary
+        o = int(self.rng.integers(nb))
+        choices = np.flatnonzero(self.allowed[o])
+        d = int(choices[self.rng.integers(len(choices))])
+        return o, d
+
+
+def boundary_of(grid: HexGrid, triplet: tuple[int, int, int]) -> int:
+    q, r, e = triplet
+    return grid.boundary_index(grid.cell_index(q, r), e)
+
+
+def initial_releases(sc: Scenario, grid: HexGrid, sampler: OdSampler) -> list[Release]:
+    """The releases known at the start, in creation order (release time, then listing order).
+
+    For ``constant`` traffic these are the first ``volume`` aircraft at t = 0; the
+    runner draws the followers from the same sampler as aircraft leave.
+    """
+    tr = sc.traffic
+    if tr.kind == "pairs":
+        out = [Release(p.release_s, boundary_of(grid, p.origin), boundary_of(grid, p.dest))
+               for p in tr.pairs]
+    elif tr.kind == "batches":
+        times = [t for t, n in zip(tr.batch_times_s, tr.batch_sizes, strict=True)
+                 for _ in range(n)]
+        out = [Release(t, *sampler.draw()) for t in times]
+    elif tr.kind == "releases":
+        out = [Release(t, *sampler.draw()) for t in tr.releases_s]
+    elif tr.kind == "constant":
+        out = [Release(0.0, *sampler.draw()) for _ in range(tr.volume)]
+    else:  # pragma: no cover - validated
+        raise ConfigError(f"traffic.kind: unknown {tr.kind!r}")
+    order = sorted(range(len(out)), key=lambda k: (out[k].release_s, k))
+    return [out[k] for k in order]

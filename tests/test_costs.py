@@ -1,0 +1,133 @@
+"""Cell crossing costs (SPEC section 3) and the hold-timeout first arc (section 5)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hexbridge.costs import cell_costs, hold_first_arc_costs, scaled_u, traffic_term
+from hexbridge.geometry import HexGrid
+
+S = 2.5
+SQ3 = math.sqrt(3.0)
+
+
+@pytest.fixture(scope="module")
+def grid7():
+    return HexGrid(rings=1, edge_miles=S)
+
+
+def test_traffic_term_by_hand():
+    T = np.zeros((6, 6))
+    T[1, 4] = 3
+    T[3, 0] = 1
+    tt = traffic_term(T, 2.0)
+    assert tt.shape == (6, 6)
+    assert tt[1, 4] == pytest.approx(1 - 2 * 3 / 4)  # -0.5
+    assert tt[3, 0] == pytest.approx(1 - 2 * 1 / 4)
+    mask = np.ones((6, 6), bool)
+    mask[1, 4] = mask[3, 0] = False
+    assert np.all(tt[mask] == 1.0)
+
+
+def test_traffic_term_empty_cell_is_one():
+    T = np.zeros((3, 6, 6))
+    T[1, 2, 2] = 5  # only cell 1 carries traffic
+    tt = traffic_term(T, 6.0)
+    assert np.all(tt[0] == 1.0) and np.all(tt[2] == 1.0)
+    assert tt[1, 2, 2] == pytest.approx(1 - 6.0)
+    assert traffic_term(T, 0.0).tolist() == np.ones((3, 6, 6)).tolist()
+
+
+def test_scaled_u(grid7):
+    U = scaled_u(grid7)
+    assert U.shape == (7, 6, 6)
+    assert np.allclose(U, grid7.U[None])
+    assert U[0, 0, 1] == pytest.approx(SQ3 / 2 * S)  # neighbouring edges
+    assert U[0, 0, 2] == pytest.approx(1.5 * S)
+    assert U[0, 0, 3] == pytest.approx(SQ3 * S)
+    assert U[0, 4, 4] == pytest.approx(4 * S)  # U-turn
+    sc = np.ones(7)
+    sc[3] = 2.5
+    U2 = scaled_u(grid7, sc)
+    assert np.allclose(U2[3], 2.5 * grid7.U) and np.allclose(U2[2], grid7.U)
+    for bad in (np.zeros(7), -np.ones(7), np.full(7, np.nan), np.full(7, np.inf), np.ones(6)):
+        with pytest.raises(ValueError, match="u_scale"):
+            scaled_u(grid7, bad)
+
+
+def test_cell_costs_floor_and_closed(grid7):
+    U = scaled_u(grid7)
+    T = np.zeros((7, 6, 6))
+    T[4, 0, 1] = 10  # all of cell 4's traffic on pair (0, 1)
+    T[5, 0, 3] = 1
+    T[5, 2, 5] = 1
+    C = cell_costs(U, T, 6.0)
+    # cell 4, pair (0,1): 0.866 s + 1 - 6 < 0 -> floored
+    assert C[4, 0, 1] == pytest.approx(0.01)
+    assert C[4, 0, 2] == pytest.approx(1.5 * S + 1)
+    # cell 5, pair (0,3): sqrt(3) s + 1 - 6 * 0.5 = 4.330 - 2
+    assert C[5, 0, 3] == pytest.approx(SQ3 * S + 1 - 3)
+    # empty cells: U + 1
+    assert np.allclose(C[0], grid7.U + 1)
+    C2 = cell_costs(U, T, 6.0, min_arc_cost=0.5)
+    assert C2[4, 0, 1] == pytest.approx(0.5)
+    closed = np.zeros(7, bool)
+    closed[2] = True
+    C3 = cell_costs(U, T, 6.0, closed=closed)
+    assert np.all(np.isinf(C3[2]))
+    assert np.array_equal(np.delete(C3, 2, axis=0), np.delete(C, 2, axis=0))
+    assert C.min() >= 0.01
+
+
+def test_hold_first_arc_costs_by_hand(grid7):
+    U = grid7.U
+    T = np.zeros((6, 6))
+    T[1, 2] = 3
+    T[1, 1] = 1
+    out = hold_first_arc_costs(U, T, 2.0, entry=1, held=4)
+    assert out.shape == (6,)
+    assert out[4] == math.inf  # k == held
+    # k == entry allowed: distance from midpoint 4 to midpoint 1 (opposite), not the U-turn 4 s
+    assert out[1] == pytest.approx(SQ3 * S + (1 - 2 * 1 / 4))
+    assert out[2] == pytest.approx(1.5 * S + (1 - 2 * 3 / 4))  # edges 4 and 2: two apart
+    assert out[3] == pytest.approx(SQ3 / 2 * S + 1)
+    assert out[5] == pytest.approx(SQ3 / 2 * S + 1)
+    assert out[0] == pytest.approx(1.5 * S + 1)
+    # floor
+    out = hold_first_arc_costs(U, T, 6.0, entry=1, held=3, min_arc_cost=0.2)
+    assert out[2] == pytest.approx(0.2)  # 0.866*2.5 + 1 - 4.5 < 0
+    assert out[3] == math.inf
+
+
+def test_bad_input(grid7):
+    U = scaled_u(grid7)
+    T = np.zeros((7, 6, 6))
+    with pytest.raises(ValueError, match="k_t"):
+        traffic_term(T, -0.1)
+    with pytest.raises(ValueError, match="k_t"):
+        cell_costs(U, T, math.nan)
+    with pytest.raises(ValueError, match="T must"):
+        traffic_term(np.zeros((5, 6)), 1.0)
+    with pytest.raises(ValueError, match="T must"):
+        traffic_term(-np.ones((6, 6)), 1.0)
+    with pytest.raises(ValueError, match="min_arc_cost"):
+        cell_costs(U, T, 1.0, min_arc_cost=0.0)
+    with pytest.raises(ValueError, match="min_arc_cost"):
+        cell_costs(U, T, 1.0, min_arc_cost=-1.0)
+    with pytest.raises(ValueError, match="closed"):
+        cell_costs(U, T, 1.0, closed=np.zeros(6, bool))
+    with pytest.raises(ValueError, match="closed"):
+        cell_costs(U, T, 1.0, closed=np.zeros(7))
+    with pytest.raises(ValueError, match="T must have the shape"):
+        cell_costs(U, T[:6], 1.0)
+    with pytest.raises(ValueError, match="U_cells"):
+        cell_costs(U[0], T, 1.0)
+    with pytest.raises(ValueError, match=r"entry.*0\.\.5"):
+        hold_first_arc_costs(U[0], T[0], 1.0, entry=6, held=0)
+    with pytest.raises(ValueError, match=r"held.*0\.\.5"):
+        hold_first_arc_costs(U[0], T[0], 1.0, entry=0, held=-1)
+    with pytest.raises(ValueError, match="k_t"):
+        hold_first_arc_costs(U[0], T[0], -1.0, entry=0, held=1)

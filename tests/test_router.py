@@ -1,0 +1,212 @@
+"""Router (SPEC section 4 and the hold-timeout replan of section 5) against a networkx oracle."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hexbridge.geometry import HexGrid
+from hexbridge.router import Plan, Router, reference_plan
+
+GRIDS = {rings: HexGrid(rings=rings) for rings in (1, 2, 5)}
+ROUTERS = {rings: Router(g) for rings, g in GRIDS.items()}
+
+
+def random_costs(rng, n, p_inf, integer):
+    if integer:  # many exact ties
+        c = rng.integers(1, 4, (n, 6, 6)).astype(float)
+    else:
+        c = rng.uniform(0.01, 10.0, (n, 6, 6))
+    c[rng.random((n, 6, 6)) < p_inf] = np.inf
+    return c
+
+
+def check_plan(grid, costs, plan: Plan, cell, entry, dest, excluded, first):
+    dc, de = (int(v) for v in grid.boundary[dest])
+    cr = plan.crossings
+    assert cr[0] == (cell, entry, plan.exit_edge)
+    j0 = plan.exit_edge
+    # first arc never leaves through a non-existent neighbour unless it is the destination
+    assert grid.neighbours[cell, j0] >= 0 or (cell, j0) == (dc, de)
+    assert cr[-1][0] == dc and cr[-1][2] == de
+    total = 0.0
+    for k, (x, i, j) in enumerate(cr):
+        w = (first[j] if first is not None else costs[x, i, j]) if k == 0 else costs[x, i, j]
+        assert math.isfinite(w)
+        total += w
+        if k + 1 < len(cr):
+            y, i2, _ = cr[k + 1]
+            assert grid.neighbours[x, j] == y  # continuity
+            assert i2 == (j + 3) % 6
+            assert y not in excluded
+    assert total == pytest.approx(plan.cost, rel=1e-12)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    rings=st.sampled_from([1, 2, 5]),
+    seed=st.integers(0, 2**32 - 1),
+    p_inf=st.sampled_from([0.0, 0.1, 0.4]),
+    integer=st.booleans(),
+    n_excl=st.integers(0, 6),
+    use_first=st.booleans(),
+)
+def test_matches_networkx_oracle(rings, seed, p_inf, integer, n_excl, use_first):
+    grid, router = GRIDS[rings], ROUTERS[rings]
+    rng = np.random.default_rng(seed)
+    n = grid.n_cells
+    costs = random_costs(rng, n, p_inf, integer)
+    cell = int(rng.integers(n))
+    entry = int(rng.integers(6))
+    dest = int(rng.integers(grid.n_boundary))
+    excluded = sorted({int(x) for x in rng.integers(0, n, n_excl)})
+    first = None
+    if use_first:
+        first = random_costs(rng, 1, p_inf, integer)[0, 0]
+    plan = router.plan(costs, cell, entry, dest, excluded=excluded, first_arc_costs=first)
+    ref = reference_plan(grid, costs, cell, entry, dest, excluded=excluded, first_arc_costs=first)
+    if ref is None:
+        assert plan is None
+        return
+    assert plan is not None
+    assert plan.cost == pytest.approx(ref, rel=1e-9)
+    check_plan(grid, costs, plan, cell, entry, dest, set(excluded), first)
+    # tie-breaking: the smallest exit among first arcs whose total is within 1e-9 of the best
+    base = costs[cell, entry] if first is None else first
+    totals = []
+    for j in range(6):
+        only = np.full(6, np.inf)
+        only[j] = base[j]
+        r = reference_plan(grid, costs, cell, entry, dest, excluded, first_arc_costs=only)
+        totals.append(math.inf if r is None else r)
+    best = min(totals)
+    assert plan.exit_edge == min(j for j in range(6) if totals[j] <= best * (1 + 1e-9))
+
+
+def test_plan_is_deterministic_and_u_turn_allowed():
+    grid, router = GRIDS[1], ROUTERS[1]
+    costs = np.full((7, 6, 6), 10.0)
+    # in the centre cell, entered through edge 0 (from the neighbour across 0)
+    centre = grid.cell_index(0, 0)
+    east = grid.neighbours[centre, 0]
+    dest = next(
+        k for k, (c, e) in enumerate(grid.boundary) if c == east and grid.neighbours[c, e] < 0
+    )
+    costs[centre, 0, 0] = 0.01  # U-turn back into the east cell is cheapest
+    p = router.plan(costs, centre, 0, dest)
+    assert p is not None and p.exit_edge == 0
+    assert p.crossings[1][0] == east and p.crossings[1][1] == 3
+    assert router.plan(costs, centre, 0, dest) == p
+    assert p.cost == pytest.approx(reference_plan(grid, costs, centre, 0, dest))
+
+
+def test_first_arc_never_leaves_the_grid():
+    grid, router = GRIDS[2], ROUTERS[2]
+    n = grid.n_cells
+    costs = np.full((n, 6, 6), 5.0)
+    costs[grid.neighbours < 0] = 5.0
+    for cell in range(n):
+        for i in range(6):
+            # make every boundary exit of this cell nearly free
+            costs[cell, i, grid.neighbours[cell] < 0] = 0.01
+    for dest in (0, 7, 20):
+        dc, de = grid.boundary[dest]
+        for cell in range(n):
+            p = router.plan(costs, cell, 0, dest)
+            assert p is not None
+            j = p.exit_edge
+            assert grid.neighbours[cell, j] >= 0 or (cell, j) == (dc, de)
+
+
+def test_destination_in_current_cell():
+    grid, router = GRIDS[1], ROUTERS[1]
+    costs = np.full((7, 6, 6), 1.0)
+    dc, de = (int(v) for v in grid.boundary[3])
+    p = router.plan(costs, dc, (de + 1) % 6, 3)
+    assert p == Plan(exit_edge=de, cost=1.0, crossings=((dc, (de + 1) % 6, de),))
+
+
+def test_unreachable_returns_none():
+    grid, router = GRIDS[2], ROUTERS[2]
+    n = grid.n_cells
+    dest = 5
+    dc = int(grid.boundary[dest, 0])
+    costs = np.ones((n, 6, 6))
+    centre = grid.cell_index(0, 0)
+    # all inf
+    assert router.plan(np.full((n, 6, 6), np.inf), centre, 0, dest) is None
+    assert reference_plan(grid, np.full((n, 6, 6), np.inf), centre, 0, dest) is None
+    # every first arc inf
+    first = np.full(6, np.inf)
+    assert router.plan(costs, centre, 0, dest, first_arc_costs=first) is None
+    assert reference_plan(grid, costs, centre, 0, dest, first_arc_costs=first) is None
+    # the destination cell excluded and we are not in it
+    assert router.plan(costs, centre, 0, dest, excluded=[dc]) is None
+    assert reference_plan(grid, costs, centre, 0, dest, excluded=[dc]) is None
+    # every neighbour excluded
+    nbs = [int(x) for x in grid.neighbours[centre] if x >= 0]
+    assert router.plan(costs, centre, 0, dest, excluded=nbs) is None
+    assert reference_plan(grid, costs, centre, 0, dest, excluded=nbs) is None
+    # ... but from the destination cell itself the goal stays reachable
+    p = router.plan(costs, dc, 0, dest, excluded=[dc] + nbs)
+    assert p is not None and len(p.crossings) == 1
+
+
+def test_hold_replan_first_arc():
+    # hold-timeout replan: first arc costs replace costs[cell, entry] only
+    grid, router = GRIDS[1], ROUTERS[1]
+    rng = np.random.default_rng(3)
+    costs = rng.uniform(0.5, 3.0, (7, 6, 6))
+    centre = grid.cell_index(0, 0)
+    first = np.full(6, 50.0)
+    first[4] = 0.01
+    p = router.plan(costs, centre, 1, 10, first_arc_costs=first)
+    assert p is not None and p.exit_edge == 4
+    assert p.cost == pytest.approx(
+        reference_plan(grid, costs, centre, 1, 10, first_arc_costs=first)
+    )
+
+
+def test_bad_input():
+    grid, router = GRIDS[1], ROUTERS[1]
+    costs = np.ones((7, 6, 6))
+    with pytest.raises(ValueError, match="cell"):
+        router.plan(costs, 7, 0, 0)
+    with pytest.raises(ValueError, match=r"entry.*0\.\.5"):
+        router.plan(costs, 0, 6, 0)
+    with pytest.raises(ValueError, match="dest"):
+        router.plan(costs, 0, 0, grid.n_boundary)
+    with pytest.raises(ValueError, match="excluded"):
+        router.plan(costs, 0, 0, 0, excluded=[99])
+    with pytest.raises(ValueError, match="costs"):
+        router.plan(np.ones((6, 6, 6)), 0, 0, 0)
+    with pytest.raises(ValueError, match="costs"):
+        router.plan(-costs, 0, 0, 0)
+    bad = costs.copy()
+    bad[0, 0, 0] = np.nan
+    with pytest.raises(ValueError, match="costs"):
+        router.plan(bad, 0, 0, 0)
+    with pytest.raises(ValueError, match="first_arc_costs"):
+        router.plan(costs, 0, 0, 0, first_arc_costs=np.ones(5))
+    with pytest.raises(ValueError, match="cell"):
+        reference_plan(grid, costs, -1, 0, 0)
+    with pytest.raises(ValueError, match="grid"):
+        Router("not a grid")  # type: ignore[arg-type]
+
+
+def test_plan_speed_91_cells():
+    grid, router = GRIDS[5], ROUTERS[5]
+    rng = np.random.default_rng(0)
+    costs = rng.uniform(0.01, 10.0, (grid.n_cells, 6, 6))
+    times = []
+    for _ in range(300):
+        c, e, d = int(rng.integers(91)), int(rng.integers(6)), int(rng.integers(66))
+        t0 = time.perf_counter()
+        router.plan(costs, c, e, d)
+        times.append(time.perf_counter() - t0)
+    assert np.median(times) < 5e-3  # measured ~0.14 ms; generous bound for slow CI
