@@ -90,6 +90,10 @@ class TrafficConfig:
 class EndConfig:
     max_time_s: float = 40000.0
     gridlock_s: float = 3600.0
+    # SPEC section 5: gridlock = no aircraft changed cell for gridlock_s ("cell-change").
+    # "progress" (extension): no aircraft entered or left the airspace for gridlock_s,
+    # which also ends livelocks where held aircraft shuffle between cells forever.
+    gridlock_rule: str = "cell-change"
 
 
 @dataclass(frozen=True)
@@ -324,6 +328,7 @@ def _validate(sc: Scenario) -> Scenario:
                               f"got {warmup:g}")
     max_time = _positive("end.max_time_s", en.max_time_s)
     gridlock = _positive("end.gridlock_s", en.gridlock_s)
+    gridlock_rule = _choice("end.gridlock_rule", en.gridlock_rule, ("cell-change", "progress"))
     sample = _positive("output.sample_s", out.sample_s)
     if not isinstance(out.fcd, bool):
         raise ConfigError(f"output.fcd: must be true or false, got {out.fcd!r}")
@@ -342,7 +347,7 @@ def _validate(sc: Scenario) -> Scenario:
         routing=RoutingConfig(view, window, tau, mac, router),
         traffic=TrafficConfig(kind, sizes, times, releases, tuple(pairs), volume, duration,
                               warmup),
-        end=EndConfig(max_time, gridlock),
+        end=EndConfig(max_time, gridlock, gridlock_rule),
         output=OutputConfig(sample, out.fcd),
     )
 

@@ -58,6 +58,25 @@ BIG_EFFORT = 1.0e9  # effort of edges a route must not use (closed, excluded, ho
 TINY_EFFORT = 1.0e-9  # positive baseline of edges outside the cost model (stubs, U-turn links)
 
 
+def _install_sigint(ctl: Controller) -> Callable[[], None]:
+    """SIGINT asks the loop to stop at the next step boundary, so what was recorded is
+    consistent; a second SIGINT interrupts at once. Only possible in the main thread."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    previous = signal.getsignal(signal.SIGINT)
+
+    def handler(signum, frame):  # noqa: ARG001
+        if ctl._stop_requested:
+            raise KeyboardInterrupt
+        ctl._stop_requested = True
+
+    signal.signal(signal.SIGINT, handler)
+    return lambda: signal.signal(signal.SIGINT, previous)
+
+
 class RunError(RuntimeError):
     """The run could not go on (SUMO disagreed with the controller, or failed)."""
 
@@ -159,6 +178,7 @@ class Controller:
         self.kt_rows: list[dict[str, Any]] = []
         self.hold_rows: list[dict[str, Any]] = []
         self.last_change_s = 0.0
+        self.last_progress_s = 0.0  # last entry into or exit from the airspace
         self.changed_step = -1  # step at which occupancy last changed
         self.n_arrived = 0
         self.timings = {"sumo_s": 0.0, "controller_s": 0.0, "routing_s": 0.0, "replans": 0}
@@ -326,18 +346,21 @@ class Controller:
                 s.set_effort(a.id, hid, float(first[k]) if np.isfinite(first[k]) else BIG_EFFORT)
             s.set_vclass(a.id, HOLD_VCLASS)
         route = s.reroute_effort(a.id)
+        # the route repeats edges when a path revisits a cell: read on from the
+        # vehicle's own position in it, not from the first match
+        here = s.route_index(a.id) if current_edge is not None else -1
         if first is not None:
             for hid in hold_ids:
                 s.set_effort(a.id, hid, BIG_EFFORT)
-        plan = self._route_to_plan(a, route, current_edge, C, first, old_rest)
+        plan = self._route_to_plan(a, route, here, C, first, old_rest)
         if plan is None:  # SUMO found nothing better than forbidden edges: keep the model's
             raise RunError(f"{a.id}: SUMO route {route} does not follow the model's graph")
         return plan
 
-    def _route_to_plan(self, a: Aircraft, route: tuple[str, ...], current_edge: str | None,
+    def _route_to_plan(self, a: Aircraft, route: tuple[str, ...], here: int,
                        C: np.ndarray, first: np.ndarray | None,
                        old_rest: list[str]) -> Plan | None:
-        k = route.index(current_edge) + 1 if current_edge in route else 0
+        k = max(here, 0) + 1
         while k < len(route) and route[k] in old_rest:
             k += 1
         crossings: list[tuple[int, int, int]] = []
@@ -442,6 +465,7 @@ class Controller:
         self._leave_cell(a, t, k)
         self.sumo.release_stop(a.id, a.seg[-1], stopped)
         a.status, a.exit_s, a.phase = "arrived", t, ""
+        self.last_progress_s = t
         a.cells += 0
         self.airborne.discard(a.idx)
         self.holders.discard(a.idx)
@@ -561,7 +585,11 @@ class Controller:
         a.cells = 1
         self.airborne.add(a.idx)
         self.last_change_s = t_enter
+        self.last_progress_s = t_enter
         self.changed_step = k
+        if self.check and self.occupant[a.origin_cell] != a.idx:
+            raise InvariantError(f"capacity: {a.id} enters its origin cell "
+                                 f"{g.coord(a.origin_cell)} at t={t_enter:.2f} while occupied")
         mid = g.midpoints[a.origin_cell, a.origin_edge]
         positions[a.idx] = mid
         self._update_kt([a], positions, t_enter)
@@ -629,8 +657,12 @@ class Controller:
         max_step = math.floor(sc.end.max_time_s / dt + 1e-9)
         status = "complete"
         message = ""
+        self._stop_requested = False
+        restore = _install_sigint(self)
         try:
             while True:
+                if self._stop_requested:
+                    raise KeyboardInterrupt
                 t0 = _time.perf_counter()
                 T = k * dt
                 state = s.state() if self.airborne else {}
@@ -650,10 +682,12 @@ class Controller:
                     if k % sample_every:
                         self._sample(T)
                     break
-                if self.airborne and T - self.last_change_s >= sc.end.gridlock_s - EPS_T:
+                if self.airborne and T - self._last_progress() >= sc.end.gridlock_s - EPS_T:
                     status = "gridlock"
-                    message = (f"no aircraft changed cell for {sc.end.gridlock_s:g} s "
-                               f"(since t={self.last_change_s:.1f} s) with "
+                    what = ("changed cell" if sc.end.gridlock_rule == "cell-change"
+                            else "entered or left the airspace")
+                    message = (f"no aircraft {what} for {sc.end.gridlock_s:g} s "
+                               f"(since t={self._last_progress():.1f} s) with "
                                f"{len(self.airborne)} in the airspace")
                     if k % sample_every:
                         self._sample(T)
@@ -672,7 +706,14 @@ class Controller:
         except KeyboardInterrupt:
             status = "interrupted"
             message = "interrupted by the user (SIGINT)"
+        finally:
+            restore()
         return self._result(status, k * dt, _time.perf_counter() - wall0, message)
+
+    def _last_progress(self) -> float:
+        if self.sc.end.gridlock_rule == "cell-change":
+            return self.last_change_s
+        return self.last_progress_s
 
     def _all_done(self) -> bool:
         return (not self.airborne and not self.waiting
@@ -695,7 +736,7 @@ class Controller:
             rel = self.aircraft[self.pending[self.pending_pos]].release_s
             cand.append(max(k + 1, math.ceil(rel / self.dt - 1e-9)))
         if self.airborne:
-            cand.append(max(k + 1, math.ceil((self.last_change_s + self.sc.end.gridlock_s)
+            cand.append(max(k + 1, math.ceil((self._last_progress() + self.sc.end.gridlock_s)
                                              / self.dt - 1e-9)))
         return max(k + 1, min(cand))
 
@@ -754,7 +795,7 @@ class Controller:
                 "entry_delay_s": (a.entry_s - a.release_s) if not math.isnan(a.entry_s)
                 else (max(0.0, end_s - a.release_s) if a.release_s <= end_s else math.nan),
                 "path_miles": a.path_m / MILE_M, "cells": a.cells, "holds": a.holds,
-                "hold_s": hold_s, "status": st,
+                "hold_s": hold_s, "status": st, "released": a.release_s <= end_s + EPS_T,
                 "time_in_airspace_s": ((a.exit_s if a.status == "arrived" else end_s) - a.entry_s)
                 if not math.isnan(a.entry_s) else 0.0,
                 "origin_boundary": a.origin, "dest_boundary": a.dest,

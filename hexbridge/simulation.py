@@ -208,7 +208,8 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     write_sumocfg(out, net_rel, sc.flight.step_s)
     ac = tables["aircraft"]
     info.update({
-        "complete": True, "status": res.status, "message": res.message, "end_s": res.end_s,
+        # an interrupted run keeps its tables but is not finished: studies rerun it
+        "complete": res.status != "interrupted", "tables_written": True, "status": res.status, "message": res.message, "end_s": res.end_s,
         "wall_s": res.wall_s, "timings": res.timings, "aircraft": int(len(ac)),
         "arrived": int((ac["status"] == "arrived").sum()) if len(ac) else 0,
     })
