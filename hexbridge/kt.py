@@ -141,19 +141,22 @@ def adaptive_kt(
     return float(c(density_in_range(grid, positions, own, range_miles)))
 
 
-def densities_in_range(grid: HexGrid, positions: np.ndarray, range_miles: float) -> np.ndarray:
-    """(m,) densities (aircraft per sq mi) of every aircraft at once, each as
+def densities_in_range(grid: HexGrid, positions: np.ndarray, range_miles: float,
+                       owners: np.ndarray | None = None) -> np.ndarray:
+    """Densities (aircraft per sq mi) of many aircraft at once, each as
     :func:`density_in_range` with that aircraft as ownship. ``positions`` (m, 2)
-    miles, ``range_miles`` > 0."""
+    miles, ``range_miles`` > 0; ``owners`` (rows of ``positions``) limits the
+    ownships computed (default: all m), the count still runs over all m."""
     p = _check_positions(positions)
     r = _check_range(range_miles)
     if p.shape[0] == 0:
         return np.zeros(0)
-    area = _clipped_areas(grid, p, r)
+    own = p if owners is None else p[np.asarray(owners, dtype=np.int64)]
+    area = _clipped_areas(grid, own, r)
     if not (area > 0).all():
         bad = int(np.argmin(area > 0))
         raise ValueError(f"positions[{bad}] is farther than range_miles from the airspace")
-    diff = p[:, None, :] - p[None, :, :]
+    diff = own[:, None, :] - p[None, :, :]
     dist = np.hypot(diff[..., 0], diff[..., 1])
     n = np.count_nonzero(dist <= r, axis=1)
     return n / area

@@ -115,6 +115,7 @@ class Aircraft:
     path_m: float = 0.0
     cells: int = 0
     wake_step: int = -1
+    failed_exclusion: tuple[int, ...] | None = None
     efforts: np.ndarray | None = None  # per-vehicle SUMO efforts currently set (sumo router)
 
 
@@ -487,6 +488,7 @@ class Controller:
             self._cross(a, t, k, road, stopped=False)
             return
         a.phase = "hold"
+        a.failed_exclusion = None
         a.hold_start = t
         a.held_edge = a.exit
         a.holds += 1
@@ -517,10 +519,16 @@ class Controller:
         else:
             excluded = (nb,)
         held = a.exit
+        if a.failed_exclusion == excluded:
+            return  # same exclusions as the last failed replan: still no plan
         res = self._decide(a, T, "hold_timeout", road, excluded=excluded, held=held)
         if res is None:
-            a.wake_step = 2**62  # look again when occupancy changes
+            # whether a plan exists depends only on the exclusions (costs are finite and
+            # floored), so it is looked for again only when they change
+            a.failed_exclusion = excluded
+            a.wake_step = 2**62
             return
+        a.failed_exclusion = None
         plan, edges = res
         self._end_hold(a, T)
         s = self.sumo
@@ -625,10 +633,10 @@ class Controller:
             return
         ids = sorted(positions)
         P = np.array([positions[i] for i in ids])
-        rho_all = densities_in_range(self.grid, P, kt.range_miles)
         where = {i: n for n, i in enumerate(ids)}
-        for a in due:
-            rho = float(rho_all[where[a.idx]])
+        rho_due = densities_in_range(self.grid, P, kt.range_miles,
+                                     owners=np.array([where[a.idx] for a in due]))
+        for a, rho in zip(due, rho_due.tolist(), strict=True):
             a.kt = float(self.curve(rho))
             self.kt_rows.append({"aircraft_id": a.id, "t_s": t, "k_t": a.kt, "rho": rho})
 

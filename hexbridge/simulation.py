@@ -22,7 +22,7 @@ import pandas as pd
 
 from . import __version__
 from .config import Scenario, dump_toml
-from .netgen import NET_FILE, generate_network, network_matches
+from .netgen import NET_FILE, STUB_M, generate_network, network_matches
 from .outputs import atomic_write_parquet, atomic_write_text, write_marker
 from .runner import Controller, RunError, RunResult
 from .sumo_adapter import VTYPE, SumoAdapter, SumoError, sumo_options, sumo_version
@@ -81,43 +81,45 @@ def write_tables(res: RunResult, out: Path) -> dict[str, pd.DataFrame]:
     return tables
 
 
-def write_routes(res: RunResult, tables: dict[str, pd.DataFrame], vehroute: Path,
-                 out: Path, speed_ms: float) -> None:
-    """``routes.rou.xml``: the realised routes with holds as stops (from SUMO's vehroute
-    output), loadable in sumo-gui and replayable by SUMO alone."""
+def write_routes(vehroute: Path, out: Path, speed_ms: float) -> int:
+    """``routes.rou.xml``: every vehicle's realised route and its executed holds as
+    stops, read from SUMO's own vehroute output. It opens in sumo-gui and is what
+    SUMO alone replays (the benchmark's bare replay). Returns the vehicle count."""
     import sumolib
 
-    holds = tables["holds"]
-    by_veh: dict[str, list[tuple[str, float, float]]] = {}
-    for row in holds.itertuples(index=False):
-        by_veh.setdefault(row.aircraft_id, []).append((row.edge_id, row.start_s, row.end_s))
+    vt = (f'length="1" minGap="0" accel="1000" decel="1000" emergencyDecel="1000" '
+          f'apparentDecel="1000" sigma="0" tau="0.1" maxSpeed="{speed_ms:.4f}" '
+          f'speedFactor="1" speedDev="0"')
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<routes>",
-             f'    <vType id="{VTYPE}" vClass="aircraft" length="1" minGap="0" accel="1000" '
-             f'decel="1000" emergencyDecel="1000" apparentDecel="1000" sigma="0" tau="0.1" '
-             f'maxSpeed="{speed_ms:.4f}" speedFactor="1" speedDev="0"/>',
-             f'    <vType id="{VTYPE}_hold" vClass="custom1" length="1" minGap="0" accel="1000" '
-             f'decel="1000" emergencyDecel="1000" apparentDecel="1000" sigma="0" tau="0.1" '
-             f'maxSpeed="{speed_ms:.4f}" speedFactor="1" speedDev="0"/>']
+             f'    <vType id="{VTYPE}" vClass="aircraft" {vt}/>',
+             f'    <vType id="{VTYPE}_hold" vClass="custom1" {vt}/>']
+    vehicles = []
     if vehroute.is_file():
-        vehicles = []
         for v in sumolib.xml.parse(str(vehroute), "vehicle"):
-            routes = v.getChild("route") if v.hasChild("route") else []
-            if not routes:
+            if v.hasChild("route"):
+                route = v.getChild("route")[-1]
+            elif v.hasChild("routeDistribution"):
+                route = v.getChild("routeDistribution")[0].getChild("route")[-1]
+            else:
                 continue
-            edges = routes[-1].edges  # the realised route is the last one written
-            vehicles.append((float(v.depart), v.id, edges))
-        vehicles.sort()
-        for depart, vid, edges in vehicles:
-            vtype = VTYPE + ("_hold" if any(e.startswith("h") for e in edges.split()) else "")
-            lines.append(f'    <vehicle id={quoteattr(vid)} type="{vtype}" depart="{depart:.2f}" '
-                         f'departPos="last" departSpeed="max" arrivalPos="0">')
-            lines.append(f"        <route edges={quoteattr(edges)}/>")
-            for edge, _start, end in sorted(by_veh.get(vid, []), key=lambda x: x[1]):
-                until = math.ceil(end)
-                lines.append(f'        <stop lane="{edge}_0" endPos="-0.01" until="{until}"/>')
-            lines.append("    </vehicle>")
+            stops = []
+            for st in v.getChild("stop") if v.hasChild("stop") else []:
+                ended = getattr(st, "ended", None)
+                if ended is not None and float(ended) >= 0:
+                    stops.append((st.lane, float(st.endPos), float(ended)))
+            vehicles.append((float(v.depart), v.id, route.edges, stops))
+    vehicles.sort()
+    for depart, vid, edges, stops in vehicles:
+        vtype = VTYPE + ("_hold" if any(e.startswith("h") for e in edges.split()) else "")
+        lines.append(f'    <vehicle id={quoteattr(vid)} type="{vtype}" depart="{depart:.2f}" '
+                     f'departPos="{STUB_M:.2f}" departSpeed="max" arrivalPos="0">')
+        lines.append(f"        <route edges={quoteattr(edges)}/>")
+        for lane, end_pos, ended in stops:
+            lines.append(f'        <stop lane="{lane}" endPos="{end_pos:.2f}" until="{ended:.2f}"/>')
+        lines.append("    </vehicle>")
     lines.append("</routes>")
     atomic_write_text(out / "routes.rou.xml", "\n".join(lines) + "\n")
+    return len(vehicles)
 
 
 def write_sumocfg(out: Path, net_rel: str, step_s: float) -> None:
@@ -204,7 +206,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
         raise
     adapter.close()
     tables = write_tables(res, out)
-    write_routes(res, tables, out / "vehroutes.xml", out, sc.speed_ms)
+    write_routes(out / "vehroutes.xml", out, sc.speed_ms)
     write_sumocfg(out, net_rel, sc.flight.step_s)
     ac = tables["aircraft"]
     info.update({
