@@ -5,8 +5,8 @@ it (no module globals), so a process can run one simulation after another.
 
 Timing conventions (SUMO 1.28, checked by the tests):
 
-* after ``simulation.step`` to time ``T`` the subscriptions give each vehicle's
-  lane position at ``T``; at constant speed ``v`` it reaches the end of its
+* after ``simulation.step`` to time ``T`` SUMO gives each vehicle's lane
+  position at ``T``; at constant speed ``v`` it reaches the end of its
   current segment (a cell pair, or a hold move) at ``T + remaining / v``. The
   controller acts at the start of the step during which that happens, so the
   route of the next cell is set before SUMO moves the vehicle across;
@@ -180,6 +180,8 @@ class Controller:
         self.hold_rows: list[dict[str, Any]] = []
         self.last_change_s = 0.0
         self.last_progress_s = 0.0  # last entry into or exit from the airspace
+        self._pos_cache: dict[int, np.ndarray] | None = None
+        self._step_entrants: dict[int, np.ndarray] = {}
         self.changed_step = -1  # step at which occupancy last changed
         self.n_arrived = 0
         self.timings = {"sumo_s": 0.0, "controller_s": 0.0, "routing_s": 0.0, "replans": 0}
@@ -557,7 +559,7 @@ class Controller:
         return {int(g.neighbours[self.aircraft[h].cell, self.aircraft[h].exit])
                 for h in self.holders}
 
-    def _admit(self, k: int, positions: dict[int, np.ndarray]) -> None:
+    def _admit(self, k: int) -> None:
         T = k * self.dt
         while self.pending_pos < len(self.pending):
             a = self.aircraft[self.pending[self.pending_pos]]
@@ -580,11 +582,10 @@ class Controller:
                     or (limit and len(self.airborne) >= limit)):
                 kept.append(idx)
                 continue
-            self._enter(a, k, t_enter, positions)
+            self._enter(a, k, t_enter)
         self.waiting = kept
 
-    def _enter(self, a: Aircraft, k: int, t_enter: float,
-               positions: dict[int, np.ndarray]) -> None:
+    def _enter(self, a: Aircraft, k: int, t_enter: float) -> None:
         g = self.grid
         self.occupant[a.origin_cell] = a.idx
         a.status = "airborne"
@@ -599,8 +600,9 @@ class Controller:
             raise InvariantError(f"capacity: {a.id} enters its origin cell "
                                  f"{g.coord(a.origin_cell)} at t={t_enter:.2f} while occupied")
         mid = g.midpoints[a.origin_cell, a.origin_edge]
-        positions[a.idx] = mid
-        self._update_kt([a], positions, t_enter)
+        self._step_entrants[a.idx] = mid
+        self._update_kt([a], self._positions() if self.sc.kt.mode == "adaptive" else {},
+                        t_enter)
         a.next_kt_s = t_enter + self.sc.kt.update_s
         q, r = g.coord(a.origin_cell)
         stub = entry_stub_id(q, r, a.origin_edge)
@@ -673,14 +675,9 @@ class Controller:
                     raise KeyboardInterrupt
                 t0 = _time.perf_counter()
                 T = k * dt
-                state = s.state() if self.airborne else {}
-                positions = {}
-                if self.airborne and (sc.kt.mode == "adaptive"):
-                    tc = s.api.constants
-                    for idx in self.airborne:
-                        x, y = state[self.aircraft[idx].id][tc.VAR_POSITION]
-                        positions[idx] = np.array([x / MILE_M, y / MILE_M])
-                self._step(k, state, positions)
+                self._pos_cache = None
+                self._step_entrants = {}
+                self._step(k)
                 if k % sample_every == 0:
                     self._sample(T)
                 if self.progress is not None:
@@ -748,39 +745,62 @@ class Controller:
                                              / self.dt - 1e-9)))
         return max(k + 1, min(cand))
 
-    def _step(self, k: int, state: dict[str, dict[int, Any]],
-              positions: dict[int, np.ndarray]) -> None:
+    def _positions(self) -> dict[int, np.ndarray]:
+        """Positions (miles) at the current step of the aircraft in the airspace now,
+        read from SUMO at most once per aircraft and step, when first needed (no
+        subscriptions: SUMO would evaluate them at every step, skipped ones included);
+        this step's entrants stand at their origin midpoints."""
+        if self._pos_cache is None:
+            self._pos_cache = {}
+        cache = self._pos_cache
+        veh = self.sumo.vehicle
+        out = {}
+        for idx in self.airborne:
+            p = self._step_entrants.get(idx)
+            if p is None:
+                p = cache.get(idx)
+                if p is None:
+                    x, y = veh.getPosition(self.aircraft[idx].id)
+                    p = cache[idx] = np.array([x / MILE_M, y / MILE_M])
+            out[idx] = p
+        return out
+
+    def _step(self, k: int) -> None:
         T = k * self.dt
-        tc = self.sumo.api.constants
+        veh = self.sumo.vehicle
         # k_t updates first: every aircraft sees the same positions at T
         due_kt = [self.aircraft[i] for i in sorted(self.airborne)
                   if self.aircraft[i].next_kt_s <= T + EPS_T]
         if due_kt:
-            self._update_kt(due_kt, positions, T)
+            self._update_kt(due_kt, self._positions() if self.sc.kt.mode == "adaptive" else {},
+                            T)
             for a in due_kt:
                 while a.next_kt_s <= T + EPS_T:
                     a.next_kt_s += self.sc.kt.update_s
         woken = self.changed_step == k - 1 or self.stepping == "every"
         for idx in sorted(self.airborne):
             a = self.aircraft[idx]
-            st = state.get(a.id)
-            if st is None:
-                raise RunError(f"{a.id}: in the airspace for the controller but not in SUMO "
-                               f"at t={T:g}")
-            road = st[tc.VAR_ROAD_ID]
             if a.phase == "hold":
                 if woken or k >= a.wake_step or self.changed_step == k:
-                    stopped = bool(st[tc.VAR_STOPSTATE] & 1)
+                    road, stopped = self._sumo_road(a, T), bool(veh.getStopState(a.id) & 1)
                     self._try_release(a, k, road, stopped)
                 continue
             if a.due_step > k:
                 continue
-            rem = self._segment_remaining(a, road, st[tc.VAR_LANEPOSITION])
+            road = self._sumo_road(a, T)
+            rem = self._segment_remaining(a, road, veh.getLanePosition(a.id))
             if rem > self.v * self.dt + 1e-6:
                 self._schedule(a, k, rem)
                 continue
             self._reach_exit(a, T + rem / self.v, k, road)
-        self._admit(k, positions)
+        self._admit(k)
+
+    def _sumo_road(self, a: Aircraft, T: float) -> str:
+        try:
+            return self.sumo.vehicle.getRoadID(a.id)
+        except self.sumo.exc:
+            raise RunError(f"{a.id}: in the airspace for the controller but not in SUMO "
+                           f"at t={T:g}") from None
 
     def _result(self, status: str, end_s: float, wall_s: float, message: str) -> RunResult:
         g = self.grid

@@ -9,7 +9,6 @@ the folder is whole).
 
 from __future__ import annotations
 
-import math
 import os
 import shutil
 import time as _time
@@ -115,7 +114,8 @@ def write_routes(vehroute: Path, out: Path, speed_ms: float) -> int:
                      f'departPos="{STUB_M:.2f}" departSpeed="max" arrivalPos="0">')
         lines.append(f"        <route edges={quoteattr(edges)}/>")
         for lane, end_pos, ended in stops:
-            lines.append(f'        <stop lane="{lane}" endPos="{end_pos:.2f}" until="{ended:.2f}"/>')
+            lines.append(f'        <stop lane="{lane}" endPos="{end_pos:.2f}" '
+                         f'until="{ended:.2f}"/>')
         lines.append("    </vehicle>")
     lines.append("</routes>")
     atomic_write_text(out / "routes.rou.xml", "\n".join(lines) + "\n")

@@ -73,7 +73,6 @@ class SumoAdapter:
         self.api: Any = api
         self.exc = api.TraCIException
         self.started = False
-        self._sub_vars: tuple[int, ...] = ()
         self._lane_len: dict[str, float] = {}
 
     # -- lifecycle --------------------------------------------------------------
@@ -85,9 +84,6 @@ class SumoAdapter:
         except Exception as exc:  # libsumo raises TraCIException or FatalTraCIError
             raise SumoError(f"SUMO failed to start: {_one_line(exc)}") from None
         self.started = True
-        tc = self.api.constants
-        self._sub_vars = (tc.VAR_ROAD_ID, tc.VAR_LANEPOSITION, tc.VAR_POSITION, tc.VAR_SPEED,
-                          tc.VAR_STOPSTATE)
         self.simulation = self.api.simulation
         self.vehicle = self.api.vehicle
 
@@ -148,11 +144,6 @@ class SumoAdapter:
         self.api.route.add(rid, list(edges))
         self.vehicle.add(veh, rid, typeID=VTYPE, depart="now", departPos=f"{depart_pos:.4f}",
                          departSpeed="max", arrivalPos="0")
-        self.vehicle.subscribe(veh, self._sub_vars)
-
-    def state(self) -> dict[str, dict[int, Any]]:
-        """Subscription results of every vehicle: road id, lane position, (x, y), speed."""
-        return self.vehicle.getAllSubscriptionResults()
 
     def set_route(self, veh: str, edges: Sequence[str]) -> None:
         self.vehicle.setRoute(veh, list(edges))
@@ -193,9 +184,6 @@ class SumoAdapter:
     def teleported_ids(self) -> tuple[str, ...]:
         return tuple(self.simulation.getStartingTeleportIDList())
 
-    @property
-    def vars(self) -> tuple[int, ...]:
-        return self._sub_vars
 
 
 def _one_line(exc: BaseException) -> str:

@@ -1,0 +1,194 @@
+"""hexbridge benchmarks: prints speed figures measured on this machine.
+
+    python benchmarks/run_benchmarks.py                 # paper run x5, replay, router modes
+    python benchmarks/run_benchmarks.py --scale 5 10    # + grid scaling (20 rings is long)
+    python benchmarks/run_benchmarks.py --studies       # + the three studies, 2 workers
+
+Every measurement runs in its own process (libsumo allows one simulation per
+process), one after the other, so the figures of one invocation are side by
+side on the same machine state. Medians are quoted; these machines are shared.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper.toml"
+
+CHILD_RUN = r"""
+import json, sys, time
+from hexbridge.config import load_scenario, parse_override
+from hexbridge.simulation import run_scenario
+sc = load_scenario(sys.argv[1], dict(parse_override(s) for s in json.loads(sys.argv[3])))
+t0 = time.perf_counter()
+res, out = run_scenario(sc, sys.argv[2], stepping=sys.argv[4])
+wall = time.perf_counter() - t0
+n_ac = len(res.aircraft)
+print(json.dumps({"wall_s": wall, "loop_s": res.wall_s, "status": res.status,
+                  "end_s": res.end_s, "aircraft": n_ac,
+                  "arrived": sum(a["status"] == "arrived" for a in res.aircraft),
+                  **res.timings}))
+"""
+
+CHILD_REPLAY = r"""
+import json, os, sys, time
+import sumo
+os.environ.setdefault("SUMO_HOME", sumo.SUMO_HOME)
+import libsumo
+run_dir, end_s = sys.argv[1], float(sys.argv[2])
+t0 = time.perf_counter()
+libsumo.start(["sumo", "-c", os.path.join(run_dir, "run.sumocfg"), "--no-step-log", "true",
+               "--no-warnings", "true", "--duration-log.disable", "true"])
+t1 = time.perf_counter()
+libsumo.simulation.step(end_s)
+t2 = time.perf_counter()
+libsumo.close()
+print(json.dumps({"load_s": t1 - t0, "step_s": t2 - t1, "wall_s": time.perf_counter() - t0}))
+"""
+
+
+def child(code: str, *args: str) -> dict:
+    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
+                          cwd=ROOT)
+    if proc.returncode != 0:
+        raise SystemExit(f"benchmark child failed:\n{proc.stderr[-2000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def run_once(scenario: Path, out: Path, sets: list[str], stepping: str = "event") -> dict:
+    return child(CHILD_RUN, str(scenario), str(out), json.dumps(sets), stepping)
+
+
+def med(xs: list[float]) -> float:
+    return statistics.median(xs)
+
+
+def paper(repeats: int, tmp: Path, sets: list[str]) -> dict:
+    runs = [run_once(PAPER, tmp / f"paper{k}", sets) for k in range(repeats)]
+    r0 = runs[0]
+    print(f"paper run ({', '.join(sets) or 'as shipped'}): status {r0['status']}, "
+          f"end t={r0['end_s']:,.0f} s, {r0['arrived']}/{r0['aircraft']} arrived")
+    walls = [r["wall_s"] for r in runs]
+    print(f"  wall time, median of {repeats}: {med(walls):.2f} s  (all: "
+          + ", ".join(f"{w:.2f}" for w in walls) + ")")
+    for key in ("sumo_s", "controller_s", "routing_s"):
+        print(f"    {key:<13} {med([r[key] for r in runs]):.2f} s")
+    replans = r0["replans"]
+    print(f"    replans       {replans}  ({1e3 * med([r['routing_s'] for r in runs]) / max(1, replans):.3f} ms each)")
+    return {"runs": runs, "median_wall_s": med(walls), "dir": tmp / "paper0"}
+
+
+def replay(run_dir: Path, end_s: float, repeats: int, run_median: float) -> None:
+    reps = [child(CHILD_REPLAY, str(run_dir), str(end_s)) for _ in range(repeats)]
+    w = med([r["wall_s"] for r in reps])
+    print(f"bare-SUMO replay of that run (realised routes, holds as stops, no controller): "
+          f"median of {repeats} {w:.2f} s (load {med([r['load_s'] for r in reps]):.2f} s, "
+          f"stepping {med([r['step_s'] for r in reps]):.2f} s)")
+    print(f"  run / replay ratio: {run_median / w:.2f}")
+
+
+def modes(tmp: Path, repeats: int, sets: list[str]) -> None:
+    res = {}
+    for m in ("hexbridge", "sumo"):
+        res[m] = [run_once(PAPER, tmp / f"mode_{m}{k}", [*sets, f"routing.router={m}"])
+                  for k in range(repeats)]
+    h = med([r["wall_s"] for r in res["hexbridge"]])
+    s = med([r["wall_s"] for r in res["sumo"]])
+    print(f"router modes on the paper run ({', '.join(sets) or 'as shipped'}), median of "
+          f"{repeats} each: hexbridge {h:.2f} s, sumo {s:.2f} s, sumo/hexbridge = {s / h:.2f}")
+
+
+def scaled_scenario(rings: int, tmp: Path) -> Path:
+    """The paper profile with batch sizes scaled by the cell count (91 cells = 1x)."""
+    from hexbridge.config import PAPER_BATCH_SIZES, dump_toml, load_toml
+    from hexbridge.geometry import cell_count
+
+    data = load_toml(PAPER)
+    f = cell_count(rings) / cell_count(5)
+    data["name"] = f"paper-r{rings}"
+    data["grid"]["rings"] = rings
+    data["traffic"]["batch_sizes"] = [max(1, round(n * f)) for n in PAPER_BATCH_SIZES]
+    data["end"]["gridlock_rule"] = "progress"
+    path = tmp / f"paper-r{rings}.toml"
+    path.write_text(dump_toml(data), encoding="utf-8")
+    return path
+
+
+def scale(rings_list: list[int], tmp: Path) -> None:
+    rows = []
+    for rings in rings_list:
+        sc = scaled_scenario(rings, tmp)
+        t0 = time.perf_counter()
+        r = run_once(sc, tmp / f"scale{rings}", [])
+        r["total_s"] = time.perf_counter() - t0
+        per_replan = r["routing_s"] / max(1, r["replans"])
+        from hexbridge.geometry import cell_count
+
+        rows.append((rings, cell_count(rings), r, per_replan))
+        print(f"  rings {rings:>2} ({cell_count(rings):>5} cells, {r['aircraft']} aircraft): "
+              f"run {r['wall_s']:.1f} s, status {r['status']}, {r['arrived']} arrived, "
+              f"{r['replans']} replans at {1e3 * per_replan:.3f} ms each")
+    if len(rows) >= 2:
+        import numpy as np
+
+        cells = np.log([x[1] for x in rows])
+        for name, vals in (("time per run", [x[2]["wall_s"] for x in rows]),
+                           ("time per replan", [x[3] for x in rows])):
+            slope = np.polyfit(cells, np.log(vals), 1)[0]
+            print(f"  growth exponent of {name} in the cell count: {slope:.2f}")
+
+
+def studies(tmp: Path) -> None:
+    for name in ("discounting", "fixed-vs-adaptive", "range"):
+        study = ROOT / "scenarios" / "studies" / f"{name}.toml"
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "hexbridge.cli", "study", str(study),
+                               "--workers", "2", "--out", str(tmp / f"study-{name}")],
+                              capture_output=True, text=True, cwd=ROOT)
+        dt = time.perf_counter() - t0
+        print(f"  study {name}: {dt / 60:.1f} min (exit {proc.returncode})")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--mode-repeats", type=int, default=3)
+    ap.add_argument("--set", action="append", default=[],
+                    help="override for the paper runs, e.g. end.max_time_s=12000")
+    ap.add_argument("--scale", type=int, nargs="*", default=None, metavar="RINGS")
+    ap.add_argument("--studies", action="store_true")
+    ap.add_argument("--skip-paper", action="store_true")
+    args = ap.parse_args()
+    print(f"hexbridge benchmarks on {platform.node()} ({platform.machine()}, "
+          f"{os.cpu_count()} cores, Python {platform.python_version()}), "
+          f"{time.strftime('%Y-%m-%d %H:%M')}")
+    with tempfile.TemporaryDirectory(prefix="hexbench-") as d:
+        tmp = Path(d)
+        if not args.skip_paper:
+            p = paper(args.repeats, tmp, args.set)
+            end_s = p["runs"][0]["end_s"] + 60.0
+            replay(p["dir"], end_s if math.isfinite(end_s) else 40000.0, args.repeats,
+                   p["median_wall_s"])
+            modes(tmp, args.mode_repeats, args.set)
+        if args.scale:
+            print("scale (paper profile, batch sizes scaled by the cell count, "
+                  "end.gridlock_rule=progress):")
+            scale(args.scale, tmp)
+        if args.studies:
+            print("publication studies (15 seeds, 2 workers):")
+            studies(tmp)
+
+
+if __name__ == "__main__":
+    main()
