@@ -85,7 +85,8 @@ def paper(repeats: int, tmp: Path, sets: list[str]) -> dict:
     for key in ("sumo_s", "controller_s", "routing_s"):
         print(f"    {key:<13} {med([r[key] for r in runs]):.2f} s")
     replans = r0["replans"]
-    print(f"    replans       {replans}  ({1e3 * med([r['routing_s'] for r in runs]) / max(1, replans):.3f} ms each)")
+    per = 1e3 * med([r["routing_s"] for r in runs]) / max(1, replans)
+    print(f"    replans       {replans}  ({per:.3f} ms each)")
     return {"runs": runs, "median_wall_s": med(walls), "dir": tmp / "paper0"}
 
 

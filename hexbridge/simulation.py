@@ -211,7 +211,8 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     ac = tables["aircraft"]
     info.update({
         # an interrupted run keeps its tables but is not finished: studies rerun it
-        "complete": res.status != "interrupted", "tables_written": True, "status": res.status, "message": res.message, "end_s": res.end_s,
+        "complete": res.status != "interrupted", "tables_written": True,
+        "status": res.status, "message": res.message, "end_s": res.end_s,
         "wall_s": res.wall_s, "timings": res.timings, "aircraft": int(len(ac)),
         "arrived": int((ac["status"] == "arrived").sum()) if len(ac) else 0,
     })
