@@ -26,6 +26,7 @@ Crossing times recorded are these continuous times, derived from SUMO's state.
 
 from __future__ import annotations
 
+import heapq
 import math
 import time as _time
 from collections.abc import Callable
@@ -183,6 +184,12 @@ class Controller:
         self._pos_cache: dict[int, np.ndarray] | None = None
         self._step_entrants: dict[int, np.ndarray] = {}
         self.changed_step = -1  # step at which occupancy last changed
+        self._changed_now: set[int] = set()  # cells whose occupancy changed this step
+        self._changed_prev: set[int] = set()  # ... and in the step before
+        self._nbsets = [frozenset(int(n) for n in g.neighbours[c] if n >= 0)
+                        for c in range(g.n_cells)]
+        self._heap: list[tuple[int, int]] = []  # (step, aircraft) candidates, lazily invalid
+        self._touched: set[int] = set()
         self.n_arrived = 0
         self.timings = {"sumo_s": 0.0, "controller_s": 0.0, "routing_s": 0.0, "replans": 0}
         self.const_released = len(self.aircraft)
@@ -422,6 +429,7 @@ class Controller:
         })
 
     def _leave_cell(self, a: Aircraft, t: float, k: int) -> None:
+        self._changed_now.add(a.cell)
         self.occupant[a.cell] = -1
         self.left_at[a.cell] = t
         self.last_change_s = t
@@ -443,6 +451,7 @@ class Controller:
             raise InvariantError(f"capacity: {a.id} enters cell {g.coord(nb)} at t={t:.2f} "
                                  f"occupied by {self.aircraft[self.occupant[nb]].id}")
         self.occupant[nb] = a.idx
+        self._changed_now.add(nb)
         a.cell, a.entry, a.cell_enter_s = nb, opposite(j), t
         a.cells += 1
         old_rest = a.seg[a.seg.index(road) + 1:]
@@ -588,6 +597,8 @@ class Controller:
     def _enter(self, a: Aircraft, k: int, t_enter: float) -> None:
         g = self.grid
         self.occupant[a.origin_cell] = a.idx
+        self._changed_now.add(a.origin_cell)
+        self._touched.add(a.idx)
         a.status = "airborne"
         a.entry_s = t_enter
         a.cell, a.entry, a.cell_enter_s = a.origin_cell, a.origin_edge, t_enter
@@ -730,13 +741,17 @@ class Controller:
         cand = [k + sample_every - (k % sample_every), max_step]
         if self.changed_step == k and (self.holders or self.waiting):
             cand.append(k + 1)  # occupancy changed: holders and entrants look again
-        for idx in self.airborne:
-            a = self.aircraft[idx]
-            if a.phase == "hold":
-                cand.append(max(k + 1, a.wake_step))
-            else:
-                cand.append(a.due_step)
-            cand.append(max(k + 1, math.ceil(a.next_kt_s / self.dt - 1e-9)))
+        for idx in self._touched:
+            if idx in self.airborne:
+                heapq.heappush(self._heap, (self._event_step(self.aircraft[idx]), idx))
+        self._touched.clear()
+        heap = self._heap
+        while heap:  # drop entries that no longer are the aircraft's next event
+            step, idx = heap[0]
+            if idx in self.airborne and step == self._event_step(self.aircraft[idx]):
+                cand.append(max(k + 1, step))
+                break
+            heapq.heappop(heap)
         if self.pending_pos < len(self.pending):
             rel = self.aircraft[self.pending[self.pending_pos]].release_s
             cand.append(max(k + 1, math.ceil(rel / self.dt - 1e-9)))
@@ -744,6 +759,11 @@ class Controller:
             cand.append(max(k + 1, math.ceil((self._last_progress() + self.sc.end.gridlock_s)
                                              / self.dt - 1e-9)))
         return max(k + 1, min(cand))
+
+    def _event_step(self, a: Aircraft) -> int:
+        """The next step at which aircraft ``a`` needs the controller on its own account."""
+        move = a.wake_step if a.phase == "hold" else a.due_step
+        return min(move, math.ceil(a.next_kt_s / self.dt - 1e-9))
 
     def _positions(self) -> dict[int, np.ndarray]:
         """Positions (miles) at the current step of the aircraft in the airspace now,
@@ -775,18 +795,27 @@ class Controller:
             self._update_kt(due_kt, self._positions() if self.sc.kt.mode == "adaptive" else {},
                             T)
             for a in due_kt:
+                self._touched.add(a.idx)
                 while a.next_kt_s <= T + EPS_T:
                     a.next_kt_s += self.sc.kt.update_s
-        woken = self.changed_step == k - 1 or self.stepping == "every"
+        every = self.stepping == "every"
+        self._changed_prev = self._changed_now if self.changed_step == k - 1 else set()
+        self._changed_now = set()
         for idx in sorted(self.airborne):
             a = self.aircraft[idx]
             if a.phase == "hold":
-                if woken or k >= a.wake_step or self.changed_step == k:
+                # a holder's outcome depends only on its neighbours' occupancy and its
+                # timeout, so it is looked at when those change (every step if asked)
+                nbs = self._nbsets[a.cell]
+                if (every or k >= a.wake_step or not nbs.isdisjoint(self._changed_prev)
+                        or not nbs.isdisjoint(self._changed_now)):
+                    self._touched.add(idx)
                     road, stopped = self._sumo_road(a, T), bool(veh.getStopState(a.id) & 1)
                     self._try_release(a, k, road, stopped)
                 continue
             if a.due_step > k:
                 continue
+            self._touched.add(idx)
             road = self._sumo_road(a, T)
             rem = self._segment_remaining(a, road, veh.getLanePosition(a.id))
             if rem > self.v * self.dt + 1e-6:
