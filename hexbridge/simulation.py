@@ -80,7 +80,7 @@ def write_tables(res: RunResult, out: Path) -> dict[str, pd.DataFrame]:
     return tables
 
 
-def write_routes(vehroute: Path, out: Path, speed_ms: float) -> int:
+def write_routes(vehroute: Path, out: Path, speed_ms: float, end_s: float) -> int:
     """``routes.rou.xml``: every vehicle's realised route and its executed holds as
     stops, read from SUMO's own vehroute output. It opens in sumo-gui and is what
     SUMO alone replays (the benchmark's bare replay). Returns the vehicle count."""
@@ -103,9 +103,11 @@ def write_routes(vehroute: Path, out: Path, speed_ms: float) -> int:
                 continue
             stops = []
             for st in v.getChild("stop") if v.hasChild("stop") else []:
-                ended = getattr(st, "ended", None)
-                if ended is not None and float(ended) >= 0:
-                    stops.append((st.lane, float(st.endPos), float(ended)))
+                ended = float(getattr(st, "ended", -1) or -1)
+                if ended >= 0:
+                    stops.append((st.lane, float(st.endPos), ended))
+                elif float(getattr(st, "started", -1) or -1) >= 0:
+                    stops.append((st.lane, float(st.endPos), float(end_s)))  # still holding
             vehicles.append((float(v.depart), v.id, route.edges, stops))
     vehicles.sort()
     for depart, vid, edges, stops in vehicles:
@@ -206,7 +208,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
         raise
     adapter.close()
     tables = write_tables(res, out)
-    write_routes(out / "vehroutes.xml", out, sc.speed_ms)
+    write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.end_s)
     write_sumocfg(out, net_rel, sc.flight.step_s)
     ac = tables["aircraft"]
     info.update({
