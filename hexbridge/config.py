@@ -76,7 +76,7 @@ class PairConfig:
 
 @dataclass(frozen=True)
 class TrafficConfig:
-    kind: str = "batches"  # batches | releases | pairs | constant
+    kind: str = "batches"  # batches | releases | pairs | constant | sweep
     batch_sizes: tuple[int, ...] = PAPER_BATCH_SIZES
     batch_times_s: tuple[float, ...] = tuple(PAPER_BATCH_INTERVAL_S * k for k in range(24))
     releases_s: tuple[float, ...] = ()
@@ -271,7 +271,8 @@ def _validate(sc: Scenario) -> Scenario:
     tau = _positive("routing.tau_s", ro.tau_s)
     mac = _positive("routing.min_arc_cost", ro.min_arc_cost)
     router = _choice("routing.router", ro.router, ("hexbridge", "sumo"))
-    kind = _choice("traffic.kind", tr.kind, ("batches", "releases", "pairs", "constant"))
+    kind = _choice("traffic.kind", tr.kind,
+                   ("batches", "releases", "pairs", "constant", "sweep"))
     sizes = tuple(_int(f"traffic.batch_sizes[{k}]", x) for k, x in enumerate(_seq(
         "traffic.batch_sizes", tr.batch_sizes)))
     times = tuple(_nonneg(f"traffic.batch_times_s[{k}]", x) for k, x in enumerate(_seq(
@@ -315,7 +316,7 @@ def _validate(sc: Scenario) -> Scenario:
         if not sizes or any(s < 0 for s in sizes) or sum(sizes) < 1:
             raise ConfigError("traffic.batch_sizes: must be integers >= 0 with at least one "
                               "aircraft in all")
-    elif kind == "releases" and not releases:
+    elif kind in ("releases", "sweep") and not releases:
         raise ConfigError("traffic.releases_s: must list at least one release time")
     elif kind == "pairs" and not pairs:
         raise ConfigError("traffic.pairs: must list at least one origin/destination pair")
@@ -337,6 +338,8 @@ def _validate(sc: Scenario) -> Scenario:
         for nm, (q, r, _e) in (("origin", pc.origin), ("dest", pc.dest)):
             if (q, r) in closed_set:
                 raise ConfigError(f"traffic.pairs[{k}].{nm}: cell ({q}, {r}) is closed")
+    if closed:
+        _check_connected(grid, closed_set, pairs)
     return Scenario(
         name=sc.name,
         seed=seed,
@@ -350,6 +353,37 @@ def _validate(sc: Scenario) -> Scenario:
         end=EndConfig(max_time, gridlock, gridlock_rule),
         output=OutputConfig(sample, out.fcd),
     )
+
+
+def _check_connected(grid: HexGrid, closed: set[tuple[int, int]],
+                     pairs: list[PairConfig]) -> None:
+    """Closed cells must leave every origin connected to every destination it may get."""
+    import numpy as np
+
+    from .router import Router
+
+    closed_idx = {grid.index[c] for c in closed}
+    costs = np.ones((grid.n_cells, N_EDGES, N_EDGES))
+    for c in closed_idx:
+        costs[c] = np.inf
+    router = Router(grid)
+    open_b = [b for b in range(grid.n_boundary) if int(grid.boundary[b, 0]) not in closed_idx]
+    if not open_b:
+        raise ConfigError("grid.closed: every boundary cell is closed; no origin is left")
+    if pairs:
+        wanted = [(grid.boundary_index(grid.index[p.origin[:2]], p.origin[2]),
+                   grid.boundary_index(grid.index[p.dest[:2]], p.dest[2])) for p in pairs]
+    else:
+        allowed = ~grid.boundary_adjacency
+        wanted = [(o, d) for o in open_b for d in open_b if allowed[o, d]]
+    for o, d in wanted:
+        oc, oe = (int(x) for x in grid.boundary[o])
+        if router.plan(costs, oc, oe, d) is None:
+            dc, de = (int(x) for x in grid.boundary[d])
+            raise ConfigError(
+                f"grid.closed: the closed cells disconnect origin {grid.coord(oc) + (oe,)} "
+                f"from destination {grid.coord(dc) + (de,)}"
+            )
 
 
 def _seq(key: str, v: Any) -> tuple[Any, ...]:

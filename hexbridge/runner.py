@@ -29,6 +29,7 @@ from __future__ import annotations
 import heapq
 import math
 import time as _time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -162,7 +163,7 @@ class Controller:
         for q, r in sc.grid.closed:
             self.closed[g.index[(q, r)]] = True
         self.curve = KtCurve(sc.kt.k_max, sc.kt.slope, sc.kt.intercept)
-        self.sampler = OdSampler(g, sc.seed)
+        self.sampler = OdSampler(g, sc.seed, {int(c) for c in np.flatnonzero(self.closed)})
         self.aircraft: list[Aircraft] = []
         for rel in initial_releases(sc, g, self.sampler):
             self._new_aircraft(rel)
@@ -170,7 +171,9 @@ class Controller:
         self.left_at = np.full(g.n_cells, -math.inf)
         self.airborne: set[int] = set()
         self.holders: set[int] = set()
-        self.waiting: list[int] = []
+        # entry queues per origin cell, first come first served (release time, creation)
+        self.queues: dict[int, deque[int]] = {}
+        self.n_waiting = 0
         self.pending = sorted(range(len(self.aircraft)),
                               key=lambda k: (self.aircraft[k].release_s, k))
         self.pending_pos = 0
@@ -485,8 +488,7 @@ class Controller:
         if self.sc.traffic.kind == "constant" and t < self.sc.traffic.duration_s:
             rel = Release(t, *self.sampler.draw())
             b = self._new_aircraft(rel)
-            b.status = "waiting"
-            self.waiting.append(b.idx)
+            self._enqueue(b)
 
     def _reach_exit(self, a: Aircraft, t: float, k: int, road: str) -> None:
         """``a`` reaches the midpoint of its exit edge at ``t`` (during step ``k``)."""
@@ -574,25 +576,33 @@ class Controller:
             a = self.aircraft[self.pending[self.pending_pos]]
             if a.release_s > T + EPS_T:
                 break
-            a.status = "waiting"
-            self.waiting.append(a.idx)
+            self._enqueue(a)
             self.pending_pos += 1
-        if not self.waiting:
+        if not self.n_waiting:
             return
-        self.waiting.sort(key=lambda x: (self.aircraft[x].release_s, x))
+        # only the head of each cell's queue can enter (one aircraft per cell); heads
+        # go in release order, which matters for the self-limitation rule
+        heads = sorted((self.aircraft[q[0]].release_s, q[0]) for q in self.queues.values())
         blocked = self._entry_blocked_cells()
         limit = self.sc.holding.max_in_airspace
         t_enter = T + self.dt
-        kept: list[int] = []
-        for idx in self.waiting:
+        for _rel, idx in heads:
             a = self.aircraft[idx]
             c = a.origin_cell
             if (c in blocked or not self.is_free(c, t_enter)
                     or (limit and len(self.airborne) >= limit)):
-                kept.append(idx)
                 continue
+            q = self.queues[c]
+            q.popleft()
+            if not q:
+                del self.queues[c]
+            self.n_waiting -= 1
             self._enter(a, k, t_enter)
-        self.waiting = kept
+
+    def _enqueue(self, a: Aircraft) -> None:
+        a.status = "waiting"
+        self.queues.setdefault(a.origin_cell, deque()).append(a.idx)
+        self.n_waiting += 1
 
     def _enter(self, a: Aircraft, k: int, t_enter: float) -> None:
         g = self.grid
@@ -659,7 +669,7 @@ class Controller:
         win = self.pmap.windowed(T, self.sc.routing.window_s)
         kts = [self.aircraft[i].kt for i in self.airborne]
         self.timeseries.append({
-            "t_s": T, "in_airspace": len(self.airborne), "waiting": len(self.waiting),
+            "t_s": T, "in_airspace": len(self.airborne), "waiting": self.n_waiting,
             "holding": len(self.holders), "arrived": self.n_arrived,
             "mean_kt": float(np.mean(kts)) if kts else math.nan,
             "entropy": entropy_mod.airspace_entropy(cum),
@@ -732,14 +742,14 @@ class Controller:
         return self.last_progress_s
 
     def _all_done(self) -> bool:
-        return (not self.airborne and not self.waiting
+        return (not self.airborne and not self.n_waiting
                 and self.pending_pos >= len(self.pending))
 
     def _next_step(self, k: int, sample_every: int, max_step: int) -> int:
         if self.stepping == "every":
             return k + 1
         cand = [k + sample_every - (k % sample_every), max_step]
-        if self.changed_step == k and (self.holders or self.waiting):
+        if self.changed_step == k and (self.holders or self.n_waiting):
             cand.append(k + 1)  # occupancy changed: holders and entrants look again
         for idx in self._touched:
             if idx in self.airborne:

@@ -28,17 +28,25 @@ class Release:
 class OdSampler:
     """Draws (origin, destination) boundary indices: uniform, distinct, no shared vertex."""
 
-    def __init__(self, grid: HexGrid, seed: int):
+    def __init__(self, grid: HexGrid, seed: int, closed_cells: set[int] | None = None):
         self.grid = grid
         self.rng = np.random.default_rng([int(seed), 0x0D])
         self.allowed = ~grid.boundary_adjacency  # excludes equal and vertex-sharing edges
+        self.origins = np.arange(grid.n_boundary)
+        if closed_cells:  # closed cells are neither origins nor destinations
+            open_b = np.array([int(c) not in closed_cells for c in grid.boundary[:, 0]])
+            self.allowed &= open_b[None, :]
+            self.origins = np.flatnonzero(open_b)
 
     def draw(self) -> tuple[int, int]:
-        nb = self.grid.n_boundary
-        o = int(self.rng.integers(nb))
-        choices = np.flatnonzero(self.allowed[o])
-        d = int(choices[self.rng.integers(len(choices))])
-        return o, d
+        """A uniform origin and a uniform allowed destination (boundary indices)."""
+        o = int(self.origins[self.rng.integers(len(self.origins))])
+        return o, self.draw_dest(o)
+
+    def draw_dest(self, origin: int) -> int:
+        """A uniform destination for ``origin``: not equal, sharing no vertex."""
+        choices = np.flatnonzero(self.allowed[origin])
+        return int(choices[self.rng.integers(len(choices))])
 
 
 def boundary_of(grid: HexGrid, triplet: tuple[int, int, int]) -> int:
@@ -62,6 +70,9 @@ def initial_releases(sc: Scenario, grid: HexGrid, sampler: OdSampler) -> list[Re
         out = [Release(t, *sampler.draw()) for t in times]
     elif tr.kind == "releases":
         out = [Release(t, *sampler.draw()) for t in tr.releases_s]
+    elif tr.kind == "sweep":  # one aircraft from every boundary edge at each release time
+        out = [Release(t, int(o), sampler.draw_dest(int(o))) for t in tr.releases_s
+               for o in sampler.origins]
     elif tr.kind == "constant":
         out = [Release(0.0, *sampler.draw()) for _ in range(tr.volume)]
     else:  # pragma: no cover - validated
