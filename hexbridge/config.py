@@ -22,6 +22,10 @@ PAPER_BATCH_SIZES = (4, 5, 4, 5, 40, 20, 10, 4, 5, 6, 4, 3, 10, 40, 20, 10, 5, 1
 PAPER_BATCH_INTERVAL_S = 500.0
 
 
+MAX_RINGS = 50  # 7,651 cells; bigger grids exhaust memory in netconvert long before
+MAX_STEPS = 10**8  # end.max_time_s / flight.step_s
+
+
 class ConfigError(ValueError):
     """A scenario or study file is invalid; the message names the key."""
 
@@ -221,8 +225,8 @@ def _validate(sc: Scenario) -> Scenario:
     if seed < 0:
         raise ConfigError(f"seed: must be an integer >= 0, got {seed}")
     rings = _int("grid.rings", g.rings)
-    if rings < 1:
-        raise ConfigError(f"grid.rings: must be an integer >= 1, got {rings}")
+    if not 1 <= rings <= MAX_RINGS:
+        raise ConfigError(f"grid.rings: must be an integer in 1..{MAX_RINGS}, got {rings}")
     edge_miles = _positive("grid.edge_miles", g.edge_miles)
     grid = HexGrid(rings, edge_miles)
     if not isinstance(g.closed, (list, tuple)):
@@ -265,6 +269,8 @@ def _validate(sc: Scenario) -> Scenario:
     if math.isinf(intercept):
         raise ConfigError(f"kt.intercept: must be finite, got {kt.intercept!r}")
     kt_update = _positive("kt.update_s", kt.update_s)
+    if kt_update < step:
+        raise ConfigError(f"kt.update_s: must be >= flight.step_s ({step:g}), got {kt_update:g}")
     kt_range = _positive("kt.range_miles", kt.range_miles)
     view = _choice("routing.view", ro.view, ("windowed", "decayed", "none"))
     window = _nonneg("routing.window_s", ro.window_s, finite=False)
@@ -328,6 +334,9 @@ def _validate(sc: Scenario) -> Scenario:
             raise ConfigError(f"traffic.warmup_s: must be < traffic.duration_s ({duration:g}), "
                               f"got {warmup:g}")
     max_time = _positive("end.max_time_s", en.max_time_s)
+    if max_time / step > MAX_STEPS:
+        raise ConfigError(f"end.max_time_s: at most {MAX_STEPS:.0e} steps of flight.step_s, "
+                          f"got {max_time / step:.3g}")
     gridlock = _positive("end.gridlock_s", en.gridlock_s)
     gridlock_rule = _choice("end.gridlock_rule", en.gridlock_rule, ("cell-change", "progress"))
     sample = _positive("output.sample_s", out.sample_s)
