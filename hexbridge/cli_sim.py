@@ -19,6 +19,8 @@ def add_commands(sub, CliError, positive_int) -> None:
                    help="override a scenario key, e.g. --set kt.mode=fixed (repeatable)")
     r.add_argument("--out", default=None, help="run folder (default runs/<scenario>-s<seed>)")
     r.add_argument("--gui", action="store_true", help="run through traci in sumo-gui")
+    r.add_argument("--net", default=None, metavar="DIR",
+                   help="use the network in DIR (from hexbridge netgen) instead of the cache")
     r.add_argument("--check-invariants", action="store_true",
                    help="check capacity, continuity and conservation while running")
     r.add_argument("--stepping", choices=("event", "every"), default="event",
@@ -74,7 +76,7 @@ def _cmd_run(args, CliError) -> int:
     t0 = time.perf_counter()
     try:
         res, out = run_scenario(sc, out, gui=args.gui, check_invariants=args.check_invariants,
-                                stepping=args.stepping, progress=progress)
+                                stepping=args.stepping, progress=progress, net_dir=args.net)
     except (SumoError, RunError, NetgenError) as exc:
         raise CliError(str(exc)) from None
     finally:

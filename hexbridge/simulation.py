@@ -167,6 +167,11 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     net = netd / NET_FILE
     if not net.is_file():
         raise RunError(f"network file {net} is missing: run hexbridge netgen")
+    if not network_matches(netd, sc.grid.rings, sc.grid.edge_miles):
+        raise RunError(f"network in {netd} was not generated for this grid (rings "
+                       f"{sc.grid.rings}, edge_miles {sc.grid.edge_miles:g}; see its "
+                       f"netgen.json): run hexbridge netgen --rings {sc.grid.rings} "
+                       f"--edge-miles {sc.grid.edge_miles:g}")
     if copy_net:
         shutil.copyfile(net, out / NET_FILE)
         net_rel = NET_FILE
@@ -189,7 +194,8 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
                             "started": started}
     write_marker(out, info)
     try:
-        adapter.start(sumo_options(str(net), sc.flight.step_s, outputs, sc.seed))
+        adapter.start(sumo_options(str(net), sc.flight.step_s, outputs, sc.seed),
+                      error_log=str(out / "sumo-errors.log"))
         ctl = Controller(sc, adapter, check_invariants=check_invariants, stepping=stepping,
                          progress=progress)
         ctl.setup_sumo()

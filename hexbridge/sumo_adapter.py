@@ -76,13 +76,24 @@ class SumoAdapter:
         self._lane_len: dict[str, float] = {}
 
     # -- lifecycle --------------------------------------------------------------
-    def start(self, args: Sequence[str]) -> None:
-        """Start SUMO with command line ``args`` (without the binary)."""
+    def start(self, args: Sequence[str], error_log: str | None = None) -> None:
+        """Start SUMO with command line ``args`` (without the binary). With ``error_log``
+        SUMO writes its errors there, and a failure carries SUMO's own message."""
         binary = sumo_binary("sumo-gui" if self.gui else "sumo")
+        self.error_log = error_log
+        if error_log:
+            args = [*args, "--error-log", error_log]
         try:
             self.api.start([binary, *args])
         except Exception as exc:  # libsumo raises TraCIException or FatalTraCIError
-            raise SumoError(f"SUMO failed to start: {_one_line(exc)}") from None
+            try:
+                self.api.close()  # flushes SUMO's message log
+            except Exception:  # noqa: BLE001 - nothing was started
+                pass
+            said = self._sumo_says(exc)
+            if said in ("Process Error", type(exc).__name__, ""):
+                said = _ask_sumo_binary(binary, args) or said
+            raise SumoError(f"SUMO failed to start: {said}") from None
         self.started = True
         self.simulation = self.api.simulation
         self.vehicle = self.api.vehicle
@@ -134,7 +145,20 @@ class SumoAdapter:
         try:
             self.simulation.step(t)
         except self.exc as exc:
-            raise SumoError(f"SUMO failed at t={self.time():g}: {_one_line(exc)}") from None
+            raise SumoError(f"SUMO failed at t={self.time():g}: {self._sumo_says(exc)}") from None
+
+    def _sumo_says(self, exc: BaseException) -> str:
+        """SUMO's own error lines (from its error log) or the exception's text."""
+        log = getattr(self, "error_log", None)
+        if log:
+            try:
+                with open(log, encoding="utf-8", errors="replace") as fh:
+                    lines = [ln.strip() for ln in fh if ln.strip()]
+            except OSError:
+                lines = []
+            if lines:
+                return " ".join(lines)[:600]
+        return _one_line(exc)
 
     # -- vehicles -----------------------------------------------------------------
     def add_vehicle(self, veh: str, edges: Sequence[str], depart_pos: float) -> None:
@@ -184,6 +208,33 @@ class SumoAdapter:
     def teleported_ids(self) -> tuple[str, ...]:
         return tuple(self.simulation.getStartingTeleportIDList())
 
+
+
+def _ask_sumo_binary(binary: str, args: Sequence[str]) -> str:
+    """libsumo reports a failed start as 'Process Error' and prints SUMO's reason to the
+    terminal; run the sumo binary on the same options to read that reason."""
+    import subprocess
+
+    keep: list[str] = []
+    skip = False
+    for a in args:  # drop outputs: this is only a look at why loading failed
+        if skip:
+            skip = False
+            continue
+        if a.startswith(("--tripinfo-output", "--vehroute-output", "--summary-output",
+                         "--fcd-output", "--error-log")):
+            skip = True
+            continue
+        keep.append(a)
+    try:
+        proc = subprocess.run([binary, *keep, "--end", "0"], capture_output=True, text=True,
+                              timeout=120)
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    lines = [ln.strip() for ln in (proc.stderr + proc.stdout).splitlines()
+             if ln.strip() and not ln.startswith("Warning")]
+    first = next((k for k, ln in enumerate(lines) if ln.startswith("Error")), 0)
+    return " ".join(lines[first:first + 4])[:600]
 
 
 def _one_line(exc: BaseException) -> str:
