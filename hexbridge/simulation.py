@@ -36,6 +36,9 @@ TIMESERIES_COLUMNS = ["t_s", "in_airspace", "waiting", "mean_kt", "entropy", "en
                       "entropy_windowed"]
 
 
+COPY_NET_MAX_BYTES = 32 * 2**20  # the 5-ring network is 7 MB, the 20-ring one 119 MB
+
+
 def cache_root() -> Path:
     """Where generated networks are cached (HEXBRIDGE_CACHE, else ~/.cache/hexbridge)."""
     env = os.environ.get("HEXBRIDGE_CACHE")
@@ -148,7 +151,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
                  gui: bool = False, check_invariants: bool = False, stepping: str = "event",
                  progress: Callable[[float, int, int], None] | None = None,
                  net_dir: str | os.PathLike[str] | None = None,
-                 copy_net: bool = True) -> tuple[RunResult, Path]:
+                 copy_net: bool | None = None) -> tuple[RunResult, Path]:
     """Run one scenario in SUMO and write its run folder. Returns the result and folder.
 
     Raises :class:`SumoError` if SUMO fails, :class:`RunError` if the controller cannot
@@ -172,6 +175,8 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
                        f"{sc.grid.rings}, edge_miles {sc.grid.edge_miles:g}; see its "
                        f"netgen.json): run hexbridge netgen --rings {sc.grid.rings} "
                        f"--edge-miles {sc.grid.edge_miles:g}")
+    if copy_net is None:  # self-contained run folders, unless the network is large
+        copy_net = net.stat().st_size <= COPY_NET_MAX_BYTES
     if copy_net:
         shutil.copyfile(net, out / NET_FILE)
         net_rel = NET_FILE
