@@ -601,7 +601,14 @@ class Controller:
 
     def _enqueue(self, a: Aircraft) -> None:
         a.status = "waiting"
-        self.queues.setdefault(a.origin_cell, deque()).append(a.idx)
+        q = self.queues.setdefault(a.origin_cell, deque())
+        # keep (release time, creation) order: aircraft spawned in one step (constant
+        # traffic) are created in processing order, not in order of their release times
+        key = (a.release_s, a.idx)
+        k = len(q)
+        while k and (self.aircraft[q[k - 1]].release_s, q[k - 1]) > key:
+            k -= 1
+        q.insert(k, a.idx)
         self.n_waiting += 1
 
     def _enter(self, a: Aircraft, k: int, t_enter: float) -> None:
@@ -798,41 +805,79 @@ class Controller:
     def _step(self, k: int) -> None:
         T = k * self.dt
         veh = self.sumo.vehicle
+        every = self.stepping == "every"
+        self._changed_prev = self._changed_now if self.changed_step == k - 1 else set()
+        self._changed_now = set()
+        if every:
+            due = sorted(self.airborne)
+        else:
+            # only aircraft with an event now, and holders next to a cell that changed
+            due_set: set[int] = set()
+            heap = self._heap
+            while heap and heap[0][0] <= k:
+                step, idx = heapq.heappop(heap)
+                if idx in self.airborne and step == self._event_step(self.aircraft[idx]):
+                    due_set.add(idx)
+            due_set |= self._holders_next_to(self._changed_prev)
+            due = sorted(due_set)
+        self._touched.update(due)
         # k_t updates first: every aircraft sees the same positions at T
-        due_kt = [self.aircraft[i] for i in sorted(self.airborne)
-                  if self.aircraft[i].next_kt_s <= T + EPS_T]
+        due_kt = [self.aircraft[i] for i in due if self.aircraft[i].next_kt_s <= T + EPS_T]
         if due_kt:
             self._update_kt(due_kt, self._positions() if self.sc.kt.mode == "adaptive" else {},
                             T)
             for a in due_kt:
-                self._touched.add(a.idx)
                 while a.next_kt_s <= T + EPS_T:
                     a.next_kt_s += self.sc.kt.update_s
-        every = self.stepping == "every"
-        self._changed_prev = self._changed_now if self.changed_step == k - 1 else set()
-        self._changed_now = set()
-        for idx in sorted(self.airborne):
+        # then movement, in creation order; a holder next to a cell that changes during
+        # this step is looked at in this step too if its turn has not passed yet
+        queue = list(due)
+        heapq.heapify(queue)
+        queued = set(due)
+        while queue:
+            idx = heapq.heappop(queue)
             a = self.aircraft[idx]
-            if a.phase == "hold":
-                # a holder's outcome depends only on its neighbours' occupancy and its
-                # timeout, so it is looked at when those change (every step if asked)
-                nbs = self._nbsets[a.cell]
-                if (every or k >= a.wake_step or not nbs.isdisjoint(self._changed_prev)
-                        or not nbs.isdisjoint(self._changed_now)):
-                    self._touched.add(idx)
-                    road, stopped = self._sumo_road(a, T), bool(veh.getStopState(a.id) & 1)
-                    self._try_release(a, k, road, stopped)
+            if idx not in self.airborne:
                 continue
-            if a.due_step > k:
-                continue
-            self._touched.add(idx)
-            road = self._sumo_road(a, T)
-            rem = self._segment_remaining(a, road, veh.getLanePosition(a.id))
-            if rem > self.v * self.dt + 1e-6:
-                self._schedule(a, k, rem)
-                continue
-            self._reach_exit(a, T + rem / self.v, k, road)
+            before = len(self._changed_now)
+            self._move(a, k, T, veh, every)
+            if not every and len(self._changed_now) != before:
+                for h in self._holders_next_to(self._changed_now):
+                    if h > idx and h not in queued:
+                        queued.add(h)
+                        self._touched.add(h)
+                        heapq.heappush(queue, h)
         self._admit(k)
+
+    def _holders_next_to(self, cells: set[int]) -> set[int]:
+        out: set[int] = set()
+        occ = self.occupant
+        for c in cells:
+            for n in self._nbsets[c]:
+                o = int(occ[n])
+                if o >= 0 and self.aircraft[o].phase == "hold":
+                    out.add(o)
+        return out
+
+    def _move(self, a: Aircraft, k: int, T: float, veh: Any, every: bool) -> None:
+        if a.phase == "hold":
+            # a holder's outcome depends only on its neighbours' occupancy and its
+            # timeout, so it is looked at when those change (every step if asked)
+            nbs = self._nbsets[a.cell]
+            if (every or k >= a.wake_step or not nbs.isdisjoint(self._changed_prev)
+                    or not nbs.isdisjoint(self._changed_now)):
+                road, stopped = self._sumo_road(a, T), bool(veh.getStopState(a.id) & 1)
+                self._try_release(a, k, road, stopped)
+            return
+        if a.due_step > k:
+            return
+        road = self._sumo_road(a, T)
+        rem = self._segment_remaining(a, road, veh.getLanePosition(a.id))
+        if rem > self.v * self.dt + 1e-6:
+            self._schedule(a, k, rem)
+            return
+        self._reach_exit(a, T + rem / self.v, k, road)
+
 
     def _sumo_road(self, a: Aircraft, T: float) -> str:
         try:
@@ -853,7 +898,9 @@ class Controller:
                 st = "gridlock" if status == "gridlock" else "in_airspace"
             else:
                 st = "waiting"
-            hold_s = a.hold_s + ((end_s - a.hold_start) if a.idx in self.holders else 0.0)
+            # an open hold begun during the last step (hold_start > end_s) adds nothing
+            hold_s = a.hold_s + (max(0.0, end_s - a.hold_start) if a.idx in self.holders
+                                 else 0.0)
             rows.append({
                 "aircraft_id": a.id, "origin_q": oq, "origin_r": or_, "origin_edge": a.origin_edge,
                 "dest_q": dq, "dest_r": dr, "dest_edge": a.dest_edge, "release_s": a.release_s,
