@@ -703,17 +703,10 @@ class Controller:
                     raise KeyboardInterrupt
                 t0 = _time.perf_counter()
                 T = k * dt
-                self._pos_cache = None
-                self._step_entrants = {}
-                self._step(k)
-                if k % sample_every == 0:
-                    self._sample(T)
-                if self.progress is not None:
-                    self.progress(T, self.n_arrived, len(self.aircraft))
-                self.timings["controller_s"] += _time.perf_counter() - t0
+                # end conditions and samples describe the state at T, before the
+                # events of the step (T, T + dt] are processed
                 if self._all_done():
-                    if k % sample_every:
-                        self._sample(T)
+                    self._sample(T)
                     break
                 if self.airborne and T - self._last_progress() >= sc.end.gridlock_s - EPS_T:
                     status = "gridlock"
@@ -722,16 +715,25 @@ class Controller:
                     message = (f"no aircraft {what} for {sc.end.gridlock_s:g} s "
                                f"(since t={self._last_progress():.1f} s) with "
                                f"{len(self.airborne)} in the airspace")
-                    if k % sample_every:
-                        self._sample(T)
+                    self._sample(T)
                     break
                 if k >= max_step:
                     status = "max_time"
                     message = f"reached end.max_time_s = {sc.end.max_time_s:g}"
-                    if k % sample_every:
-                        self._sample(T)
+                    self._sample(T)
                     break
-                k_next = self._next_step(k, sample_every, max_step)
+                if k % sample_every == 0:
+                    self._sample(T)
+                self._pos_cache = None
+                self._step_entrants = {}
+                self._step(k)
+                if self.check:
+                    self._check_conservation(T)
+                if self.progress is not None:
+                    self.progress(T, self.n_arrived, len(self.aircraft))
+                self.timings["controller_s"] += _time.perf_counter() - t0
+                k_next = k + 1 if self._all_done() else self._next_step(k, sample_every,
+                                                                          max_step)
                 t1 = _time.perf_counter()
                 s.step_to(k_next * dt)
                 self.timings["sumo_s"] += _time.perf_counter() - t1
@@ -742,6 +744,19 @@ class Controller:
         finally:
             restore()
         return self._result(status, k * dt, _time.perf_counter() - wall0, message)
+
+    def _check_conservation(self, T: float) -> None:
+        """Every aircraft is exactly one of: not yet released, waiting, airborne, arrived."""
+        unreleased = len(self.pending) - self.pending_pos
+        total = unreleased + self.n_waiting + len(self.airborne) + self.n_arrived
+        if total != len(self.aircraft):
+            raise InvariantError(
+                f"conservation: at t={T:.2f} {unreleased} unreleased + {self.n_waiting} "
+                f"waiting + {len(self.airborne)} airborne + {self.n_arrived} arrived != "
+                f"{len(self.aircraft)} aircraft")
+        if len(self.airborne) != int((self.occupant >= 0).sum()):
+            raise InvariantError(f"capacity: at t={T:.2f} {len(self.airborne)} aircraft in the "
+                                 f"airspace but {(self.occupant >= 0).sum()} cells occupied")
 
     def _last_progress(self) -> float:
         if self.sc.end.gridlock_rule == "cell-change":

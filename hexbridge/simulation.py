@@ -23,7 +23,7 @@ from . import __version__
 from .config import Scenario, dump_toml
 from .netgen import NET_FILE, STUB_M, generate_network, network_matches
 from .outputs import atomic_write_parquet, atomic_write_text, write_marker
-from .runner import Controller, RunError, RunResult
+from .runner import Controller, InvariantError, RunError, RunResult
 from .sumo_adapter import VTYPE, SumoAdapter, SumoError, sumo_options, sumo_version
 
 AIRCRAFT_COLUMNS = ["aircraft_id", "origin_q", "origin_r", "origin_edge", "dest_q", "dest_r",
@@ -159,6 +159,8 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     run with status ``interrupted`` and everything recorded is written.
     """
     out = Path(out_dir) if out_dir is not None else default_run_dir(sc)
+    # the test suite turns the checks on for every run through the environment
+    check_invariants = check_invariants or os.environ.get("HEXBRIDGE_CHECK_INVARIANTS") == "1"
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -221,6 +223,15 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     tables = write_tables(res, out)
     write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.end_s)
     write_sumocfg(out, net_rel, sc.flight.step_s)
+    if check_invariants:
+        from .invariants import check_tables
+
+        try:
+            check_tables(tables, sc, ctl.grid, tol_s=1e-6)
+        except InvariantError as exc:
+            info.update({"status": "error", "error": str(exc), "tables_written": True})
+            write_marker(out, info)
+            raise
     ac = tables["aircraft"]
     info.update({
         # an interrupted run keeps its tables but is not finished: studies rerun it

@@ -1,0 +1,191 @@
+"""``hexbridge run`` end to end, as a user runs it: a subprocess of
+``python -m hexbridge.cli run ...``.
+
+A good scenario gives exit status 0, a printed summary and a complete run
+folder (resolved config with versions, SUMO's outputs, the sumo-gui files, the
+Parquet tables, run.json with complete = true). Bad input gives one line on
+stderr naming the offending key, a non-zero exit status and no run folder that
+looks complete.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import tomllib
+import xml.etree.ElementTree as ET
+from importlib.metadata import version
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import sumolib
+
+import hexbridge
+from hexbridge.config import SECTIONS, Scenario, load_scenario, scenario_from_dict
+from hexbridge.invariants import check_tables, load_tables
+from hexbridge.simulation import (
+    AIRCRAFT_COLUMNS,
+    DECISION_COLUMNS,
+    TIMESERIES_COLUMNS,
+    TRAVERSAL_COLUMNS,
+)
+
+pytestmark = pytest.mark.sumo
+
+REPO = Path(__file__).resolve().parents[1]
+DEMO = REPO / "scenarios" / "demo.toml"
+
+
+def hexbridge_run(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    env = dict(os.environ)
+    env.pop("COLUMNS", None)
+    return subprocess.run([sys.executable, "-m", "hexbridge.cli", "run", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=timeout, env=env)
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory, hexbridge_cache):
+    work = tmp_path_factory.mktemp("cli")
+    out = work / "demo-out"
+    proc = hexbridge_run(str(DEMO), "--out", str(out), "--no-progress", cwd=work)
+    return proc, out
+
+
+def test_run_exits_zero_and_prints_a_summary(demo_run):
+    proc, out = demo_run
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    marker = json.loads((out / "run.json").read_text())
+    status = marker["status"]
+    assert status in ("complete", "gridlock")
+    assert lines[0].startswith(f"run demo seed 1: {status}")
+    text = proc.stdout
+    for label in ("aircraft", "mean travel", "mean entry delay", "final entropy", "wall time",
+                  "results"):
+        assert f"  {label}" in text, label
+    ac = pd.read_parquet(out / "aircraft.parquet")
+    n_arr = int((ac["status"] == "arrived").sum())
+    assert f"{n_arr}/{len(ac)} arrived" in text
+    assert str(out) in lines[-1]
+    assert "Traceback" not in proc.stderr
+
+
+def test_run_folder_is_complete(demo_run):
+    proc, out = demo_run
+    assert proc.returncode == 0, proc.stderr
+    for name in ("config.resolved.toml", "tripinfo.xml", "summary.xml", "run.sumocfg",
+                 "routes.rou.xml", "run.json", "hex.net.xml"):
+        assert (out / name).is_file(), name
+    marker = json.loads((out / "run.json").read_text())
+    assert marker["complete"] is True
+    assert marker["scenario"] == "demo" and marker["seed"] == 1
+    assert not list(out.glob(".*")), "temporary files left behind"
+
+
+def test_resolved_config_has_versions_and_every_section(demo_run):
+    _proc, out = demo_run
+    data = tomllib.loads((out / "config.resolved.toml").read_text(encoding="utf-8"))
+    assert data["versions"]["hexbridge"] == hexbridge.__version__
+    assert data["versions"]["sumo"] == version("libsumo")
+    assert data["versions"]["sumo"].startswith("1.28")
+    assert data["name"] == "demo" and data["seed"] == 1
+    for sec, cls in SECTIONS.items():
+        assert sec in data, sec
+        assert set(data[sec]) == {f.name for f in dataclasses.fields(cls)}, sec
+    assert Path(data["network"]["path"]).is_file()
+    # the resolved file is a scenario again: it reproduces the run's settings
+    plain = {k: v for k, v in data.items() if k not in ("versions", "network")}
+    sc = scenario_from_dict(plain)
+    assert isinstance(sc, Scenario)
+    assert sc == load_scenario(DEMO)
+
+
+def test_tables_have_the_required_columns(demo_run, hexbridge_cache):
+    _proc, out = demo_run
+    for name, cols in (("aircraft", AIRCRAFT_COLUMNS), ("traversals", TRAVERSAL_COLUMNS),
+                       ("decisions", DECISION_COLUMNS), ("timeseries", TIMESERIES_COLUMNS)):
+        df = pd.read_parquet(out / f"{name}.parquet")
+        assert list(df.columns[:len(cols)]) == cols, name
+        assert len(df) > 0, name
+    ac = pd.read_parquet(out / "aircraft.parquet")
+    assert len(ac) == 30 and ac["aircraft_id"].is_unique
+    sc = load_scenario(DEMO)
+    check_tables(load_tables(out), sc, sc.make_grid(), 1e-6)
+
+
+def test_sumo_outputs_and_gui_files_are_consistent(demo_run):
+    _proc, out = demo_run
+    ac = pd.read_parquet(out / "aircraft.parquet")
+    entered = set(ac.loc[ac["status"] != "waiting", "aircraft_id"])
+    trips = {t.id for t in sumolib.xml.parse_fast(str(out / "tripinfo.xml"), "tripinfo",
+                                                   ["id"])}
+    assert trips == entered
+    steps = list(sumolib.xml.parse_fast(str(out / "summary.xml"), "step", ["time", "arrived"]))
+    assert int(steps[-1].arrived) == int((ac["status"] == "arrived").sum())
+    cfg = ET.parse(out / "run.sumocfg").getroot()
+    net = cfg.find("input/net-file").get("value")
+    routes = cfg.find("input/route-files").get("value")
+    assert (out / net).is_file() and routes == "routes.rou.xml"
+    vehicles = ET.parse(out / "routes.rou.xml").getroot().findall("vehicle")
+    assert {v.get("id") for v in vehicles} == entered
+
+
+def test_progress_bar_run_also_succeeds(tmp_path, hexbridge_cache):
+    out = tmp_path / "bar"
+    proc = hexbridge_run(str(DEMO), "--out", str(out), "--set", "end.max_time_s=700",
+                         cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("run demo seed 1: max_time")
+    assert json.loads((out / "run.json").read_text())["complete"] is True
+    assert "Traceback" not in proc.stderr
+
+
+# -- bad input --------------------------------------------------------------------
+
+MALFORMED = 'name = "x"\n[grid\nrings = 2\n'
+UNKNOWN_KEY = 'name = "x"\n[grid]\nrings = 2\ncolour = "red"\n'
+BAD_TYPE = 'name = "x"\n[kt]\nrange_miles = "far"\n'
+
+
+@pytest.mark.parametrize(
+    ("files", "args", "needle"),
+    [
+        ({}, ["missing.toml"], "missing.toml"),
+        ({"bad.toml": MALFORMED}, ["bad.toml"], "bad.toml"),
+        ({"unk.toml": UNKNOWN_KEY}, ["unk.toml"], "grid.colour"),
+        ({"type.toml": BAD_TYPE}, ["type.toml"], "kt.range_miles"),
+        ({}, [str(DEMO), "--set", "kt.nosuch=1"], "kt.nosuch"),
+        ({}, [str(DEMO), "--set", "nosection.key=1"], "nosection.key"),
+        ({}, [str(DEMO), "--set", "kt.range_miles=far"], "kt.range_miles"),
+        ({}, [str(DEMO), "--set", "kt.mode=sideways"], "kt.mode"),
+        ({}, [str(DEMO), "--set", "kt.mode"], "kt.mode"),
+        ({}, [str(DEMO), "--set", "grid.rings=0"], "grid.rings"),
+        ({}, [str(DEMO), "--set", "routing.window_s=-5"], "routing.window_s"),
+        ({}, [str(DEMO), "--set", "end.max_time_s=inf"], "end.max_time_s"),
+        ({}, [str(DEMO), "--set", "flight.step_s=100"], "flight.step_s"),
+        ({}, [str(DEMO), "--set", "holding.max_in_airspace=-1"], "holding.max_in_airspace"),
+        ({}, [str(DEMO), "--seed", "-3"], "--seed"),
+    ],
+    ids=["missing-file", "malformed-toml", "unknown-key", "bad-type", "set-unknown-key",
+         "set-unknown-section", "set-bad-value", "set-bad-choice", "set-no-equals",
+         "out-of-range-rings", "out-of-range-window", "infinite-time", "step-too-long",
+         "negative-limit", "negative-seed"],
+)
+def test_bad_input_is_one_line_naming_the_key(tmp_path, hexbridge_cache, files, args, needle):
+    for name, text in files.items():
+        (tmp_path / name).write_text(text, encoding="utf-8")
+    out = tmp_path / "out"
+    proc = hexbridge_run(*args, "--out", str(out), cwd=tmp_path, timeout=120)
+    assert proc.returncode != 0
+    err = proc.stderr.strip().splitlines()
+    assert len(err) == 1, proc.stderr
+    assert err[0].startswith("hexbridge run: error: ") and needle in err[0], err[0]
+    assert "Traceback" not in proc.stderr
+    marker = out / "run.json"
+    assert not (marker.is_file() and json.loads(marker.read_text()).get("complete"))
+    if out.exists():
+        assert not list(out.glob("*.parquet")), "tables written for a rejected scenario"
