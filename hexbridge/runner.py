@@ -699,10 +699,13 @@ class Controller:
         restore = _install_sigint(self)
         try:
             while True:
-                if self._stop_requested:
-                    raise KeyboardInterrupt
                 t0 = _time.perf_counter()
                 T = k * dt
+                if self._stop_requested:  # SIGINT: stop cleanly at this step boundary
+                    status = "interrupted"
+                    message = "interrupted by the user (SIGINT)"
+                    self._sample(T)
+                    break
                 # end conditions and samples describe the state at T, before the
                 # events of the step (T, T + dt] are processed
                 if self._all_done():
@@ -738,9 +741,9 @@ class Controller:
                 s.step_to(k_next * dt)
                 self.timings["sumo_s"] += _time.perf_counter() - t1
                 k = k_next
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:  # a second SIGINT, or one outside the main thread
             status = "interrupted"
-            message = "interrupted by the user (SIGINT)"
+            message = "interrupted by the user (SIGINT) in the middle of a step"
         finally:
             restore()
         return self._result(status, k * dt, _time.perf_counter() - wall0, message)
