@@ -1,0 +1,199 @@
+"""The study commands of the CLI: ``study``, ``report`` and ``calibrate``.
+
+Progress bars and summaries are printed here only; the library modules
+(:mod:`hexbridge.study`, :mod:`hexbridge.report`, :mod:`hexbridge.calibrate`) report
+through callbacks and return values.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+
+def add_commands(sub, CliError, positive_int) -> None:
+    st = sub.add_parser(
+        "study", help="run a study (configurations x seeds) on Dask; resumes unfinished runs")
+    st.add_argument("study", help="study TOML file (e.g. scenarios/studies/discounting.toml)")
+    _run_args(st, positive_int)
+    st.add_argument("--report", action="store_true",
+                    help="write the report (STUDY_DIR/report) when the runs are done")
+    st.set_defaults(func=lambda a: _cmd_study(a, CliError))
+
+    rp = sub.add_parser("report", help="tables, tests, figures and an HTML report of one study "
+                                       "folder, or of two side by side")
+    rp.add_argument("study_dirs", nargs="+", metavar="STUDY_DIR",
+                    help="study folder(s) written by hexbridge study (one or two)")
+    rp.add_argument("--out", default=None, help="report folder (default STUDY_DIR/report)")
+    rp.add_argument("--reference", default=None,
+                    help="test every configuration against this one (default: the study's "
+                         "reference, else every pair)")
+    rp.set_defaults(func=lambda a: _cmd_report(a, CliError))
+
+    cal = sub.add_parser("calibrate", help="fixed-k_t sweeps at constant traffic volumes and "
+                                           "the sigmoid fit of the best k_t")
+    cal.add_argument("study", help="calibration study file (kind = \"calibration\"), or its "
+                                   "study folder with --fit-only")
+    _run_args(cal, positive_int)
+    cal.add_argument("--fit-only", action="store_true",
+                     help="do not run anything: fit the runs already in the study folder")
+    cal.set_defaults(func=lambda a: _cmd_calibrate(a, CliError))
+
+
+def _run_args(p, positive_int) -> None:
+    p.add_argument("--seeds", type=positive_int("--seeds"), default=None,
+                   help="number of seeds (the study's first N; default: all of them)")
+    p.add_argument("--workers", type=positive_int("--workers"), default=None,
+                   help="local worker processes (default: the number of CPUs)")
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="send the runs to this Dask scheduler (tcp://host:port) instead of a "
+                        "local cluster; its workers must run one thread each and see --out")
+    p.add_argument("--out", default=None,
+                   help="study folder (default runs/studies/<study name>)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _load(args, CliError):
+    from .config import ConfigError
+    from .study import check_scheduler_address, load_study
+
+    if args.scheduler:
+        try:
+            check_scheduler_address(args.scheduler)
+        except ValueError as exc:
+            raise CliError(str(exc)) from None
+    try:
+        st = load_study(args.study)
+        if args.seeds is not None:
+            st = st.with_seeds(args.seeds)
+    except ConfigError as exc:
+        raise CliError(str(exc)) from None
+    return st
+
+
+def _run(st, args, CliError):
+    from .study import StudyError, default_study_dir, run_study
+
+    out = Path(args.out) if args.out else default_study_dir(st)
+    workers = args.workers or os.cpu_count() or 1
+    n_total = len(st.configs) * len(st.seeds)
+    where = args.scheduler or f"{workers} local worker{'s' if workers != 1 else ''}"
+    print(f"study {st.name}: {len(st.configs)} configurations x {len(st.seeds)} seeds = "
+          f"{n_total} runs on {where} -> {out}", file=sys.stderr)
+    bar = None
+    counts: dict[str, int] = {}
+
+    def progress(done: int, total: int, row: dict) -> None:
+        nonlocal bar
+        counts[row["status"]] = counts.get(row["status"], 0) + 1
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(" ".join(f"{k}={v}" for k, v in sorted(counts.items())))
+        if row["status"] == "error":
+            msg = f"  {row['config']} seed {row['seed']}: error: {row['error']}"
+            (bar.write(msg, file=sys.stderr) if bar is not None else print(msg, file=sys.stderr))
+
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        from .study import reusable_row
+
+        reused = sum(reusable_row(st, out, c.name, s) is not None
+                     for c in st.configs for s in st.seeds) if out.is_dir() else 0
+        bar = tqdm(total=n_total, initial=reused, unit="run", desc=st.name, file=sys.stderr,
+                   dynamic_ncols=True, mininterval=0.5)
+    try:
+        res = run_study(st, out, workers=workers, scheduler=args.scheduler, progress=progress)
+    except StudyError as exc:
+        raise CliError(str(exc)) from None
+    finally:
+        if bar is not None:
+            bar.close()
+    c = res.counts()
+    print(f"study {st.name}: {res.ran} runs in {res.wall_s:.1f} s, {res.reused} kept from "
+          f"before; " + ", ".join(f"{k} {v}" for k, v in sorted(c.items())))
+    failed = res.table[res.table["status"] == "error"]
+    for row in failed.head(5).itertuples():
+        print(f"  failed: {row.config} seed {row.seed}: {row.error}")
+    if len(failed) > 5:
+        print(f"  ... {len(failed) - 5} more failed runs: see {res.study_dir / 'study.parquet'}")
+    print(f"  results  {res.study_dir}")
+    return res
+
+
+def _cmd_study(args, CliError) -> int:
+    st = _load(args, CliError)
+    res = _run(st, args, CliError)
+    if st.kind == "calibration":
+        _fit(res.study_dir, CliError)
+    elif args.report:
+        _report([res.study_dir], None, None, CliError)
+    else:
+        print(f"  report   hexbridge report {res.study_dir}")
+    return 1 if (res.table["status"] == "error").any() else 0
+
+
+def _report(dirs, out, reference, CliError) -> None:
+    from .config import ConfigError
+    from .report import ReportError, write_report
+
+    try:
+        rep = write_report(dirs, out, reference=reference)
+    except (ReportError, ConfigError) as exc:
+        raise CliError(str(exc)) from None
+    print(f"report: {rep.html}")
+    for p in rep.tables:
+        print(f"  table   {p}")
+    print(f"  figures {len(rep.figures)} in {rep.out / 'figures'}")
+
+
+def _cmd_report(args, CliError) -> int:
+    if len(args.study_dirs) > 2:
+        raise CliError(f"at most two study folders, got {len(args.study_dirs)}")
+    _report([Path(d) for d in args.study_dirs], args.out, args.reference, CliError)
+    return 0
+
+
+def _fit(study_dir: Path, CliError) -> None:
+    from .calibrate import CalibrationError, write_calibration
+    from .config import ConfigError
+
+    try:
+        cal = write_calibration(study_dir)
+    except (CalibrationError, ConfigError) as exc:
+        raise CliError(str(exc)) from None
+    if cal.fit is not None:
+        f = cal.fit
+        print(f"calibration fit: k_t = {f.k_max:.4g} / (1 + exp(-(rho / {f.slope:.4g} - "
+              f"{f.intercept:.4g})))  (rho in aircraft per sq mi)")
+    else:
+        print(f"calibration fit: none ({cal.fit_message})")
+    print(f"  best k_t per volume  {cal.files['best']}")
+    if "toml" in cal.files:
+        print(f"  [kt] snippet         {cal.files['toml']}")
+    print(f"  figure               {cal.files['figure']}")
+    print(f"  report               {cal.files['html']}")
+
+
+def _cmd_calibrate(args, CliError) -> int:
+    if args.fit_only:
+        d = Path(args.study)
+        if d.is_file():
+            from .config import ConfigError
+            from .study import default_study_dir, load_study
+
+            try:
+                st = load_study(d)
+            except ConfigError as exc:
+                raise CliError(str(exc)) from None
+            d = Path(args.out) if args.out else default_study_dir(st)
+        _fit(d, CliError)
+        return 0
+    st = _load(args, CliError)
+    if st.kind != "calibration":
+        raise CliError(f"{args.study}: not a calibration study (kind = \"calibration\"); "
+                       f"use hexbridge study")
+    res = _run(st, args, CliError)
+    _fit(res.study_dir, CliError)
+    return 1 if (res.table["status"] == "error").any() else 0
