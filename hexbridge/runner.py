@@ -184,8 +184,8 @@ class Controller:
         self.hold_rows: list[dict[str, Any]] = []
         self.last_change_s = 0.0
         self.last_progress_s = 0.0  # last entry into or exit from the airspace
-        self._pos_cache: dict[int, np.ndarray] | None = None
-        self._step_entrants: dict[int, np.ndarray] = {}
+        self._pos_cache: dict[int, tuple[float, float]] | None = None
+        self._step_entrants: dict[int, tuple[float, float]] = {}
         self.changed_step = -1  # step at which occupancy last changed
         self._changed_now: set[int] = set()  # cells whose occupancy changed this step
         self._changed_prev: set[int] = set()  # ... and in the step before
@@ -583,14 +583,17 @@ class Controller:
         # only the head of each cell's queue can enter (one aircraft per cell); heads
         # go in release order, which matters for the self-limitation rule
         heads = sorted((self.aircraft[q[0]].release_s, q[0]) for q in self.queues.values())
-        blocked = self._entry_blocked_cells()
+        blocked: set[int] | None = None
         limit = self.sc.holding.max_in_airspace
         t_enter = T + self.dt
         for _rel, idx in heads:
             a = self.aircraft[idx]
             c = a.origin_cell
-            if (c in blocked or not self.is_free(c, t_enter)
-                    or (limit and len(self.airborne) >= limit)):
+            if not self.is_free(c, t_enter) or (limit and len(self.airborne) >= limit):
+                continue
+            if blocked is None:  # only needed once a head finds its cell free
+                blocked = self._entry_blocked_cells()
+            if c in blocked:
                 continue
             q = self.queues[c]
             q.popleft()
@@ -628,7 +631,7 @@ class Controller:
             raise InvariantError(f"capacity: {a.id} enters its origin cell "
                                  f"{g.coord(a.origin_cell)} at t={t_enter:.2f} while occupied")
         mid = g.midpoints[a.origin_cell, a.origin_edge]
-        self._step_entrants[a.idx] = mid
+        self._step_entrants[a.idx] = (float(mid[0]), float(mid[1]))
         self._update_kt([a], self._positions() if self.sc.kt.mode == "adaptive" else {},
                         t_enter)
         a.next_kt_s = t_enter + self.sc.kt.update_s
@@ -653,7 +656,8 @@ class Controller:
         self._schedule(a, k + 1, self._seg_length(a.seg))
 
     # -- k_t ----------------------------------------------------------------------
-    def _update_kt(self, due: list[Aircraft], positions: dict[int, np.ndarray], t: float) -> None:
+    def _update_kt(self, due: list[Aircraft], positions: dict[int, tuple[float, float]],
+                   t: float) -> None:
         kt = self.sc.kt
         if kt.mode == "fixed":
             for a in due:
@@ -800,7 +804,7 @@ class Controller:
         move = a.wake_step if a.phase == "hold" else a.due_step
         return min(move, math.ceil(a.next_kt_s / self.dt - 1e-9))
 
-    def _positions(self) -> dict[int, np.ndarray]:
+    def _positions(self) -> dict[int, tuple[float, float]]:
         """Positions (miles) at the current step of the aircraft in the airspace now,
         read from SUMO at most once per aircraft and step, when first needed (no
         subscriptions: SUMO would evaluate them at every step, skipped ones included);
@@ -816,7 +820,7 @@ class Controller:
                 p = cache.get(idx)
                 if p is None:
                     x, y = veh.getPosition(self.aircraft[idx].id)
-                    p = cache[idx] = np.array([x / MILE_M, y / MILE_M])
+                    p = cache[idx] = (x / MILE_M, y / MILE_M)
             out[idx] = p
         return out
 
