@@ -116,9 +116,9 @@ class HexGrid:
                 nb[k, e] = self.index.get((q + dq, r + dr), -1)
         self.neighbours = nb
         s = self.edge_miles
-        q = self.cells[:, 0].astype(float)
-        r = self.cells[:, 1].astype(float)
-        self.centres = np.stack([1.5 * s * q, SQRT3 * s * (r + q / 2.0)], axis=1)
+        qs = self.cells[:, 0].astype(float)
+        rs = self.cells[:, 1].astype(float)
+        self.centres = np.stack([1.5 * s * qs, SQRT3 * s * (rs + qs / 2.0)], axis=1)
         ang = np.radians(30.0 + 60.0 * np.arange(N_EDGES))
         normals = np.stack([np.cos(ang), np.sin(ang)], axis=1)
         self.midpoints = self.centres[:, None, :] + (SQRT3 / 2.0 * s) * normals[None, :, :]
