@@ -58,7 +58,7 @@ def _load(args, CliError):
     from .config import ConfigError
     from .study import check_scheduler_address, load_study
 
-    if args.scheduler:
+    if args.scheduler is not None:  # --scheduler "" is an error, not the local cluster
         try:
             check_scheduler_address(args.scheduler)
         except ValueError as exc:

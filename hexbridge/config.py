@@ -218,9 +218,12 @@ def _section(cls: type, data: Any, prefix: str) -> Any:
 def _validate(sc: Scenario) -> Scenario:
     g, fl, h, kt, ro, tr, en, out = (sc.grid, sc.flight, sc.holding, sc.kt, sc.routing,
                                      sc.traffic, sc.end, sc.output)
-    if not isinstance(sc.name, str) or not sc.name or any(c in sc.name for c in "/\\\0"):
-        raise ConfigError(f"name: must be a non-empty string without path separators, "
-                          f"got {sc.name!r}")
+    # the name makes run folder names (runs/<name>-s<seed>): no path separators, no '..',
+    # no control characters (NUL, newlines), so it can never point outside --out
+    if not isinstance(sc.name, str) or not sc.name or ".." in sc.name or any(
+            c in "/\\" or ord(c) < 32 or c == "\x7f" for c in sc.name):
+        raise ConfigError(f"name: must be a non-empty string without path separators, '..' "
+                          f"or control characters, got {sc.name!r}")
     seed = _int("seed", sc.seed)
     if seed < 0:
         raise ConfigError(f"seed: must be an integer >= 0, got {seed}")
@@ -503,6 +506,12 @@ def dump_toml(data: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+# a TOML basic string holds no raw control character but tab: escape them all, so that a
+# free-text value (a study's description) with a newline is still valid, read back as is
+_TOML_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n",
+                 "\f": "\\f", "\r": "\\r"}
+
+
 def _toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -515,7 +524,8 @@ def _toml_value(v: Any) -> str:
             return "nan"
         return repr(v)
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return '"' + "".join(_TOML_ESCAPES.get(c) or (
+            f"\\u{ord(c):04x}" if ord(c) < 32 or c == "\x7f" else c) for c in v) + '"'
     if isinstance(v, Mapping):
         return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
     if isinstance(v, (list, tuple)):

@@ -195,7 +195,6 @@ class Controller:
         self._touched: set[int] = set()
         self.n_arrived = 0
         self.timings = {"sumo_s": 0.0, "controller_s": 0.0, "routing_s": 0.0, "replans": 0}
-        self.const_released = len(self.aircraft)
         # edge ids by (cell, i, j) for speed
         self._pair_ids = [[[self._pair_edges(c, i, j) for j in range(N_EDGES)]
                            for i in range(N_EDGES)] for c in range(g.n_cells)]
@@ -481,7 +480,6 @@ class Controller:
         self.sumo.release_stop(a.id, a.seg[-1], stopped)
         a.status, a.exit_s, a.phase = "arrived", t, ""
         self.last_progress_s = t
-        a.cells += 0
         self.airborne.discard(a.idx)
         self.holders.discard(a.idx)
         self.n_arrived += 1

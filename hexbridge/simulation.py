@@ -227,6 +227,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
         from .invariants import check_tables
 
         try:
+            _check_no_teleports(out / "summary.xml")
             check_tables(tables, sc, ctl.grid, tol_s=1e-6)
         except InvariantError as exc:
             info.update({"status": "error", "error": str(exc), "tables_written": True})
@@ -242,6 +243,19 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     })
     write_marker(out, info)
     return res, out
+
+
+def _check_no_teleports(summary: Path) -> None:
+    """SUMO's own summary must show no teleport (aircraft are never teleported)."""
+    import collections
+
+    import sumolib
+
+    steps = sumolib.xml.parse_fast(str(summary), "step", ["time", "teleports"])
+    last = next(iter(collections.deque(steps, maxlen=1)), None)
+    if last is not None and int(float(last.teleports)) != 0:
+        raise InvariantError(f"teleport: SUMO teleported {last.teleports} vehicles by "
+                             f"t={last.time} (summary.xml)")
 
 
 def _drain(adapter: SumoAdapter, step_s: float) -> None:

@@ -180,9 +180,11 @@ def flatten_overrides(table: Mapping[str, Any], key: str) -> dict[str, Any]:
 
 
 def _check_name(key: str, v: Any) -> str:
-    if not isinstance(v, str) or not _NAME_RE.match(v):
+    # names make folder names (runs/<config>-s<seed>, runs/studies/<name>): never '..'
+    if not isinstance(v, str) or not _NAME_RE.match(v) or ".." in v:
+        key = key if key.isprintable() else repr(key)  # a configuration name with a newline
         raise ConfigError(f"{key}: must be 1-64 letters, digits or _.+- (starting with a letter "
-                          f"or digit), got {v!r}")
+                          f"or digit, no '..'), got {v!r}")
     return v
 
 
@@ -351,8 +353,8 @@ def load_study(path: str | Path) -> Study:
 def dump_study(st: Study) -> str:
     """The resolved study as TOML (inline base, explicit seeds); :func:`load_study` reads it."""
     lines = [f"# resolved study, written by hexbridge {__version__}"]
-    if st.source:
-        lines.append(f"# from {st.source}")
+    if st.source:  # a comment line: a control character (newline) in the path would end it
+        lines.append("# from " + re.sub(r"[\x00-\x1f\x7f]", "?", st.source))
     lines += [f"name = {_toml_value(st.name)}", f"kind = {_toml_value(st.kind)}"]
     if st.description:
         lines.append(f"description = {_toml_value(st.description)}")
@@ -398,14 +400,20 @@ def check_scheduler_address(addr: str) -> str:
     without connecting. Returns the address; ValueError says what is wrong."""
     if not isinstance(addr, str) or "://" not in addr:
         raise ValueError(f"--scheduler {addr!r}: must look like tcp://host:port")
+    # urlsplit drops leading spaces, tabs and newlines and lower-cases the scheme, but Dask
+    # gets the address as typed: check the text itself
+    if any(c.isspace() or not c.isprintable() for c in addr):
+        raise ValueError(f"--scheduler {addr!r}: must not contain spaces or control "
+                         f"characters")
+    scheme = addr.split("://", 1)[0]
+    if scheme not in SCHEDULER_SCHEMES:
+        raise ValueError(f"--scheduler {addr!r}: scheme must be one of "
+                         f"{', '.join(SCHEDULER_SCHEMES)}, got {scheme!r}")
     try:
         parts = urlsplit(addr)
     except ValueError as exc:
         raise ValueError(f"--scheduler {addr!r}: {exc}") from None
-    if parts.scheme not in SCHEDULER_SCHEMES:
-        raise ValueError(f"--scheduler {addr!r}: scheme must be one of "
-                         f"{', '.join(SCHEDULER_SCHEMES)}, got {parts.scheme!r}")
-    if parts.path not in ("", "/") or parts.query or parts.fragment or parts.username:
+    if parts.path or parts.query or parts.fragment or parts.username or "@" in addr:
         raise ValueError(f"--scheduler {addr!r}: must be scheme://host:port and nothing else")
     host = parts.hostname
     if not host or not re.fullmatch(r"[A-Za-z0-9._:-]+", host):
@@ -649,11 +657,11 @@ def _client(workers: int, scheduler: str | None):
 
     from distributed import Client, LocalCluster
 
-    if scheduler:
+    if scheduler is not None:  # "" is a bad address, not the local cluster
         check_scheduler_address(scheduler)
         try:
             return Client(scheduler, timeout="10s"), None
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:
             raise StudyError(f"cannot connect to the Dask scheduler at {scheduler}: "
                              f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
     import dask
@@ -705,7 +713,7 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
     t_start = time.time()
     t0 = time.perf_counter()
     client = cluster = None
-    if scheduler:
+    if scheduler is not None:
         client, cluster = _client(workers, scheduler)
     try:
         sdir = _prepare_folder(st, Path(study_dir))
@@ -818,6 +826,11 @@ def _execute(client: Any, tasks: list[RunTask]) -> Iterator[dict[str, Any]]:
                 row = fut.result()
             except Exception as exc:  # noqa: BLE001 - worker died, task lost, ...
                 row = _record_failure(t, _task_error(exc), math.nan)
+            # Let go of the result now: a result the client still holds lives only in the
+            # worker that computed it, and if that worker dies (while running its next
+            # run) Dask runs the finished task again, rewriting a finished run folder.
+            fut.release()
+            del fut
             while queue and len(futs) < _slots(client):
                 ac.add(submit())
             yield row

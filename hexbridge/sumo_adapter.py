@@ -202,11 +202,6 @@ class SumoAdapter:
             self.vehicle.setStop(veh, edge, pos=self.lane_length(edge), laneIndex=0,
                                  duration=0)
 
-    def arrived_ids(self) -> tuple[str, ...]:
-        return tuple(self.simulation.getArrivedIDList())
-
-    def teleported_ids(self) -> tuple[str, ...]:
-        return tuple(self.simulation.getStartingTeleportIDList())
 
 
 
