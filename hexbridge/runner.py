@@ -274,9 +274,13 @@ class Controller:
             return self.pmap.decayed(now, ro.tau_s)
         return self.pmap.cumulative()
 
-    def cost_array(self, now: float, kt: float) -> np.ndarray:
-        return costs_mod.cell_costs(self.U_cells, self.routing_view(now), kt,
-                                    self.sc.routing.min_arc_cost, self.closed)
+    def cost_array(self, now: float, kt: float, view: np.ndarray | None = None) -> np.ndarray:
+        """(n, 6, 6) arc costs for an ownship with ``kt`` at ``now`` (routing view given
+        or taken from the map)."""
+        if view is None:
+            view = self.routing_view(now)
+        return costs_mod.cell_costs(self.U_cells, view, kt, self.sc.routing.min_arc_cost,
+                                    self.closed)
 
     def is_free(self, cell: int, t: float) -> bool:
         return self.occupant[cell] < 0 and self.left_at[cell] <= t + EPS_T
@@ -297,11 +301,12 @@ class Controller:
         """Plan from (a.cell, a.entry); returns the plan and the SUMO edges after the
         current one. For a hold timeout the first arc starts at the held edge."""
         t0 = _time.perf_counter()
-        C = self.cost_array(now, a.kt)
+        view = self.routing_view(now)
+        C = self.cost_array(now, a.kt, view)
         first = None
         if reason == "hold_timeout":
             first = costs_mod.hold_first_arc_costs(
-                self.U_cells[a.cell], self.routing_view(now)[a.cell], a.kt, a.entry, held,
+                self.U_cells[a.cell], view[a.cell], a.kt, a.entry, held,
                 self.sc.routing.min_arc_cost)
         plan = self.router.plan(C, a.cell, a.entry, a.dest, excluded=excluded,
                                 first_arc_costs=first)
@@ -311,11 +316,11 @@ class Controller:
         if self.sc.routing.router == "sumo":
             plan = self._sumo_route(a, C, first, excluded, held, current_edge, old_rest or [])
         edges = self._plan_edges(plan)
-        if reason == "hold_timeout":
+        if reason == "hold_timeout":  # the first crossing's pair is flown on a hold edge
             q, r = self.grid.coord(a.cell)
             first_c, first_i, first_j = plan.crossings[0]
-            rest = self._plan_edges(plan)[len(self._pair_ids[first_c][first_i][first_j]):]
-            edges = [hold_edge_id(q, r, held, first_j)] + rest
+            n_first = len(self._pair_ids[first_c][first_i][first_j])
+            edges = [hold_edge_id(q, r, held, first_j), *edges[n_first:]]
         self.timings["routing_s"] += _time.perf_counter() - t0
         self.timings["replans"] += 1
         q, r = self.grid.coord(a.cell)
