@@ -104,6 +104,9 @@ class EndConfig:
 class OutputConfig:
     sample_s: float = 10.0
     fcd: bool = False
+    # SUMO's per-step summary: about a third of SUMO's own stepping time on the
+    # paper run, so off unless asked for (statistics.xml is always written)
+    summary: bool = False
 
 
 @dataclass(frozen=True)
@@ -345,6 +348,8 @@ def _validate(sc: Scenario) -> Scenario:
     sample = _positive("output.sample_s", out.sample_s)
     if not isinstance(out.fcd, bool):
         raise ConfigError(f"output.fcd: must be true or false, got {out.fcd!r}")
+    if not isinstance(out.summary, bool):
+        raise ConfigError(f"output.summary: must be true or false, got {out.summary!r}")
     closed_set = set(closed)
     for k, pc in enumerate(pairs):
         for nm, (q, r, _e) in (("origin", pc.origin), ("dest", pc.dest)):
@@ -363,7 +368,7 @@ def _validate(sc: Scenario) -> Scenario:
         traffic=TrafficConfig(kind, sizes, times, releases, tuple(pairs), volume, duration,
                               warmup),
         end=EndConfig(max_time, gridlock, gridlock_rule),
-        output=OutputConfig(sample, out.fcd),
+        output=OutputConfig(sample, out.fcd, out.summary),
     )
 
 

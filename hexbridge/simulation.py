@@ -1,10 +1,11 @@
 """One scenario run end to end: network, SUMO, controller, run folder.
 
 ``run_scenario`` is what the CLI, the studies and the tests call. The run
-folder holds ``config.resolved.toml``, SUMO's own outputs (tripinfo, summary,
-vehroute), ``run.sumocfg`` + ``routes.rou.xml`` that open the run in sumo-gui,
-the Parquet tables, and ``run.json`` written last (its ``complete`` flag says
-the folder is whole).
+folder holds ``config.resolved.toml``, SUMO's own outputs (tripinfo, statistics,
+vehroute; the per-step summary only with ``output.summary = true``: it costs
+about a third of SUMO's stepping), ``run.sumocfg`` + ``routes.rou.xml`` that open
+the run in sumo-gui, the Parquet tables, and ``run.json`` written last (its
+``complete`` flag says the folder is whole).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import time as _time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+import xml.etree.ElementTree as ET
 from xml.sax.saxutils import quoteattr
 
 import pandas as pd
@@ -87,8 +89,6 @@ def write_routes(vehroute: Path, out: Path, speed_ms: float, end_s: float) -> in
     """``routes.rou.xml``: every vehicle's realised route and its executed holds as
     stops, read from SUMO's own vehroute output. It opens in sumo-gui and is what
     SUMO alone replays (the benchmark's bare replay). Returns the vehicle count."""
-    import sumolib
-
     vt = (f'length="1" minGap="0" accel="1000" decel="1000" emergencyDecel="1000" '
           f'apparentDecel="1000" sigma="0" tau="0.1" maxSpeed="{speed_ms:.4f}" '
           f'speedFactor="1" speedDev="0"')
@@ -97,21 +97,25 @@ def write_routes(vehroute: Path, out: Path, speed_ms: float, end_s: float) -> in
              f'    <vType id="{VTYPE}_hold" vClass="custom1" {vt}/>']
     vehicles = []
     if vehroute.is_file():
-        for v in sumolib.xml.parse(str(vehroute), "vehicle"):
-            if v.hasChild("route"):
-                route = v.getChild("route")[-1]
-            elif v.hasChild("routeDistribution"):
-                route = v.getChild("routeDistribution")[0].getChild("route")[-1]
-            else:
+        # ElementTree, one vehicle at a time: sumolib's parser builds classes per
+        # element and took 2 s on a paper run's output
+        for _ev, v in ET.iterparse(vehroute):
+            if v.tag != "vehicle":
+                continue
+            routes = v.findall("route") or v.findall("routeDistribution/route")
+            if not routes:
+                v.clear()
                 continue
             stops = []
-            for st in v.getChild("stop") if v.hasChild("stop") else []:
-                ended = float(getattr(st, "ended", -1) or -1)
+            for st in v.findall("stop"):
+                ended = float(st.get("ended") or -1)
                 if ended >= 0:
-                    stops.append((st.lane, float(st.endPos), ended))
-                elif float(getattr(st, "started", -1) or -1) >= 0:
-                    stops.append((st.lane, float(st.endPos), float(end_s)))  # still holding
-            vehicles.append((float(v.depart), v.id, route.edges, stops))
+                    stops.append((st.get("lane"), float(st.get("endPos")), ended))
+                elif float(st.get("started") or -1) >= 0:
+                    stops.append((st.get("lane"), float(st.get("endPos")), float(end_s)))
+            vehicles.append((float(v.get("depart")), v.get("id"), routes[-1].get("edges"),
+                             stops))
+            v.clear()
     vehicles.sort()
     for depart, vid, edges, stops in vehicles:
         vtype = VTYPE + ("_hold" if any(e.startswith("h") for e in edges.split()) else "")
@@ -190,9 +194,11 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     atomic_write_text(out / "config.resolved.toml", dump_toml(resolved))
     outputs = {
         "tripinfo-output": str(out / "tripinfo.xml"),
-        "summary-output": str(out / "summary.xml"),
+        "statistic-output": str(out / "statistics.xml"),
         "vehroute-output": str(out / "vehroutes.xml"),
     }
+    if sc.output.summary:
+        outputs["summary-output"] = str(out / "summary.xml")
     if sc.output.fcd:
         outputs["fcd-output"] = str(out / "fcd.xml")
     adapter = SumoAdapter(gui=gui)
@@ -227,7 +233,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
         from .invariants import check_tables
 
         try:
-            _check_no_teleports(out / "summary.xml")
+            _check_no_teleports(out / "statistics.xml")
             check_tables(tables, sc, ctl.grid, tol_s=1e-6)
         except InvariantError as exc:
             info.update({"status": "error", "error": str(exc), "tables_written": True})
@@ -245,17 +251,15 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     return res, out
 
 
-def _check_no_teleports(summary: Path) -> None:
-    """SUMO's own summary must show no teleport (aircraft are never teleported)."""
-    import collections
-
-    import sumolib
-
-    steps = sumolib.xml.parse_fast(str(summary), "step", ["time", "teleports"])
-    last = next(iter(collections.deque(steps, maxlen=1)), None)
-    if last is not None and int(float(last.teleports)) != 0:
-        raise InvariantError(f"teleport: SUMO teleported {last.teleports} vehicles by "
-                             f"t={last.time} (summary.xml)")
+def _check_no_teleports(statistics: Path) -> None:
+    """SUMO's own statistics must show no teleport (aircraft are never teleported)."""
+    if not statistics.is_file():
+        raise InvariantError(f"teleport: SUMO wrote no {statistics.name} to check")
+    tele = ET.parse(statistics).getroot().find("teleports")
+    total = int(tele.get("total", "0")) if tele is not None else 0
+    if total != 0:
+        raise InvariantError(f"teleport: SUMO teleported {total} vehicles "
+                             f"({statistics.name})")
 
 
 def _drain(adapter: SumoAdapter, step_s: float) -> None:

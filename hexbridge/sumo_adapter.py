@@ -217,7 +217,7 @@ def _ask_sumo_binary(binary: str, args: Sequence[str]) -> str:
             skip = False
             continue
         if a.startswith(("--tripinfo-output", "--vehroute-output", "--summary-output",
-                         "--fcd-output", "--error-log")):
+                         "--statistic-output", "--fcd-output", "--error-log")):
             skip = True
             continue
         keep.append(a)
@@ -251,6 +251,8 @@ def sumo_options(net: str, step_s: float, outputs: dict[str, str], seed: int,
         "--tripinfo-output.write-unfinished", "true",
         "--vehroute-output.exit-times", "true",
         "--vehroute-output.write-unfinished", "true",
+        # the final route only: every replanning is in decisions.parquet already
+        "--vehroute-output.last-route", "true",
     ]
     for opt, path in outputs.items():
         args += [f"--{opt}", path]

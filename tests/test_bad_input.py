@@ -96,6 +96,7 @@ BAD = [
     ("gridlock-rule-unknown", {"end": {"gridlock_rule": "never"}}, "end.gridlock_rule"),
     ("sample-zero", {"output": {"sample_s": 0}}, "output.sample_s"),
     ("fcd-not-bool", {"output": {"fcd": "yes"}}, "output.fcd"),
+    ("summary-not-bool", {"output": {"summary": 1}}, "output.summary"),
 ]
 
 

@@ -77,13 +77,14 @@ def test_run_exits_zero_and_prints_a_summary(demo_run):
 def test_run_folder_is_complete(demo_run):
     proc, out = demo_run
     assert proc.returncode == 0, proc.stderr
-    for name in ("config.resolved.toml", "tripinfo.xml", "summary.xml", "run.sumocfg",
+    for name in ("config.resolved.toml", "tripinfo.xml", "statistics.xml", "run.sumocfg",
                  "routes.rou.xml", "run.json", "hex.net.xml"):
         assert (out / name).is_file(), name
     marker = json.loads((out / "run.json").read_text())
     assert marker["complete"] is True
     assert marker["scenario"] == "demo" and marker["seed"] == 1
     assert not list(out.glob(".*")), "temporary files left behind"
+    assert not (out / "summary.xml").exists(), "the per-step summary is opt-in"
 
 
 def test_resolved_config_has_versions_and_every_section(demo_run):
@@ -124,8 +125,9 @@ def test_sumo_outputs_and_gui_files_are_consistent(demo_run):
     trips = {t.id for t in sumolib.xml.parse_fast(str(out / "tripinfo.xml"), "tripinfo",
                                                    ["id"])}
     assert trips == entered
-    steps = list(sumolib.xml.parse_fast(str(out / "summary.xml"), "step", ["time", "arrived"]))
-    assert int(steps[-1].arrived) == int((ac["status"] == "arrived").sum())
+    stats = ET.parse(out / "statistics.xml").getroot()
+    assert int(stats.find("vehicles").get("inserted")) == len(entered)
+    assert int(stats.find("teleports").get("total")) == 0
     cfg = ET.parse(out / "run.sumocfg").getroot()
     net = cfg.find("input/net-file").get("value")
     routes = cfg.find("input/route-files").get("value")
@@ -142,6 +144,17 @@ def test_progress_bar_run_also_succeeds(tmp_path, hexbridge_cache):
     assert proc.stdout.startswith("run demo seed 1: max_time")
     assert json.loads((out / "run.json").read_text())["complete"] is True
     assert "Traceback" not in proc.stderr
+
+
+def test_summary_output_on_request_agrees_with_the_tables(tmp_path, hexbridge_cache):
+    out = tmp_path / "with-summary"
+    proc = hexbridge_run(str(DEMO), "--out", str(out), "--no-progress", "--set",
+                         "end.max_time_s=1500", "--set", "output.summary=true", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    steps = list(sumolib.xml.parse_fast(str(out / "summary.xml"), "step", ["time", "arrived"]))
+    ac = pd.read_parquet(out / "aircraft.parquet")
+    assert float(steps[-1].time) >= 1499
+    assert int(steps[-1].arrived) == int((ac["status"] == "arrived").sum())
 
 
 # -- bad input --------------------------------------------------------------------
