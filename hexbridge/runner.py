@@ -56,6 +56,9 @@ from .router import Plan, Router
 from .traffic import OdSampler, Release, initial_releases
 
 EPS_T = 1e-6
+# positions lie on lanes inside the cells; lanes sit up to half a lane width (1.6 m)
+# off the cell chords, so the cells' vertex radius plus this bounds every position
+POS_MARGIN_MI = 0.01
 BIG_EFFORT = 1.0e9  # effort of edges a route must not use (closed, excluded, hold edges)
 TINY_EFFORT = 1.0e-9  # positive baseline of edges outside the cost model (stubs, U-turn links)
 
@@ -118,6 +121,8 @@ class Aircraft:
     cells: int = 0
     wake_step: int = -1
     failed_exclusion: tuple[int, ...] | None = None
+    route_after: list[str] = field(default_factory=list)  # SUMO route after the segment
+    still_pos: tuple[float, float] | None = None  # position (miles) while stopped holding
     efforts: np.ndarray | None = None  # per-vehicle SUMO efforts currently set (sumo router)
 
 
@@ -185,6 +190,7 @@ class Controller:
         self.last_change_s = 0.0
         self.last_progress_s = 0.0  # last entry into or exit from the airspace
         self._pos_cache: dict[int, tuple[float, float]] | None = None
+        self._step_T = 0.0  # the step whose SUMO state the controller is looking at
         self._step_entrants: dict[int, tuple[float, float]] = {}
         self.changed_step = -1  # step at which occupancy last changed
         self._changed_now: set[int] = set()  # cells whose occupancy changed this step
@@ -194,7 +200,8 @@ class Controller:
         self._heap: list[tuple[int, int]] = []  # (step, aircraft) candidates, lazily invalid
         self._touched: set[int] = set()
         self.n_arrived = 0
-        self.timings = {"sumo_s": 0.0, "controller_s": 0.0, "routing_s": 0.0, "replans": 0}
+        self.timings = {"sumo_s": 0.0, "controller_s": 0.0, "routing_s": 0.0, "replans": 0,
+                        "routes_unchanged": 0}
         # edge ids by (cell, i, j) for speed
         self._pair_ids = [[[self._pair_edges(c, i, j) for j in range(N_EDGES)]
                            for i in range(N_EDGES)] for c in range(g.n_cells)]
@@ -204,6 +211,16 @@ class Controller:
                 for j in range(N_EDGES):
                     for e in self._pair_ids[c][i][j]:
                         self._edge_pair[e] = (c, i, j)
+        # k_t: when every range disc covers the whole airspace from anywhere in it, the
+        # density is (aircraft in the airspace) / (the same clipped area) for every
+        # ownship, and no position is needed (the same floats as with positions)
+        self._kt_whole_airspace = False
+        if sc.kt.mode == "adaptive":
+            reach = float(np.hypot(g.vertices[..., 0], g.vertices[..., 1]).max()) + POS_MARGIN_MI
+            r = sc.kt.range_miles
+            self._kt_whole_airspace = (2.0 * reach <= r
+                                       and reach <= r - g.reference_diameter / 2.0)
+        self._entropy_cache: dict[str, tuple[Any, float]] = {}
         self._baseline = None
         if sc.routing.router == "sumo":
             self._baseline = self._effort_array(
@@ -444,6 +461,7 @@ class Controller:
 
     def _start_segment(self, a: Aircraft, edges_after: list[str], n_seg: int) -> None:
         a.seg = edges_after[:n_seg]
+        a.route_after = edges_after[n_seg:]
         self.sumo.set_stop_at_end(a.id, a.seg[-1])
 
     def _cross(self, a: Aircraft, t: float, k: int, road: str, stopped: bool) -> None:
@@ -470,7 +488,12 @@ class Controller:
         a.phase = "fly"
         s = self.sumo
         if self.sc.routing.router == "hexbridge":
-            s.set_route(a.id, [road, *old_rest, *edges])
+            # SUMO's route from here on is [road, *old_rest, *a.route_after]: set only
+            # a changed one (setRoute re-validates the whole route, ~0.1 ms)
+            if edges != a.route_after:
+                s.set_route(a.id, [road, *old_rest, *edges])
+            else:
+                self.timings["routes_unchanged"] += 1
         s.release_stop(a.id, seg_end, stopped)
         c0, i0, j0 = plan.crossings[0]
         self._start_segment(a, edges, len(self._pair_ids[c0][i0][j0]))
@@ -565,6 +588,7 @@ class Controller:
                                "edge_id": a.seg[-1]})
         self.holders.discard(a.idx)
         a.hold_start = math.nan
+        a.still_pos = None
 
     # -- entries ------------------------------------------------------------------
     def _entry_blocked_cells(self) -> set[int]:
@@ -635,8 +659,7 @@ class Controller:
                                  f"{g.coord(a.origin_cell)} at t={t_enter:.2f} while occupied")
         mid = g.midpoints[a.origin_cell, a.origin_edge]
         self._step_entrants[a.idx] = (float(mid[0]), float(mid[1]))
-        self._update_kt([a], self._positions() if self.sc.kt.mode == "adaptive" else {},
-                        t_enter)
+        self._update_kt([a], t_enter)
         a.next_kt_s = t_enter + self.sc.kt.update_s
         q, r = g.coord(a.origin_cell)
         stub = entry_stub_id(q, r, a.origin_edge)
@@ -659,8 +682,21 @@ class Controller:
         self._schedule(a, k + 1, self._seg_length(a.seg))
 
     # -- k_t ----------------------------------------------------------------------
-    def _update_kt(self, due: list[Aircraft], positions: dict[int, tuple[float, float]],
-                   t: float) -> None:
+    def _densities(self, due: list[Aircraft],
+                   positions: dict[int, tuple[float, float]]) -> np.ndarray:
+        ids = sorted(positions)
+        P = np.array([positions[i] for i in ids])
+        where = {i: n for n, i in enumerate(ids)}
+        return densities_in_range(self.grid, P, self.sc.kt.range_miles,
+                                  owners=np.array([where[a.idx] for a in due]))
+
+    def _check_whole_airspace_kt(self, due: list[Aircraft], rho: np.ndarray, t: float) -> None:
+        ref = self._densities(due, self._positions())
+        if not np.array_equal(ref, rho):
+            raise InvariantError(f"k_t at t={t:.2f}: the whole-airspace density {rho.tolist()} "
+                                 f"differs from the one from positions {ref.tolist()}")
+
+    def _update_kt(self, due: list[Aircraft], t: float) -> None:
         kt = self.sc.kt
         if kt.mode == "fixed":
             for a in due:
@@ -668,27 +704,42 @@ class Controller:
                 self.kt_rows.append({"aircraft_id": a.id, "t_s": t, "k_t": a.kt,
                                      "rho": math.nan})
             return
-        ids = sorted(positions)
-        P = np.array([positions[i] for i in ids])
-        where = {i: n for n, i in enumerate(ids)}
-        rho_due = densities_in_range(self.grid, P, kt.range_miles,
-                                     owners=np.array([where[a.idx] for a in due]))
+        if self._kt_whole_airspace:
+            # every aircraft counts and the clipped area is the one at the centre
+            n = len(self.airborne)
+            rho_due = densities_in_range(self.grid, np.zeros((n, 2)), kt.range_miles,
+                                         owners=np.zeros(len(due), dtype=np.int64))
+            if self.check:
+                self._check_whole_airspace_kt(due, rho_due, t)
+        else:
+            rho_due = self._densities(due, self._positions())
         for a, rho in zip(due, rho_due.tolist(), strict=True):
             a.kt = float(self.curve(rho))
             self.kt_rows.append({"aircraft_id": a.id, "t_s": t, "k_t": a.kt, "rho": rho})
 
     # -- sampling -----------------------------------------------------------------
     def _sample(self, T: float) -> None:
-        cum = self.pmap.cumulative()
         win = self.pmap.windowed(T, self.sc.routing.window_s)
         kts = [self.aircraft[i].kt for i in self.airborne]
+        # the cumulative map changes only with a record, the windowed one only with a
+        # record or an expiry: entropies are recomputed only when their map changed
+        n_rec = len(self.pmap)
+        cache = self._entropy_cache
+        if cache.get("n_records", (None,))[0] != n_rec:
+            cum = self.pmap.cumulative()
+            cache["n_records"] = (n_rec, 0.0)
+            cache["entropy"] = (None, entropy_mod.airspace_entropy(cum))
+            cache["entropy_weighted"] = (None, entropy_mod.weighted_entropy(cum))
+        last_win = cache.get("entropy_windowed")
+        if last_win is None or not np.array_equal(last_win[0], win):
+            cache["entropy_windowed"] = (win, entropy_mod.airspace_entropy(win))
         self.timeseries.append({
             "t_s": T, "in_airspace": len(self.airborne), "waiting": self.n_waiting,
             "holding": len(self.holders), "arrived": self.n_arrived,
             "mean_kt": float(np.mean(kts)) if kts else math.nan,
-            "entropy": entropy_mod.airspace_entropy(cum),
-            "entropy_weighted": entropy_mod.weighted_entropy(cum),
-            "entropy_windowed": entropy_mod.airspace_entropy(win),
+            "entropy": cache["entropy"][1],
+            "entropy_weighted": cache["entropy_weighted"][1],
+            "entropy_windowed": cache["entropy_windowed"][1],
         })
 
     # -- main loop ----------------------------------------------------------------
@@ -735,6 +786,7 @@ class Controller:
                 if k % sample_every == 0:
                     self._sample(T)
                 self._pos_cache = None
+                self._step_T = T
                 self._step_entrants = {}
                 self._step(k)
                 if self.check:
@@ -808,22 +860,34 @@ class Controller:
         return min(move, math.ceil(a.next_kt_s / self.dt - 1e-9))
 
     def _positions(self) -> dict[int, tuple[float, float]]:
-        """Positions (miles) at the current step of the aircraft in the airspace now,
-        read from SUMO at most once per aircraft and step, when first needed (no
+        """Positions (miles) at the current step of the aircraft in the airspace
+        now, read from SUMO at most once per aircraft and step, when first needed (no
         subscriptions: SUMO would evaluate them at every step, skipped ones included);
-        this step's entrants stand at their origin midpoints."""
+        this step's entrants stand at their origin midpoints. A holder stands still at
+        its stop from one step after it reached it until released: its position is
+        read once (with check_invariants it is read again every time and compared)."""
         if self._pos_cache is None:
             self._pos_cache = {}
         cache = self._pos_cache
         veh = self.sumo.vehicle
         out = {}
+        aircraft = self.aircraft
+        T = self._step_T
         for idx in self.airborne:
             p = self._step_entrants.get(idx)
             if p is None:
-                p = cache.get(idx)
-                if p is None:
-                    x, y = veh.getPosition(self.aircraft[idx].id)
-                    p = cache[idx] = (x / MILE_M, y / MILE_M)
+                a = aircraft[idx]
+                p = a.still_pos
+                if p is None or self.check:
+                    p = cache.get(idx)
+                    if p is None:
+                        x, y = veh.getPosition(a.id)
+                        p = cache[idx] = (x / MILE_M, y / MILE_M)
+                    if a.still_pos is not None and a.still_pos != p:
+                        raise InvariantError(f"{a.id} holding since t={a.hold_start:.2f} moved "
+                                             f"from {a.still_pos} to {p} by t={T:.2f}")
+                    if a.phase == "hold" and T >= a.hold_start + self.dt - EPS_T:
+                        a.still_pos = p
             out[idx] = p
         return out
 
@@ -849,8 +913,7 @@ class Controller:
         # k_t updates first: every aircraft sees the same positions at T
         due_kt = [self.aircraft[i] for i in due if self.aircraft[i].next_kt_s <= T + EPS_T]
         if due_kt:
-            self._update_kt(due_kt, self._positions() if self.sc.kt.mode == "adaptive" else {},
-                            T)
+            self._update_kt(due_kt, T)
             for a in due_kt:
                 while a.next_kt_s <= T + EPS_T:
                     a.next_kt_s += self.sc.kt.update_s

@@ -1,0 +1,96 @@
+"""The controller's shortcuts change nothing: each is switched off and the run compared
+table for table (real SUMO, the 19-cell demo airspace).
+
+* k_t without positions when every range disc covers the whole airspace;
+* a holder's position read once while it stands at its stop;
+* setRoute only when the route from the next cell on changed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import hexbridge.runner as runner_mod
+from hexbridge.config import load_scenario
+from hexbridge.geometry import HexGrid
+from hexbridge.runner import Controller
+from hexbridge.simulation import run_scenario
+
+pytestmark = pytest.mark.sumo
+
+REPO = Path(__file__).resolve().parents[1]
+DEMO = REPO / "scenarios" / "demo.toml"
+TABLES = ("aircraft", "traversals", "decisions", "timeseries", "kt", "holds")
+
+
+def demo(**over):
+    return load_scenario(DEMO, {"end.max_time_s": 6000.0, **over})
+
+
+def tables(folder: Path) -> dict[str, pd.DataFrame]:
+    return {t: pd.read_parquet(folder / f"{t}.parquet") for t in TABLES}
+
+
+def assert_same_run(a: Path, b: Path) -> None:
+    ta, tb = tables(a), tables(b)
+    for name in TABLES:
+        pd.testing.assert_frame_equal(ta[name], tb[name], check_exact=True, obj=name)
+    assert (a / "routes.rou.xml").read_text() == (b / "routes.rou.xml").read_text()
+
+
+@pytest.mark.parametrize(("rings", "range_miles", "whole"), [
+    # the cells reach 23.85 mi from the centre (+ 0.01 mi margin), the reference
+    # disc has the same radius: the shortcut needs R_s >= 2 x 23.86 = 47.72 mi
+    (5, 50.0, True),    # the paper
+    (5, 48.0, True),
+    (5, 47.5, False),   # two aircraft at opposite corners can be 47.7 mi apart
+    (5, 35.0, False),
+    (2, 25.0, True),    # 19 cells: reach 10.90 mi
+    (2, 21.5, False),
+])
+def test_whole_airspace_density_is_used_only_where_every_disc_covers_it(
+        rings, range_miles, whole):
+    sc = load_scenario(DEMO, {"grid.rings": rings, "kt.range_miles": range_miles})
+    ctl = Controller(sc, sumo=None, grid=HexGrid(rings, 2.5))
+    assert ctl._kt_whole_airspace is whole
+
+
+def test_whole_airspace_density_equals_the_one_from_positions(tmp_path, hexbridge_cache,
+                                                               monkeypatch):
+    sc = demo()  # 19 cells, R_s = 50 mi: the shortcut applies
+    fast, _ = run_scenario(sc, tmp_path / "fast", check_invariants=False)
+    monkeypatch.setattr(runner_mod, "POS_MARGIN_MI", 1.0e6)  # no shortcut: positions
+    slow, _ = run_scenario(sc, tmp_path / "slow", check_invariants=False)
+    assert len(fast.kt_history) > 50
+    assert_same_run(tmp_path / "fast", tmp_path / "slow")
+
+
+def test_holders_stand_still_and_their_cached_position_changes_nothing(
+        tmp_path, hexbridge_cache, monkeypatch):
+    # R_s = 5 mi: densities need positions; with check_invariants every cached holder
+    # position is read again from SUMO and compared (an InvariantError if it moved)
+    sc = demo(**{"kt.range_miles": 5.0})
+    checked, _ = run_scenario(sc, tmp_path / "checked", check_invariants=True)
+    assert len(checked.holds) > 5
+    monkeypatch.delenv("HEXBRIDGE_CHECK_INVARIANTS", raising=False)
+    cached, _ = run_scenario(sc, tmp_path / "cached", check_invariants=False)
+    assert_same_run(tmp_path / "checked", tmp_path / "cached")
+
+
+def test_skipping_unchanged_routes_changes_nothing(tmp_path, hexbridge_cache, monkeypatch):
+    sc = demo()
+    original_start = Controller._start_segment
+    fast, _ = run_scenario(sc, tmp_path / "fast", check_invariants=False)
+
+    def always_set(self, a, edges_after, n_seg):  # forget what SUMO has: set every route
+        original_start(self, a, edges_after, n_seg)
+        a.route_after = None
+
+    monkeypatch.setattr(Controller, "_start_segment", always_set)
+    slow, _ = run_scenario(sc, tmp_path / "slow", check_invariants=False)
+    assert_same_run(tmp_path / "fast", tmp_path / "slow")
+    assert fast.timings["routes_unchanged"] > 20
+    assert slow.timings["routes_unchanged"] == 0
