@@ -199,6 +199,7 @@ class Controller:
                         for c in range(g.n_cells)]
         self._heap: list[tuple[int, int]] = []  # (step, aircraft) candidates, lazily invalid
         self._touched: set[int] = set()
+        self._entries_may_change = True  # occupancy, queues or holders changed
         self.n_arrived = 0
         self.timings = {"sumo_s": 0.0, "controller_s": 0.0, "routing_s": 0.0, "replans": 0,
                         "routes_unchanged": 0}
@@ -454,6 +455,7 @@ class Controller:
 
     def _leave_cell(self, a: Aircraft, t: float, k: int) -> None:
         self._changed_now.add(a.cell)
+        self._entries_may_change = True
         self.occupant[a.cell] = -1
         self.left_at[a.cell] = t
         self.last_change_s = t
@@ -477,6 +479,7 @@ class Controller:
                                  f"occupied by {self.aircraft[self.occupant[nb]].id}")
         self.occupant[nb] = a.idx
         self._changed_now.add(nb)
+        self._entries_may_change = True
         a.cell, a.entry, a.cell_enter_s = nb, opposite(j), t
         a.cells += 1
         old_rest = a.seg[a.seg.index(road) + 1:]
@@ -510,6 +513,7 @@ class Controller:
         self.last_progress_s = t
         self.airborne.discard(a.idx)
         self.holders.discard(a.idx)
+        self._entries_may_change = True
         self.n_arrived += 1
         if self.sc.traffic.kind == "constant" and t < self.sc.traffic.duration_s:
             rel = Release(t, *self.sampler.draw())
@@ -532,6 +536,7 @@ class Controller:
         a.held_edge = a.exit
         a.holds += 1
         self.holders.add(a.idx)
+        self._entries_may_change = True
         a.wake_step = math.ceil((t + self.sc.holding.t_hold_s) / self.dt - 1e-9)
 
     def _try_release(self, a: Aircraft, k: int, road: str, stopped: bool) -> None:
@@ -587,6 +592,7 @@ class Controller:
                                "held_edge": a.held_edge, "start_s": a.hold_start, "end_s": T,
                                "edge_id": a.seg[-1]})
         self.holders.discard(a.idx)
+        self._entries_may_change = True
         a.hold_start = math.nan
         a.still_pos = None
 
@@ -605,7 +611,9 @@ class Controller:
                 break
             self._enqueue(a)
             self.pending_pos += 1
-        if not self.n_waiting:
+        if not self.n_waiting or not self._entries_may_change:
+            # who may enter depends only on occupancy, the queues and the holders (a
+            # cell vacated during a step is free at its end): nothing changed, nobody can
             return
         # only the head of each cell's queue can enter (one aircraft per cell); heads
         # go in release order, which matters for the self-limitation rule
@@ -628,6 +636,7 @@ class Controller:
                 del self.queues[c]
             self.n_waiting -= 1
             self._enter(a, k, t_enter)
+        self._entries_may_change = False  # every head was looked at with what is now
 
     def _enqueue(self, a: Aircraft) -> None:
         a.status = "waiting"
@@ -640,11 +649,13 @@ class Controller:
             k -= 1
         q.insert(k, a.idx)
         self.n_waiting += 1
+        self._entries_may_change = True
 
     def _enter(self, a: Aircraft, k: int, t_enter: float) -> None:
         g = self.grid
         self.occupant[a.origin_cell] = a.idx
         self._changed_now.add(a.origin_cell)
+        self._entries_may_change = True
         self._touched.add(a.idx)
         a.status = "airborne"
         a.entry_s = t_enter
