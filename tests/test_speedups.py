@@ -3,7 +3,8 @@ table for table (real SUMO, the 19-cell demo airspace).
 
 * k_t without positions when every range disc covers the whole airspace;
 * a holder's position read once while it stands at its stop;
-* setRoute only when the route from the next cell on changed.
+* setRoute only when the route from the next cell on changed;
+* SUMO advanced several steps at once to the next step the controller must act.
 """
 
 from __future__ import annotations
@@ -94,3 +95,14 @@ def test_skipping_unchanged_routes_changes_nothing(tmp_path, hexbridge_cache, mo
     assert_same_run(tmp_path / "fast", tmp_path / "slow")
     assert fast.timings["routes_unchanged"] > 20
     assert slow.timings["routes_unchanged"] == 0
+
+
+@pytest.mark.parametrize("over", [{}, {"kt.range_miles": 5.0, "holding.t_hold_s": 60.0}])
+def test_event_stepping_equals_stepping_every_second(tmp_path, hexbridge_cache, over):
+    # SUMO advanced to the next step the controller must act at, against SUMO
+    # advanced one step at a time with every aircraft looked at every step
+    sc = demo(**over)
+    event, _ = run_scenario(sc, tmp_path / "event", check_invariants=False)
+    every, _ = run_scenario(sc, tmp_path / "every", check_invariants=False, stepping="every")
+    assert len(event.holds) > 5
+    assert_same_run(tmp_path / "event", tmp_path / "every")
