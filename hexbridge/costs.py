@@ -95,12 +95,25 @@ def scaled_u(grid: HexGrid, u_scale: np.ndarray | None = None) -> np.ndarray:
     return grid.U[None, :, :] * sc[:, None, None]
 
 
+def _traffic_into(arr: np.ndarray, k: float) -> np.ndarray:
+    """``1 - k * arr / safe(sum)`` as :func:`traffic_term` (same operations, same
+    order, so the same floats), in one new array. No validation."""
+    total = arr.sum(axis=(-2, -1), keepdims=True)
+    safe = np.where(total > 0, total, 1.0)
+    out = np.multiply(k, arr)
+    np.divide(out, safe, out=out)
+    np.subtract(1.0, out, out=out)
+    return out
+
+
 def cell_costs(
     U_cells: np.ndarray,
     T: np.ndarray,
     k_t: float,
     min_arc_cost: float = DEFAULT_MIN_ARC_COST,
     closed: np.ndarray | None = None,
+    *,
+    check: bool = True,
 ) -> np.ndarray:
     """(n, 6, 6) arc costs ``max(U + traffic_term(T, k_t), min_arc_cost)`` (cost units, miles).
 
@@ -108,7 +121,19 @@ def cell_costs(
     unusable pair), ``T`` (n, 6, 6) routing view, ``k_t >= 0``,
     ``min_arc_cost > 0`` (miles), ``closed`` optional (n,) bool: every pair of
     a closed cell costs np.inf.
+
+    ``check=False`` skips every input check (for callers that build valid
+    inputs themselves: float64 arrays of the right shapes, ``k_t`` and
+    ``min_arc_cost`` Python or numpy numbers, ``closed`` a bool array); the
+    result is bit-identical to the checked call on valid inputs.
     """
+    if not check:
+        c = _traffic_into(T, float(k_t))
+        np.add(U_cells, c, out=c)
+        np.maximum(c, float(min_arc_cost), out=c)
+        if closed is not None:
+            c[closed] = np.inf
+        return c
     u = _check_u("U_cells", U_cells, 3)
     arr = _check_pattern("T", T, (3,))
     if arr.shape != u.shape:
@@ -132,6 +157,8 @@ def hold_first_arc_costs(
     entry: int,
     held: int,
     min_arc_cost: float = DEFAULT_MIN_ARC_COST,
+    *,
+    check: bool = True,
 ) -> np.ndarray:
     """(6,) cost (miles) of the first arc after a hold timeout (SPEC section 5).
 
@@ -141,7 +168,20 @@ def hold_first_arc_costs(
     at ``min_arc_cost``. ``k == held`` costs np.inf (``U_cell[held, held]``
     is the U-turn cost, not a distance from the held point); ``k == entry`` is
     allowed. ``U_cell`` (6, 6) miles, ``T_cell`` (6, 6) routing view.
+
+    ``check=False`` skips the input checks (valid float64 arrays, edge indices
+    as ints); bit-identical to the checked call on valid inputs.
     """
+    if not check:
+        t = T_cell.sum(axis=(-2, -1), keepdims=True)
+        tot = t.reshape(-1)[0]
+        out = np.multiply(float(k_t), T_cell[entry, :])
+        np.divide(out, tot if tot > 0 else 1.0, out=out)
+        np.subtract(1.0, out, out=out)
+        np.add(U_cell[held, :], out, out=out)
+        np.maximum(out, float(min_arc_cost), out=out)
+        out[held] = np.inf
+        return out
     u = _check_u("U_cell", U_cell, 2)
     arr = _check_pattern("T_cell", T_cell, (2,))
     i = check_edge("entry", entry)

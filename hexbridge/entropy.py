@@ -28,7 +28,8 @@ def _check(T, base) -> tuple[np.ndarray, float]:
         arr = arr[None]
     if arr.ndim != 3 or arr.shape[-2:] != (N_EDGES, N_EDGES):
         raise ValueError(f"T must have shape (n, 6, 6) or (6, 6), got {np.shape(T)}")
-    if not np.isfinite(arr).all() or (arr < 0).any():
+    # one min and one max instead of isfinite/any: NaN, inf, -inf and < 0 all fail
+    if arr.size and not (arr.min() >= 0 and arr.max() < math.inf):
         raise ValueError("T must hold finite counts >= 0")
     if isinstance(base, bool) or not isinstance(base, (int, float, np.integer, np.floating)):
         raise ValueError(f"base must be a finite number > 0 and != 1, got {base!r}")
@@ -39,6 +40,28 @@ def _check(T, base) -> tuple[np.ndarray, float]:
 
 
 def _cell_entropy(arr: np.ndarray, b: float) -> tuple[np.ndarray, np.ndarray]:
+    """(n,) entropies and (n,) totals of a checked (n, 6, 6) array.
+
+    The same float operations in the same order as :func:`_cell_entropy_reference`
+    (so the same bits), with fewer temporaries: ``p > 0`` once, in-place
+    products, and no ``np.errstate`` (``log`` only ever sees ``p > 0`` or 1).
+    """
+    flat = arr.reshape(arr.shape[0], -1)
+    total = flat.sum(axis=1)
+    p = flat / np.where(total > 0, total, 1.0)[:, None]
+    pos = p > 0
+    terms = np.log(np.where(pos, p, 1.0))
+    np.multiply(p, terms, out=terms)
+    terms = np.where(pos, terms, 0.0)
+    h = terms.sum(axis=1)
+    np.negative(h, out=h)
+    h /= math.log(b)
+    return np.maximum(h, 0.0, out=h), total
+
+
+def _cell_entropy_reference(arr: np.ndarray, b: float) -> tuple[np.ndarray, np.ndarray]:
+    """The implementation of :func:`_cell_entropy` before it was streamlined, kept
+    unchanged as its test oracle and benchmark baseline."""
     flat = arr.reshape(arr.shape[0], -1)
     total = flat.sum(axis=1)
     p = flat / np.where(total > 0, total, 1.0)[:, None]

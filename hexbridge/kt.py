@@ -15,6 +15,9 @@ import numpy as np
 
 from .geometry import HexGrid
 
+# exact float64 scalar types taken by the scalar fast path of KtCurve.__call__
+_FLOAT_TYPES = (float, np.float64)
+
 
 def _finite(name: str, v, cond: str) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
@@ -53,6 +56,44 @@ class KtCurve:
     def __call__(self, rho: float | np.ndarray) -> float | np.ndarray:
         """k_t (dimensionless) for density ``rho`` (aircraft per sq mi, >= 0);
         a float for a scalar, an array for an array."""
+        if type(rho) in _FLOAT_TYPES:
+            k = self._scalar(rho)  # type: ignore[arg-type]
+            if k is not None:
+                return k
+        return self._call_array(rho)
+
+    def _scalar(self, rho: float) -> float | None:
+        """Scalar fast path of :meth:`__call__` for a Python or numpy float ``rho``.
+
+        Bit-identical to :meth:`_call_array`: the same IEEE operations in the
+        same order on float64 values, and the same ``np.exp`` (numpy's exp may
+        differ from ``math.exp`` in the last bit, so it is kept). Used only where
+        no floating-point exception but "inexact" can occur (so the result and
+        the warnings do not depend on ``np.seterr``); returns None otherwise
+        (invalid ``rho`` included), and the caller takes the array path.
+        """
+        km, s, b = self.k_max, self.slope, self.intercept
+        if not (
+            type(km) in _FLOAT_TYPES
+            and type(s) in _FLOAT_TYPES
+            and type(b) in _FLOAT_TYPES
+            and (km == 0.0 or 1.0 <= km <= 1e300)
+            and 1e-15 <= s <= 1e15
+        ):
+            return None
+        r = float(rho)
+        if not (r == 0.0 or 1e-290 <= r <= 1e290):  # also rejects NaN, inf, < 0
+            return None
+        x = r / s - b
+        if not -700.0 <= x <= 700.0:  # exp(-|x|) stays a normal number
+            return None
+        e = float(np.exp(-abs(x)))
+        if x >= 0:
+            return float(km / (1.0 + e))
+        return float(km * e / (1.0 + e))
+
+    def _call_array(self, rho: float | np.ndarray) -> float | np.ndarray:
+        """The general (numpy) implementation of :meth:`__call__`, for any input."""
         arr = np.asarray(rho, dtype=np.float64)
         if not (arr >= 0).all() or not np.isfinite(arr).all():
             raise ValueError("rho must be a finite density >= 0 (aircraft per square mile)")
@@ -90,8 +131,10 @@ def _clipped_areas(grid: HexGrid, positions: np.ndarray, r: float) -> np.ndarray
     """Vectorised :meth:`HexGrid.clipped_disc_area` (sq mi) for (m, 2) positions."""
     big = grid.reference_diameter / 2.0
     d = np.hypot(positions[:, 0], positions[:, 1])
-    out = np.zeros(d.shape)
     inner = d <= abs(r - big)
+    if inner.all():  # the usual case: every disc inside or around the whole airspace
+        return np.full(d.shape, math.pi * min(r, big) ** 2)
+    out = np.zeros(d.shape)
     out[inner] = math.pi * min(r, big) ** 2
     part = ~inner & (d < r + big)
     if part.any():
@@ -142,13 +185,20 @@ def adaptive_kt(
 
 
 def densities_in_range(grid: HexGrid, positions: np.ndarray, range_miles: float,
-                       owners: np.ndarray | None = None) -> np.ndarray:
+                       owners: np.ndarray | None = None, *, check: bool = True) -> np.ndarray:
     """Densities (aircraft per sq mi) of many aircraft at once, each as
     :func:`density_in_range` with that aircraft as ownship. ``positions`` (m, 2)
     miles, ``range_miles`` > 0; ``owners`` (rows of ``positions``) limits the
-    ownships computed (default: all m), the count still runs over all m."""
-    p = _check_positions(positions)
-    r = _check_range(range_miles)
+    ownships computed (default: all m), the count still runs over all m.
+
+    ``check=False`` skips the checks of ``positions`` and ``range_miles`` (a
+    finite float64 (m, 2) array and a float > 0); same result. An ownship
+    farther than ``range_miles`` from the airspace is still an error."""
+    if check:
+        p = _check_positions(positions)
+        r = _check_range(range_miles)
+    else:
+        p, r = positions, float(range_miles)
     if p.shape[0] == 0:
         return np.zeros(0)
     own = p if owners is None else p[np.asarray(owners, dtype=np.int64)]

@@ -41,6 +41,8 @@ VIEW_KINDS = ("cumulative", "windowed", "decayed", "none")
 _REBASE_TAUS = 64.0
 # when ``now`` moves backwards by more than this many records, recompute vectorised
 _RESTORE_MAX = 512
+# at most this many new records are added to a view by a plain loop instead of ufunc.at
+_SMALL_BATCH = 8
 
 
 def _check_time(name: str, t: float) -> float:
@@ -220,15 +222,22 @@ class PatternMap:
         heap, expired, counts = st.heap, st.expired, st.counts
         cell, entry, exit_ = self._cell, self._entry, self._exit
         if st.done < n:
-            new = np.arange(st.done, n)
-            np.add.at(counts, (cell[new], entry[new], exit_[new]), 1.0)
-            items = zip(tarr[new].tolist(), new.tolist(), strict=True)
-            if len(new) > len(heap):
-                heap.extend(items)
-                heapq.heapify(heap)
+            if n - st.done <= _SMALL_BATCH:
+                # a few new records: plain loop (counts are whole numbers, so the
+                # result is the same as np.add.at's)
+                for k in range(st.done, n):
+                    counts[cell[k], entry[k], exit_[k]] += 1.0
+                    heapq.heappush(heap, (float(tarr[k]), k))
             else:
-                for item in items:
-                    heapq.heappush(heap, item)
+                new = np.arange(st.done, n)
+                np.add.at(counts, (cell[new], entry[new], exit_[new]), 1.0)
+                items = zip(tarr[new].tolist(), new.tolist(), strict=True)
+                if len(new) > len(heap):
+                    heap.extend(items)
+                    heapq.heapify(heap)
+                else:
+                    for item in items:
+                        heapq.heappush(heap, item)
             st.done = n
         # ``now`` went (a little) backwards: restore records back inside the window
         while expired and expired[-1][0] >= thr:
@@ -267,7 +276,16 @@ class PatternMap:
         if st.done < n:
             new = slice(st.done, n)
             vals = (self._t[new] - st.t_ref) / tau
-            np.logaddexp.at(st.logs, (self._cell[new], self._entry[new], self._exit[new]), vals)
+            if n - st.done <= _SMALL_BATCH:
+                # in record order, as logaddexp.at does (same ufunc loop, same bits)
+                logs, lae = st.logs, np.logaddexp
+                for k, v in zip(range(st.done, n), vals, strict=True):
+                    key = (self._cell[k], self._entry[k], self._exit[k])
+                    logs[key] = lae(logs[key], v)
+            else:
+                np.logaddexp.at(
+                    st.logs, (self._cell[new], self._entry[new], self._exit[new]), vals
+                )
             st.done = n
         with np.errstate(over="ignore", under="ignore"):
             return np.exp(st.logs + (st.t_ref - now) / tau)

@@ -18,6 +18,7 @@ Costs are in the units of the cost array (miles, SPEC section 3).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -124,6 +125,7 @@ class Router:
         indptr = np.zeros(self.n_nodes + 1, dtype=np.int32)
         np.cumsum(counts, out=indptr[1:])
         self._indptr = indptr
+        self._indptr_list = indptr.tolist()
         # transposed graph: row = forward target, column = forward source
         self._graph = sp.csr_matrix(
             (np.zeros(order.size), src[order].astype(np.int32), indptr),
@@ -141,6 +143,8 @@ class Router:
         dest: int,
         excluded: Iterable[int] = (),
         first_arc_costs: np.ndarray | None = None,
+        *,
+        check: bool = True,
     ) -> Plan | None:
         """Least-cost path from state "just entered ``cell`` through ``entry``" to
         boundary edge ``dest`` (row of ``grid.boundary``).
@@ -150,7 +154,93 @@ class Router:
         ``costs[cell, entry, :]`` for the first arc only (hold timeout). Ties
         between first arcs within 1e-9 relative go to the smallest exit index.
         Returns None if the goal cannot be reached.
+
+        ``check=False`` skips the input checks, for callers that build valid
+        inputs themselves: ``costs`` a float64 (n, 6, 6) array >= 0,
+        ``first_arc_costs`` None or a float64 (6,) array >= 0, ``cell``,
+        ``entry``, ``dest`` and the ``excluded`` cells Python ints in range
+        (``excluded`` a tuple, list or set). Same result as the checked call.
         """
+        if check:
+            grid = self.grid
+            c = grid.check_cell(cell)
+            i = check_edge("entry", entry)
+            d = _check_dest(grid, dest)
+            arr = _check_costs(grid, costs)
+            first = _check_first(first_arc_costs)
+            exc: Iterable[int] = _check_excluded(grid, excluded)
+        else:
+            c, i, d, arr, first, exc = cell, entry, dest, costs, first_arc_costs, excluded
+        return self._plan(arr, c, i, d, exc, first)
+
+    def _plan(
+        self,
+        arr: np.ndarray,
+        c: int,
+        i: int,
+        d: int,
+        exc: Iterable[int],
+        first: np.ndarray | None,
+    ) -> Plan | None:
+        """:meth:`plan` on checked inputs: Python scalars and lists for the six
+        first arcs and the predecessor walk (same floats, same ties as numpy)."""
+        data = self._data
+        np.take(arr.reshape(-1), self._order, out=data)
+        excl: set[int] | tuple[()] = ()
+        if exc:  # no set() built for the usual empty tuple
+            excl = set(exc)
+            indptr = self._indptr_list
+            for y in excl:
+                data[indptr[N_EDGES * y] : indptr[N_EDGES * y + N_EDGES]] = np.inf
+        goal = self.n_states + d
+        dist, pred = dijkstra(self._graph, directed=True, indices=goal, return_predecessors=True)
+
+        fac = (arr[c, i, :] if first is None else first).tolist()
+        nbrow = self._nb_list[c]
+        trow = self._target_list[c]
+        dest_cell, dest_edge = self._dest_cell[d], self._dest_edge[d]
+        inf = math.inf
+        totals = [inf] * N_EDGES
+        for j in range(N_EDGES):
+            if c == dest_cell and j == dest_edge:
+                totals[j] = fac[j]
+            elif nbrow[j] >= 0 and nbrow[j] not in excl:
+                totals[j] = fac[j] + dist.item(trow[j])
+        best = min(totals)
+        if not best < inf:
+            return None
+        thr = best + TIE_RTOL * best
+        j0 = 0
+        while not totals[j0] <= thr:
+            j0 += 1
+        cost = totals[j0]
+
+        crossings = [(c, i, j0)]
+        node = goal if (c == dest_cell and j0 == dest_edge) else trow[j0]
+        n_states = self.n_states
+        while node != goal:
+            x, e = divmod(node, N_EDGES)
+            nxt = pred.item(node)
+            if nxt == goal:
+                crossings.append((x, e, dest_edge))
+            elif 0 <= nxt < n_states:
+                crossings.append((x, e, (nxt % N_EDGES + 3) % N_EDGES))
+            else:  # pragma: no cover - defensive: dist[node] is finite
+                raise RuntimeError("broken predecessor chain")
+            node = nxt
+        return Plan(exit_edge=j0, cost=cost, crossings=tuple(crossings))
+
+    def _plan_reference(
+        self,
+        costs: np.ndarray,
+        cell: int,
+        entry: int,
+        dest: int,
+        excluded: Iterable[int] = (),
+        first_arc_costs: np.ndarray | None = None,
+    ) -> Plan | None:
+        """The numpy implementation of :meth:`plan` before the fast path (kept
+        unchanged as the test oracle and benchmark baseline of :meth:`plan`)."""
         grid = self.grid
         c = grid.check_cell(cell)
         i = check_edge("entry", entry)

@@ -234,7 +234,8 @@ class Controller:
         idx = len(self.aircraft)
         oc, oe = (int(x) for x in g.boundary[rel.origin])
         dc, de = (int(x) for x in g.boundary[rel.dest])
-        a = Aircraft(idx, f"a{idx:05d}", float(rel.release_s), rel.origin, rel.dest, oc, oe, dc, de)
+        a = Aircraft(idx, f"a{idx:05d}", float(rel.release_s), int(rel.origin), int(rel.dest),
+                     oc, oe, dc, de)
         self.aircraft.append(a)
         return a
 
@@ -297,8 +298,9 @@ class Controller:
         or taken from the map)."""
         if view is None:
             view = self.routing_view(now)
+        # the controller builds valid float64 inputs itself: no input checks
         return costs_mod.cell_costs(self.U_cells, view, kt, self.sc.routing.min_arc_cost,
-                                    self.closed)
+                                    self.closed, check=False)
 
     def is_free(self, cell: int, t: float) -> bool:
         return self.occupant[cell] < 0 and self.left_at[cell] <= t + EPS_T
@@ -325,9 +327,9 @@ class Controller:
         if reason == "hold_timeout":
             first = costs_mod.hold_first_arc_costs(
                 self.U_cells[a.cell], view[a.cell], a.kt, a.entry, held,
-                self.sc.routing.min_arc_cost)
+                self.sc.routing.min_arc_cost, check=False)
         plan = self.router.plan(C, a.cell, a.entry, a.dest, excluded=excluded,
-                                first_arc_costs=first)
+                                first_arc_costs=first, check=False)
         if plan is None:
             self.timings["routing_s"] += _time.perf_counter() - t0
             return None
@@ -676,7 +678,8 @@ class Controller:
         stub = entry_stub_id(q, r, a.origin_edge)
         if self.sc.routing.router == "sumo":
             # SUMO routes from the vehicle's first edge: insert on a placeholder, reroute
-            plan0 = self.router.plan(self.cost_array(t_enter, a.kt), a.cell, a.entry, a.dest)
+            plan0 = self.router.plan(self.cost_array(t_enter, a.kt), a.cell, a.entry, a.dest,
+                                     check=False)
             self.sumo.add_vehicle(a.id, [stub, *self._plan_edges(plan0)], STUB_M)
         res = self._decide(a, t_enter, "enter", stub)
         if res is None:
@@ -699,7 +702,7 @@ class Controller:
         P = np.array([positions[i] for i in ids])
         where = {i: n for n, i in enumerate(ids)}
         return densities_in_range(self.grid, P, self.sc.kt.range_miles,
-                                  owners=np.array([where[a.idx] for a in due]))
+                                  owners=np.array([where[a.idx] for a in due]), check=False)
 
     def _check_whole_airspace_kt(self, due: list[Aircraft], rho: np.ndarray, t: float) -> None:
         ref = self._densities(due, self._positions())

@@ -13,10 +13,10 @@ from __future__ import annotations
 import os
 import shutil
 import time as _time
+import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
-import xml.etree.ElementTree as ET
 from xml.sax.saxutils import quoteattr
 
 import pandas as pd

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hexbridge.costs import cell_costs, hold_first_arc_costs, scaled_u, traffic_term
 from hexbridge.geometry import HexGrid
@@ -131,3 +133,90 @@ def test_bad_input(grid7):
         hold_first_arc_costs(U[0], T[0], 1.0, entry=0, held=-1)
     with pytest.raises(ValueError, match="k_t"):
         hold_first_arc_costs(U[0], T[0], -1.0, entry=0, held=1)
+
+
+# -- check=False fast paths: bit-identical to the checked calls ------------------------
+
+
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+def random_view(rng, n, kind):
+    if kind == "counts":
+        T = rng.poisson(0.4, (n, 6, 6)).astype(float)
+    elif kind == "decayed":
+        T = rng.exponential(1.0, (n, 6, 6)) * (rng.random((n, 6, 6)) < 0.3)
+    else:  # extreme magnitudes
+        T = 10.0 ** rng.uniform(-310, 300, (n, 6, 6)) * (rng.random((n, 6, 6)) < 0.5)
+    T[rng.random(n) < 0.3] = 0.0  # empty cells: sum(T) = 0
+    return T
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    kind=st.sampled_from(["counts", "decayed", "extreme"]),
+    kt=st.one_of(st.sampled_from([0.0, 1.0, 6.024, 3]), st.floats(0.0, 6.0)),
+    floor=st.sampled_from([0.01, 0.5, 1e-300, 7]),
+    use_closed=st.booleans(),
+    use_scale=st.booleans(),
+)
+def test_cell_costs_fast_path_bit_identical(seed, kind, kt, floor, use_closed, use_scale):
+    grid = HexGrid(rings=5, edge_miles=S)
+    rng = np.random.default_rng(seed)
+    n = grid.n_cells
+    U = scaled_u(grid, rng.uniform(0.5, 3.0, n) if use_scale else None)
+    U[rng.random((n, 6, 6)) < 0.02] = np.inf
+    T = random_view(rng, n, kind)
+    closed = (rng.random(n) < 0.1) if use_closed else None
+    ref = cell_costs(U, T, kt, floor, closed)
+    fast = cell_costs(U, T, kt, floor, closed, check=False)
+    assert same_bits(ref, fast)
+    assert same_bits(ref, cell_costs(U, T, np.float64(kt), np.float64(floor), closed, check=False))
+    # a fresh array every call
+    assert cell_costs(U, T, kt, floor, closed, check=False) is not fast
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    kind=st.sampled_from(["counts", "decayed", "extreme"]),
+    kt=st.one_of(st.sampled_from([0.0, 6.024, 2]), st.floats(0.0, 6.0)),
+    floor=st.sampled_from([0.01, 0.5]),
+)
+def test_hold_first_arc_fast_path_bit_identical(seed, kind, kt, floor):
+    grid = HexGrid(rings=2, edge_miles=S)
+    rng = np.random.default_rng(seed)
+    n = grid.n_cells
+    U = scaled_u(grid, rng.uniform(0.5, 3.0, n))
+    T = random_view(rng, n, kind)
+    T[0] = 0.0  # an empty cell
+    for _ in range(10):
+        c, i, j = int(rng.integers(n)), int(rng.integers(6)), int(rng.integers(6))
+        for held in (j, i):  # held == entry included
+            ref = hold_first_arc_costs(U[c], T[c], kt, i, held, floor)
+            fast = hold_first_arc_costs(U[c], T[c], kt, i, held, floor, check=False)
+            assert same_bits(ref, fast)
+            assert fast[held] == np.inf
+
+
+def test_fast_paths_leave_inputs_alone_and_checked_path_still_validates():
+    grid = HexGrid(rings=1, edge_miles=S)
+    U = scaled_u(grid)
+    T = np.zeros((7, 6, 6))
+    T[2, 1, 4] = 3.0
+    U0, T0 = U.copy(), T.copy()
+    cell_costs(U, T, 6.0, 0.01, np.zeros(7, bool), check=False)
+    hold_first_arc_costs(U[2], T[2], 6.0, 1, 0, check=False)
+    assert same_bits(U, U0) and same_bits(T, T0)
+    bad = T.copy()
+    bad[0, 0, 0] = np.nan
+    with pytest.raises(ValueError, match="T must hold"):
+        cell_costs(U, bad, 1.0)
+    with pytest.raises(ValueError, match="k_t"):
+        cell_costs(U, T, -1.0)
+    with pytest.raises(ValueError, match="closed"):
+        cell_costs(U, T, 1.0, closed=np.zeros(7))
+    with pytest.raises(ValueError, match="held"):
+        hold_first_arc_costs(U[0], T[0], 1.0, 0, 6)

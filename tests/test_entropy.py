@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from hexbridge import entropy as entropy_mod
 from hexbridge.entropy import airspace_entropy, cell_entropy, weighted_entropy
 from hexbridge.patternmap import PatternMap
 
@@ -63,3 +64,84 @@ def test_bad_input():
         airspace_entropy(np.zeros((2, 5, 6)))
     with pytest.raises(ValueError, match="T must"):
         weighted_entropy(-np.ones((6, 6)))
+
+
+# -- the streamlined _cell_entropy / checks against the frozen reference --------------
+
+
+def old_check(T, base):
+    """The input check before it used one min and one max (oracle of its errors)."""
+    arr = np.asarray(T, dtype=np.float64)
+    if arr.ndim == 2:
+        arr = arr[None]
+    if arr.ndim != 3 or arr.shape[-2:] != (6, 6):
+        raise ValueError("shape")
+    if not np.isfinite(arr).all() or (arr < 0).any():
+        raise ValueError("T must hold finite counts >= 0")
+    return arr, float(base)
+
+
+def same_bits(a, b) -> bool:
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+def random_maps(rng, n):
+    T = rng.poisson(rng.choice([0.05, 0.5, 3.0]), (n, 6, 6)).astype(float)
+    kind = rng.integers(5)
+    if kind == 1:  # decayed weights
+        T = T * rng.exponential(1.0, (n, 6, 6))
+    elif kind == 2:  # tiny, subnormal and huge weights
+        T = T * 10.0 ** rng.uniform(-320, 300, (n, 6, 6))
+    elif kind == 3:  # signed zeros
+        T[T == 0] = -0.0
+    elif kind == 4:  # one pair per cell
+        T = np.zeros((n, 6, 6))
+        T[np.arange(n), rng.integers(6, size=n), rng.integers(6, size=n)] = 1.0
+    T[rng.random(n) < 0.2] = 0.0
+    return T
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.sampled_from([1, 7, 91]),
+       base=st.sampled_from([2.0, math.e, 10.0, 0.5, 3]))
+def test_cell_entropy_bit_identical_to_reference(seed, n, base):
+    rng = np.random.default_rng(seed)
+    with np.errstate(over="ignore"):
+        for _ in range(5):
+            T = random_maps(rng, n)
+            b = float(base)
+            h, tot = entropy_mod._cell_entropy(T, b)
+            h0, tot0 = entropy_mod._cell_entropy_reference(T, b)
+            assert same_bits(h, h0) and same_bits(tot, tot0)
+            ref_air = float(h0.sum())
+            ref_w = float((tot0 * h0).sum())
+            assert airspace_entropy(T, base).hex() == ref_air.hex()
+            assert weighted_entropy(T, base).hex() == ref_w.hex()
+            assert same_bits(cell_entropy(T, base), h0)
+
+
+def test_check_errors_as_before():
+    good = np.zeros((3, 6, 6))
+    cases = [good, np.zeros((0, 6, 6)), np.zeros((6, 6)), np.full((2, 6, 6), -0.0)]
+    for v in (np.nan, np.inf, -np.inf, -1.0, -1e-320):
+        bad = good.copy()
+        bad[1, 2, 3] = v
+        cases.append(bad)
+    cases += [np.zeros((3, 6, 5)), np.zeros(36), [[0] * 6] * 6]
+    for T in cases:
+        try:
+            want = old_check(T, 2.0)
+        except ValueError as e:
+            with pytest.raises(ValueError) as got:
+                entropy_mod._check(T, 2.0)
+            assert ("finite" in str(e)) == ("finite" in str(got.value))
+        else:
+            arr, b = entropy_mod._check(T, 2.0)
+            assert same_bits(arr, want[0]) and b == want[1]
+    # no cells: an error, as before (the reshape of an empty stack fails)
+    for f in (airspace_entropy, weighted_entropy, cell_entropy):
+        with pytest.raises(ValueError):
+            f(np.zeros((0, 6, 6)))
+    with pytest.raises(ValueError):
+        entropy_mod._cell_entropy_reference(np.zeros((0, 6, 6)), 2.0)

@@ -6,7 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from hexbridge import kt as kt_mod
 from hexbridge.geometry import HexGrid
 from hexbridge.kt import KtCurve, adaptive_kt, densities_in_range, density_in_range
 
@@ -104,3 +107,111 @@ def test_bad_input(grid):
         KtCurve(intercept=math.nan)
     with pytest.raises(ValueError, match="rho"):
         KtCurve()(-0.1)
+
+
+# -- scalar fast path of KtCurve.__call__ and densities_in_range(check=False) ----------
+
+
+def test_kt_scalar_fast_path_bit_identical_many_values():
+    rng = np.random.default_rng(0)
+    curves = [KtCurve(), KtCurve(6.0, 0.001, 10.0), KtCurve(0.0), KtCurve(1.0, 1e-15, -5.0),
+              KtCurve(np.float64(6.024), np.float64(0.0005), np.float64(15.193))]
+    c0 = curves[0]
+    centre = c0.intercept * c0.slope  # x = 0
+    rhos = np.concatenate([
+        rng.uniform(0.0, 0.02, 30_000),  # the controller's range
+        centre + rng.uniform(-1e-6, 1e-6, 10_000),  # around x = 0
+        10.0 ** rng.uniform(-323, 307, 10_000),  # every magnitude
+        [0.0, -0.0, 5e-324, 1e-300, 1e-290, 1e290, 1e300, 1.7e308, centre,
+         np.nextafter(centre, 0), np.nextafter(centre, 1)],
+    ])
+    used = 0
+    with np.errstate(over="ignore"):
+        for c in curves:
+            refs = c._call_array(rhos).tolist()  # the array path, one call
+            for k, rho in enumerate(rhos.tolist()):
+                if k % 10 == 0:  # the scalar array path, as before for a scalar
+                    assert c._call_array(rho).hex() == refs[k].hex()
+                fast = c._scalar(rho)
+                if fast is not None:
+                    used += 1
+                    assert fast.hex() == refs[k].hex(), (c, rho)
+                for v in (rho, np.float64(rho)):
+                    got = c(v)
+                    assert type(got) is float and got.hex() == refs[k].hex()
+    assert used > 0.6 * len(curves) * rhos.size  # the fast path is really taken
+
+
+@settings(max_examples=500, deadline=None)
+@given(rho=st.floats(0.0, 1e308, allow_nan=False, allow_infinity=False),
+       k_max=st.one_of(st.just(6.024), st.floats(0.0, 1e6)),
+       slope=st.one_of(st.just(0.0005), st.floats(1e-12, 1e3)),
+       intercept=st.one_of(st.just(15.193), st.floats(-1e3, 1e3)))
+def test_kt_scalar_matches_array_path(rho, k_max, slope, intercept):
+    c = KtCurve(k_max, slope, intercept)
+    with np.errstate(over="ignore"):
+        ref = c._call_array(rho)
+        assert c(rho).hex() == ref.hex()
+        assert float(c(np.array([rho]))[0]).hex() == ref.hex()
+
+
+def test_kt_scalar_bad_input_and_fallbacks():
+    c = KtCurve()
+    for bad in (-0.1, -1e-300, math.nan, math.inf, -math.inf, np.float64(-1.0), np.nan):
+        with pytest.raises(ValueError, match="rho"):
+            c(bad)
+        assert c._scalar(bad) is None
+    # other scalar types take the array path, as before
+    assert c(0) == c._call_array(0.0) and type(c(0)) is float
+    assert c(np.float32(0.004)) == c._call_array(np.float32(0.004))
+    assert c(np.array(0.004)) == c._call_array(0.004)
+    assert KtCurve(6, 1, 3)(0.5) == KtCurve(6, 1, 3)._call_array(0.5)  # int parameters
+    arr = np.array([0.0, 0.004, 0.01])
+    assert np.array_equal(c(arr), c._call_array(arr))
+    # errors for seterr(under="raise") are as before: the fast path never underflows
+    with np.errstate(all="raise"):
+        assert c(0.0) == c._call_array(0.0)
+        assert c(0.02).hex() == c._call_array(0.02).hex()
+
+
+def old_clipped_areas(grid, positions, r):
+    """_clipped_areas before its all-inside shortcut."""
+    big = grid.reference_diameter / 2.0
+    d = np.hypot(positions[:, 0], positions[:, 1])
+    out = np.zeros(d.shape)
+    inner = d <= abs(r - big)
+    out[inner] = math.pi * min(r, big) ** 2
+    part = ~inner & (d < r + big)
+    if part.any():
+        dp = d[part]
+        c1 = np.clip((dp * dp + r * r - big * big) / (2 * dp * r), -1.0, 1.0)
+        c2 = np.clip((dp * dp + big * big - r * r) / (2 * dp * big), -1.0, 1.0)
+        k = 0.5 * np.sqrt(
+            np.maximum(0.0, (-dp + r + big) * (dp + r - big) * (dp - r + big) * (dp + r + big))
+        )
+        out[part] = r * r * np.arccos(c1) + big * big * np.arccos(c2) - k
+    return out
+
+
+@pytest.mark.parametrize("range_miles", [2.0, 15.0, 25.0, 26.0, 50.0, math.inf])
+def test_densities_fast_paths_bit_identical(grid, range_miles):
+    rng = np.random.default_rng(int(min(range_miles, 99)))
+    for _ in range(200):
+        m = int(rng.integers(1, 40))
+        positions = rng.uniform(-30.0, 30.0, (m, 2))
+        owners = np.sort(rng.choice(m, int(rng.integers(0, m + 1)), replace=False))
+        for own in (None, owners):
+            o = positions if own is None else positions[own]
+            area = old_clipped_areas(grid, o, range_miles)
+            assert kt_mod._clipped_areas(grid, o, range_miles).tobytes() == area.tobytes()
+            if not (area > 0).all():
+                for check in (True, False):
+                    with pytest.raises(ValueError, match="farther"):
+                        densities_in_range(grid, positions, range_miles, own, check=check)
+                continue
+            ref = densities_in_range(grid, positions, range_miles, owners=own)
+            fast = densities_in_range(grid, positions, range_miles, owners=own, check=False)
+            assert ref.tobytes() == fast.tobytes()
+            diff = o[:, None, :] - positions[None, :, :]
+            n = np.count_nonzero(np.hypot(diff[..., 0], diff[..., 1]) <= range_miles, axis=1)
+            assert ref.tobytes() == (n / area).tobytes()

@@ -250,3 +250,40 @@ def test_windowed_random_walk_both_update_paths(monkeypatch, restore_max):
             np.testing.assert_array_equal(
                 pm.windowed(clock, window), brute_windowed(pm, clock, window)
             )
+
+
+# -- small-batch loops (windowed / decayed) against the vectorised ufunc.at update -----
+
+
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_small_batch_updates_bit_identical(monkeypatch, seed):
+    """Two maps with the same records, one queried with _SMALL_BATCH = 0 (the
+    vectorised update only): every view bit-identical, also with out-of-order,
+    late, future-stamped records, batches on both sides of the threshold and
+    ``now`` going backwards."""
+    rng = np.random.default_rng(seed)
+    n_cells = 5 if seed % 2 else 91
+    maps = [PatternMap(n_cells), PatternMap(n_cells)]
+    small = patternmap._SMALL_BATCH
+    clock = 0.0
+    for _ in range(400):
+        for _ in range(int(rng.choice([0, 1, 1, 2, small, small + 1, 3 * small]))):
+            c, i, j = (int(v) for v in rng.integers((n_cells, 6, 6)))
+            t = clock - float(rng.uniform(-5, 60))
+            for pm in maps:
+                pm.record(c, i, j, t)
+        clock += float(rng.choice([-300.0, -3.0, 0.0, 1.0, 7.0, 40.0, 5000.0]))
+        for window, tau in ((0.0, 1.0), (30.0, 40.0), (500.0, 500.0)):
+            out = []
+            for k, pm in enumerate(maps):
+                monkeypatch.setattr(patternmap, "_SMALL_BATCH", 0 if k == 0 else small)
+                out.append((pm.windowed(clock, window), pm.decayed(clock, tau)))
+            assert same_bits(out[0][0], out[1][0])
+            assert same_bits(out[0][1], out[1][1])
+    np.testing.assert_array_equal(
+        maps[1].windowed(clock, 30.0), brute_windowed(maps[1], clock, 30.0)
+    )

@@ -210,3 +210,92 @@ def test_plan_speed_91_cells():
         router.plan(costs, c, e, d)
         times.append(time.perf_counter() - t0)
     assert np.median(times) < 5e-3  # measured ~0.14 ms; generous bound for slow CI
+
+
+# -- fast path (check=False, Python-scalar first arcs) against the frozen reference ----
+
+
+def same_plan(a: Plan | None, b: Plan | None) -> bool:
+    """Equal plans with bit-identical costs (and Python types)."""
+    if a is None or b is None:
+        return a is None and b is None
+    return (
+        a == b
+        and type(b.cost) is float
+        and b.cost.hex() == a.cost.hex()
+        and type(b.exit_edge) is int
+        and all(type(v) is int for cr in b.crossings for v in cr)
+    )
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    rings=st.sampled_from([1, 2, 5]),
+    seed=st.integers(0, 2**32 - 1),
+    p_inf=st.sampled_from([0.0, 0.1, 0.4, 0.9]),
+    integer=st.booleans(),
+    n_excl=st.integers(0, 8),
+    use_first=st.booleans(),
+)
+def test_fast_plan_bit_identical_to_reference(rings, seed, p_inf, integer, n_excl, use_first):
+    grid, router = GRIDS[rings], ROUTERS[rings]
+    rng = np.random.default_rng(seed)
+    n = grid.n_cells
+    for _ in range(5):
+        costs = random_costs(rng, n, p_inf, integer)
+        cell = int(rng.integers(n))
+        entry = int(rng.integers(6))
+        dest = int(rng.integers(grid.n_boundary))
+        excluded = tuple(sorted({int(x) for x in rng.integers(0, n, n_excl)}))
+        first = random_costs(rng, 1, p_inf, integer)[0, 0] if use_first else None
+        ref = router._plan_reference(costs, cell, entry, dest, excluded, first)
+        for kw in ({}, {"check": False}):
+            for exc in (excluded, list(excluded), set(excluded)):
+                got = router.plan(costs, cell, entry, dest, excluded=exc, first_arc_costs=first,
+                                  **kw)
+                assert same_plan(ref, got), (ref, got)
+
+
+def test_fast_plan_edge_cases_match_reference():
+    grid, router = GRIDS[2], ROUTERS[2]
+    n = grid.n_cells
+    rng = np.random.default_rng(7)
+    centre = grid.cell_index(0, 0)
+    nbs = [int(x) for x in grid.neighbours[centre] if x >= 0]
+    dc, de = (int(v) for v in grid.boundary[5])
+    ones = np.ones((n, 6, 6))
+    cases = [
+        (np.full((n, 6, 6), np.inf), centre, 0, 5, (), None),  # unreachable
+        (ones, centre, 0, 5, (), np.full(6, np.inf)),  # every first arc inf
+        (ones, centre, 0, 5, (dc,), None),  # destination cell excluded
+        (ones, centre, 0, 5, tuple(nbs), None),  # every neighbour excluded
+        (ones, dc, 0, 5, (dc, *nbs), None),  # ... but the goal is in this cell
+        (ones, dc, (de + 1) % 6, 5, (), None),  # destination in the current cell
+        (np.zeros((n, 6, 6)), centre, 3, 5, (), None),  # zero costs: all ties
+        (ones, centre, 2, 5, (), np.array([1.0, 1.0 + 1e-10, 0.5, 0.5, np.inf, 0.0])),
+    ]
+    for _ in range(50):  # many exact and near ties
+        c = rng.integers(1, 3, (n, 6, 6)).astype(float)
+        c[rng.random((n, 6, 6)) < 0.05] *= 1.0 + 1e-10
+        cases.append((c, int(rng.integers(n)), int(rng.integers(6)),
+                      int(rng.integers(grid.n_boundary)), (), None))
+    for costs, cell, entry, dest, exc, first in cases:
+        ref = router._plan_reference(costs, cell, entry, dest, exc, first)
+        assert same_plan(ref, router.plan(costs, cell, entry, dest, exc, first))
+        assert same_plan(ref, router.plan(costs, cell, entry, dest, exc, first, check=False))
+    # a generator of excluded cells is consumed once and still honoured
+    ref = router._plan_reference(ones, centre, 0, 5, tuple(nbs[:3]))
+    got = router.plan(ones, centre, 0, 5, excluded=(x for x in nbs[:3]), check=False)
+    assert same_plan(ref, got)
+
+
+def test_fast_plan_does_not_leak_exclusions_between_calls():
+    grid, router = GRIDS[2], ROUTERS[2]
+    n = grid.n_cells
+    costs = np.random.default_rng(1).uniform(0.1, 5.0, (n, 6, 6))
+    centre = grid.cell_index(0, 0)
+    nbs = [int(x) for x in grid.neighbours[centre] if x >= 0]
+    free = router.plan(costs, centre, 0, 3, check=False)
+    router.plan(costs, centre, 0, 3, excluded=tuple(nbs[:4]), check=False)
+    assert same_plan(free, router.plan(costs, centre, 0, 3, check=False))
+    assert same_plan(free, router._plan_reference(costs, centre, 0, 3))
