@@ -91,3 +91,31 @@ def weighted_entropy(T: np.ndarray, base: float = 2.0) -> float:
     arr, b = _check(T, base)
     h, total = _cell_entropy(arr, b)
     return float((total * h).sum())
+
+
+class EntropyTracker:
+    """Airspace and count-weighted entropy of one map followed over time.
+
+    ``update(T)`` gives ``(airspace_entropy(T), weighted_entropy(T))`` (the same
+    floats) while recomputing only the cells whose counts changed since the last
+    call: a pattern map gains a few records between two samples.
+    """
+
+    def __init__(self, n_cells: int, base: float = 2.0):
+        self._T = np.zeros((int(n_cells), N_EDGES, N_EDGES))
+        _arr, self._b = _check(self._T, base)
+        self._h = np.zeros(int(n_cells))
+        self._total = np.zeros(int(n_cells))
+
+    def update(self, T: np.ndarray) -> tuple[float, float]:
+        arr = np.asarray(T, dtype=np.float64)
+        if arr.shape != self._T.shape:
+            raise ValueError(f"T must have shape {self._T.shape}, got {arr.shape}")
+        changed = np.flatnonzero((arr != self._T).reshape(arr.shape[0], -1).any(axis=1))
+        if changed.size:
+            rows, b = _check(arr[changed], self._b)
+            h, total = _cell_entropy(rows, b)
+            self._h[changed] = h
+            self._total[changed] = total
+            self._T[changed] = rows
+        return float(self._h.sum()), float((self._total * self._h).sum())

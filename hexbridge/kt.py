@@ -210,3 +210,19 @@ def densities_in_range(grid: HexGrid, positions: np.ndarray, range_miles: float,
     dist = np.hypot(diff[..., 0], diff[..., 1])
     n = np.count_nonzero(dist <= r, axis=1)
     return n / area
+
+
+def range_covers_airspace(grid: HexGrid, range_miles: float, margin_miles: float) -> bool:
+    """True if, from any point within ``margin_miles`` of the cells, the range disc
+    holds every other such point and the clipped area is the one at the centre: then
+    the density of every ownship is (aircraft in the airspace) / :func:`centre_area`."""
+    r = _check_range(range_miles)
+    reach = float(np.hypot(grid.vertices[..., 0], grid.vertices[..., 1]).max()) + margin_miles
+    return 2.0 * reach <= r and reach <= r - grid.reference_diameter / 2.0
+
+
+def centre_area(grid: HexGrid, range_miles: float) -> float:
+    """Clipped range-disc area (sq mi) at the airspace centre: the same float as
+    :func:`densities_in_range` divides by for an ownship whose disc lies inside or
+    around the reference disc."""
+    return float(_clipped_areas(grid, np.zeros((1, 2)), _check_range(range_miles))[0])

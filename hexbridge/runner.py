@@ -40,7 +40,7 @@ from . import costs as costs_mod
 from . import entropy as entropy_mod
 from .config import Scenario
 from .geometry import MILE_M, N_EDGES, HexGrid, opposite
-from .kt import KtCurve, densities_in_range
+from .kt import KtCurve, centre_area, densities_in_range, range_covers_airspace
 from .netgen import (
     AIRCRAFT_VCLASS,
     HOLD_VCLASS,
@@ -215,13 +215,13 @@ class Controller:
         # k_t: when every range disc covers the whole airspace from anywhere in it, the
         # density is (aircraft in the airspace) / (the same clipped area) for every
         # ownship, and no position is needed (the same floats as with positions)
-        self._kt_whole_airspace = False
-        if sc.kt.mode == "adaptive":
-            reach = float(np.hypot(g.vertices[..., 0], g.vertices[..., 1]).max()) + POS_MARGIN_MI
-            r = sc.kt.range_miles
-            self._kt_whole_airspace = (2.0 * reach <= r
-                                       and reach <= r - g.reference_diameter / 2.0)
-        self._entropy_cache: dict[str, tuple[Any, float]] = {}
+        self._kt_whole_airspace = (sc.kt.mode == "adaptive" and range_covers_airspace(
+            g, sc.kt.range_miles, POS_MARGIN_MI))
+        self._kt_area = centre_area(g, sc.kt.range_miles) if self._kt_whole_airspace else 0.0
+        self._entropy_cum = entropy_mod.EntropyTracker(g.n_cells)
+        self._entropy_win = entropy_mod.EntropyTracker(g.n_cells)
+        self._sampled_records = -1
+        self._entropies = (0.0, 0.0)
         self._baseline = None
         if sc.routing.router == "sumo":
             self._baseline = self._effort_array(
@@ -720,40 +720,32 @@ class Controller:
             return
         if self._kt_whole_airspace:
             # every aircraft counts and the clipped area is the one at the centre
-            n = len(self.airborne)
-            rho_due = densities_in_range(self.grid, np.zeros((n, 2)), kt.range_miles,
-                                         owners=np.zeros(len(due), dtype=np.int64))
+            rho_due = [len(self.airborne) / self._kt_area] * len(due)
             if self.check:
-                self._check_whole_airspace_kt(due, rho_due, t)
+                self._check_whole_airspace_kt(due, np.array(rho_due), t)
         else:
-            rho_due = self._densities(due, self._positions())
-        for a, rho in zip(due, rho_due.tolist(), strict=True):
+            rho_due = self._densities(due, self._positions()).tolist()
+        for a, rho in zip(due, rho_due, strict=True):
             a.kt = float(self.curve(rho))
             self.kt_rows.append({"aircraft_id": a.id, "t_s": t, "k_t": a.kt, "rho": rho})
 
     # -- sampling -----------------------------------------------------------------
     def _sample(self, T: float) -> None:
-        win = self.pmap.windowed(T, self.sc.routing.window_s)
         kts = [self.aircraft[i].kt for i in self.airborne]
-        # the cumulative map changes only with a record, the windowed one only with a
-        # record or an expiry: entropies are recomputed only when their map changed
+        # entropies recomputed only for the cells whose counts changed since the last
+        # sample (same floats as the full computation)
         n_rec = len(self.pmap)
-        cache = self._entropy_cache
-        if cache.get("n_records", (None,))[0] != n_rec:
-            cum = self.pmap.cumulative()
-            cache["n_records"] = (n_rec, 0.0)
-            cache["entropy"] = (None, entropy_mod.airspace_entropy(cum))
-            cache["entropy_weighted"] = (None, entropy_mod.weighted_entropy(cum))
-        last_win = cache.get("entropy_windowed")
-        if last_win is None or not np.array_equal(last_win[0], win):
-            cache["entropy_windowed"] = (win, entropy_mod.airspace_entropy(win))
+        if n_rec != self._sampled_records:  # the cumulative map changes only with a record
+            self._entropies = self._entropy_cum.update(self.pmap.cumulative())
+            self._sampled_records = n_rec
+        win = self.pmap.windowed(T, self.sc.routing.window_s)
         self.timeseries.append({
             "t_s": T, "in_airspace": len(self.airborne), "waiting": self.n_waiting,
             "holding": len(self.holders), "arrived": self.n_arrived,
             "mean_kt": float(np.mean(kts)) if kts else math.nan,
-            "entropy": cache["entropy"][1],
-            "entropy_weighted": cache["entropy_weighted"][1],
-            "entropy_windowed": cache["entropy_windowed"][1],
+            "entropy": self._entropies[0],
+            "entropy_weighted": self._entropies[1],
+            "entropy_windowed": self._entropy_win.update(win)[0],
         })
 
     # -- main loop ----------------------------------------------------------------

@@ -145,3 +145,41 @@ def test_check_errors_as_before():
             f(np.zeros((0, 6, 6)))
     with pytest.raises(ValueError):
         entropy_mod._cell_entropy_reference(np.zeros((0, 6, 6)), 2.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([2.0, math.e]))
+def test_tracker_equals_the_full_computation_bit_for_bit(seed, base):
+    from hexbridge.entropy import EntropyTracker
+
+    rng = np.random.default_rng(seed)
+    n = 91
+    tr = EntropyTracker(n, base)
+    T = np.zeros((n, 6, 6))
+    for _ in range(25):
+        # a few records added (or, for a windowed view, expired) in a few cells
+        for _k in range(int(rng.integers(0, 6))):
+            c, i, j = rng.integers(n), rng.integers(6), rng.integers(6)
+            if rng.random() < 0.3 and T[c, i, j] > 0:
+                T[c, i, j] -= 1.0
+            else:
+                T[c, i, j] += 1.0 if rng.random() < 0.8 else rng.random()
+        got = tr.update(T.copy())
+        assert got == (airspace_entropy(T, base), weighted_entropy(T, base))
+
+
+def test_tracker_rejects_bad_maps_and_keeps_its_state():
+    from hexbridge.entropy import EntropyTracker
+
+    tr = EntropyTracker(3)
+    T = np.zeros((3, 6, 6))
+    T[0, 1, 2] = 2.0
+    T[0, 2, 1] = 1.0
+    good = tr.update(T)
+    with pytest.raises(ValueError, match="shape"):
+        tr.update(np.zeros((2, 6, 6)))
+    bad = T.copy()
+    bad[1, 0, 0] = -1.0
+    with pytest.raises(ValueError, match="finite counts"):
+        tr.update(bad)
+    assert tr.update(T) == good == (airspace_entropy(T), weighted_entropy(T))

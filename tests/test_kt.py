@@ -215,3 +215,29 @@ def test_densities_fast_paths_bit_identical(grid, range_miles):
             diff = o[:, None, :] - positions[None, :, :]
             n = np.count_nonzero(np.hypot(diff[..., 0], diff[..., 1]) <= range_miles, axis=1)
             assert ref.tobytes() == (n / area).tobytes()
+
+
+@pytest.mark.parametrize(("rings", "r"), [(5, 50.0), (5, 47.8), (2, 22.0), (1, 14.0)])
+def test_whole_airspace_density_is_count_over_centre_area(rings, r):
+    from hexbridge.kt import centre_area, range_covers_airspace
+
+    g = HexGrid(rings, 2.5)
+    assert range_covers_airspace(g, r, 0.01)
+    rng = np.random.default_rng(rings)
+    area = centre_area(g, r)
+    for m in (1, 7, 60):
+        # random points in random cells (inside the hexagon's incircle), vertices too
+        cells = rng.integers(g.n_cells, size=m)
+        ang = rng.uniform(0, 2 * np.pi, m)
+        rad = rng.uniform(0, np.sqrt(3) / 2 * 2.5, m)
+        P = g.centres[cells] + np.stack([rad * np.cos(ang), rad * np.sin(ang)], axis=1)
+        P[0] = g.vertices.reshape(-1, 2)[np.argmax(np.hypot(*g.vertices.reshape(-1, 2).T))]
+        rho = densities_in_range(g, P, r)
+        assert (rho == m / area).all()
+
+
+@pytest.mark.parametrize(("rings", "r"), [(5, 47.7), (5, 35.0), (2, 21.8), (3, 30.0)])
+def test_ranges_that_miss_part_of_the_airspace_are_not_whole(rings, r):
+    from hexbridge.kt import range_covers_airspace
+
+    assert not range_covers_airspace(HexGrid(rings, 2.5), r, 0.01)
