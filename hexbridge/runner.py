@@ -202,7 +202,7 @@ class Controller:
         self._entries_may_change = True  # occupancy, queues or holders changed
         self.n_arrived = 0
         self.timings = {"sumo_s": 0.0, "controller_s": 0.0, "routing_s": 0.0, "replans": 0,
-                        "routes_unchanged": 0}
+                        "routes_unchanged": 0, "sumo_steps": 0}
         # edge ids by (cell, i, j) for speed
         self._pair_ids = [[[self._pair_edges(c, i, j) for j in range(N_EDGES)]
                            for i in range(N_EDGES)] for c in range(g.n_cells)]
@@ -218,6 +218,13 @@ class Controller:
         self._kt_whole_airspace = (sc.kt.mode == "adaptive" and range_covers_airspace(
             g, sc.kt.range_miles, POS_MARGIN_MI))
         self._kt_area = centre_area(g, sc.kt.range_miles) if self._kt_whole_airspace else 0.0
+        # samples, and k_t updates that need no position, need no SUMO state: steps
+        # with nothing else to do are done by the controller alone ("virtual" steps)
+        # while SUMO is advanced straight to the next step that needs it
+        self._kt_virtual = stepping == "event" and (sc.kt.mode == "fixed"
+                                                    or self._kt_whole_airspace)
+        self._kt_heap: list[tuple[int, int]] = []  # (step, aircraft), lazily invalid
+        self._in_virtual_step = False
         self._entropy_cum = entropy_mod.EntropyTracker(g.n_cells)
         self._entropy_win = entropy_mod.EntropyTracker(g.n_cells)
         self._sampled_records = -1
@@ -674,6 +681,7 @@ class Controller:
         self._step_entrants[a.idx] = (float(mid[0]), float(mid[1]))
         self._update_kt([a], t_enter)
         a.next_kt_s = t_enter + self.sc.kt.update_s
+        self._push_kt(a)
         q, r = g.coord(a.origin_cell)
         stub = entry_stub_id(q, r, a.origin_edge)
         if self.sc.routing.router == "sumo":
@@ -721,7 +729,7 @@ class Controller:
         if self._kt_whole_airspace:
             # every aircraft counts and the clipped area is the one at the centre
             rho_due = [len(self.airborne) / self._kt_area] * len(due)
-            if self.check:
+            if self.check and not self._in_virtual_step:  # SUMO's positions are at t
                 self._check_whole_airspace_kt(due, np.array(rho_due), t)
         else:
             rho_due = self._densities(due, self._positions()).tolist()
@@ -799,10 +807,13 @@ class Controller:
                     self._check_conservation(T)
                 if self.progress is not None:
                     self.progress(T, self.n_arrived, len(self.aircraft))
-                self.timings["controller_s"] += _time.perf_counter() - t0
                 k_next = k + 1 if self._all_done() else self._next_step(k, sample_every,
                                                                           max_step)
+                if k_next > k + 1:
+                    self._virtual_steps(k, k_next, sample_every)
                 t1 = _time.perf_counter()
+                self.timings["controller_s"] += t1 - t0
+                self.timings["sumo_steps"] += 1
                 s.step_to(k_next * dt)
                 self.timings["sumo_s"] += _time.perf_counter() - t1
                 k = k_next
@@ -838,7 +849,7 @@ class Controller:
     def _next_step(self, k: int, sample_every: int, max_step: int) -> int:
         if self.stepping == "every":
             return k + 1
-        cand = [k + sample_every - (k % sample_every), max_step]
+        cand = [max_step]  # samples (and k_t updates, if virtual) are virtual steps
         if self.changed_step == k and (self.holders or self.n_waiting):
             cand.append(k + 1)  # occupancy changed: holders and entrants look again
         for idx in self._touched:
@@ -863,7 +874,65 @@ class Controller:
     def _event_step(self, a: Aircraft) -> int:
         """The next step at which aircraft ``a`` needs the controller on its own account."""
         move = a.wake_step if a.phase == "hold" else a.due_step
-        return min(move, math.ceil(a.next_kt_s / self.dt - 1e-9))
+        if self._kt_virtual:  # k_t updates have their own heap
+            return move
+        return min(move, self._kt_step(a))
+
+    def _kt_step(self, a: Aircraft) -> int:
+        return math.ceil(a.next_kt_s / self.dt - 1e-9)
+
+    def _push_kt(self, a: Aircraft) -> None:
+        if self._kt_virtual:
+            heapq.heappush(self._kt_heap, (self._kt_step(a), a.idx))
+
+    def _pop_kt_due(self, k: int) -> list[int]:
+        """Aircraft whose k_t update falls in step ``k`` (their kt heap entries popped)."""
+        heap, out = self._kt_heap, []
+        while heap and heap[0][0] <= k:
+            step, idx = heapq.heappop(heap)
+            if idx in self.airborne and step == self._kt_step(self.aircraft[idx]):
+                out.append(idx)
+        return out
+
+    def _next_kt_step(self) -> int | None:
+        heap = self._kt_heap
+        while heap:
+            step, idx = heap[0]
+            if idx in self.airborne and step == self._kt_step(self.aircraft[idx]):
+                return step
+            heapq.heappop(heap)
+        return None
+
+    def _update_kt_due(self, due_kt: list[Aircraft], T: float) -> None:
+        self._update_kt(due_kt, T)
+        for a in due_kt:
+            while a.next_kt_s <= T + EPS_T:
+                a.next_kt_s += self.sc.kt.update_s
+            self._push_kt(a)
+
+    def _virtual_steps(self, k: int, k_next: int, sample_every: int) -> None:
+        """Steps k+1 .. k_next-1 in which only samples and k_t updates fall: the same
+        work in the same order as if SUMO had stopped at each (state at T first,
+        then the step's k_t updates)."""
+        self._in_virtual_step = True
+        j = k + 1
+        while j < k_next:
+            cand = j + (-j) % sample_every
+            if self._kt_virtual:
+                kt_step = self._next_kt_step()
+                if kt_step is not None:
+                    cand = min(cand, max(j, kt_step))
+            if cand >= k_next:
+                break
+            T = cand * self.dt
+            if cand % sample_every == 0:
+                self._sample(T)
+            if self._kt_virtual:
+                due = sorted(self._pop_kt_due(cand))
+                if due:
+                    self._update_kt_due([self.aircraft[i] for i in due], T)
+            j = cand + 1
+        self._in_virtual_step = False
 
     def _positions(self) -> dict[int, tuple[float, float]]:
         """Positions (miles) at the current step of the aircraft in the airspace
@@ -914,15 +983,13 @@ class Controller:
                 if idx in self.airborne and step == self._event_step(self.aircraft[idx]):
                     due_set.add(idx)
             due_set |= self._holders_next_to(self._changed_prev)
+            due_set.update(self._pop_kt_due(k))
             due = sorted(due_set)
         self._touched.update(due)
         # k_t updates first: every aircraft sees the same positions at T
         due_kt = [self.aircraft[i] for i in due if self.aircraft[i].next_kt_s <= T + EPS_T]
         if due_kt:
-            self._update_kt(due_kt, T)
-            for a in due_kt:
-                while a.next_kt_s <= T + EPS_T:
-                    a.next_kt_s += self.sc.kt.update_s
+            self._update_kt_due(due_kt, T)
         # then movement, in creation order; a holder next to a cell that changes during
         # this step is looked at in this step too if its turn has not passed yet
         queue = list(due)

@@ -97,12 +97,18 @@ def test_skipping_unchanged_routes_changes_nothing(tmp_path, hexbridge_cache, mo
     assert slow.timings["routes_unchanged"] == 0
 
 
-@pytest.mark.parametrize("over", [{}, {"kt.range_miles": 5.0, "holding.t_hold_s": 60.0}])
+@pytest.mark.parametrize("over", [
+    {},  # R_s covers the airspace: samples and k_t updates are controller-only steps
+    {"kt.mode": "fixed", "kt.value": 3.0},  # the same
+    {"kt.range_miles": 5.0, "holding.t_hold_s": 60.0},  # k_t needs SUMO's positions
+])
 def test_event_stepping_equals_stepping_every_second(tmp_path, hexbridge_cache, over):
-    # SUMO advanced to the next step the controller must act at, against SUMO
-    # advanced one step at a time with every aircraft looked at every step
+    # SUMO advanced to the next step the controller must act at (samples and k_t
+    # updates that need no SUMO state done in between by the controller alone),
+    # against SUMO advanced one step at a time with every aircraft looked at every step
     sc = demo(**over)
     event, _ = run_scenario(sc, tmp_path / "event", check_invariants=False)
     every, _ = run_scenario(sc, tmp_path / "every", check_invariants=False, stepping="every")
     assert len(event.holds) > 5
+    assert event.timings["sumo_steps"] < every.timings["sumo_steps"] / 2
     assert_same_run(tmp_path / "event", tmp_path / "every")
