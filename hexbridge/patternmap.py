@@ -45,6 +45,12 @@ _RESTORE_MAX = 512
 _SMALL_BATCH = 8
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
 def _check_time(name: str, t: float) -> float:
     if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name} must be a finite number of seconds, got {t!r}")
@@ -168,9 +174,10 @@ class PatternMap:
         )
 
     # -- views ---------------------------------------------------------------
-    def cumulative(self) -> np.ndarray:
-        """(n_cells, 6, 6) float64 traversal counts of all records (a copy)."""
-        return self._cum.copy()
+    def cumulative(self, *, copy: bool = True) -> np.ndarray:
+        """(n_cells, 6, 6) float64 traversal counts of all records (a copy; with
+        ``copy=False`` a read-only view, valid until the next record)."""
+        return self._cum.copy() if copy else _read_only(self._cum)
 
     def _counts_of(self, mask: np.ndarray | None = None, weights=None) -> np.ndarray:
         out = np.zeros((self.n_cells, N_EDGES, N_EDGES), dtype=np.float64)
@@ -183,18 +190,20 @@ class PatternMap:
         np.add.at(out, (c, i, j), 1.0 if weights is None else weights)
         return out
 
-    def windowed(self, now: float, window: float) -> np.ndarray:
+    def windowed(self, now: float, window: float, *, copy: bool = True) -> np.ndarray:
         """(n_cells, 6, 6) counts of the traversals stamped ``t >= now - window``.
 
         ``now`` and ``window`` in seconds; ``window`` must be >= 0, ``math.inf``
         gives the cumulative view. Records stamped after ``now`` are included.
-        Returns a copy.
+        Returns a copy; with ``copy=False`` a read-only view, valid until the next
+        record or the next call for this window.
         """
         now = _check_time("now", now)
         w = _check_window(window)
         if math.isinf(w):
-            return self.cumulative()
-        return self._windowed_state(now, w).counts.copy()
+            return self.cumulative(copy=copy)
+        counts = self._windowed_state(now, w).counts
+        return counts.copy() if copy else _read_only(counts)
 
     def _windowed_state(self, now: float, w: float) -> _WindowState:
         thr = now - w

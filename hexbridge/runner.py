@@ -294,11 +294,11 @@ class Controller:
     # -- model views --------------------------------------------------------------
     def routing_view(self, now: float) -> np.ndarray:
         ro = self.sc.routing
-        if ro.view == "windowed":
-            return self.pmap.windowed(now, ro.window_s)
+        if ro.view == "windowed":  # read-only, used before the map changes again
+            return self.pmap.windowed(now, ro.window_s, copy=False)
         if ro.view == "decayed":
             return self.pmap.decayed(now, ro.tau_s)
-        return self.pmap.cumulative()
+        return self.pmap.cumulative(copy=False)
 
     def cost_array(self, now: float, kt: float, view: np.ndarray | None = None) -> np.ndarray:
         """(n, 6, 6) arc costs for an ownship with ``kt`` at ``now`` (routing view given
@@ -744,9 +744,9 @@ class Controller:
         # sample (same floats as the full computation)
         n_rec = len(self.pmap)
         if n_rec != self._sampled_records:  # the cumulative map changes only with a record
-            self._entropies = self._entropy_cum.update(self.pmap.cumulative())
+            self._entropies = self._entropy_cum.update(self.pmap.cumulative(copy=False))
             self._sampled_records = n_rec
-        win = self.pmap.windowed(T, self.sc.routing.window_s)
+        win = self.pmap.windowed(T, self.sc.routing.window_s, copy=False)
         self.timeseries.append({
             "t_s": T, "in_airspace": len(self.airborne), "waiting": self.n_waiting,
             "holding": len(self.holders), "arrived": self.n_arrived,

@@ -287,3 +287,16 @@ def test_small_batch_updates_bit_identical(monkeypatch, seed):
     np.testing.assert_array_equal(
         maps[1].windowed(clock, 30.0), brute_windowed(maps[1], clock, 30.0)
     )
+
+
+def test_views_without_copy_are_read_only_and_equal_to_copies():
+    pm = PatternMap(3)
+    for k, t in enumerate([0.0, 10.0, 20.0, 600.0]):
+        pm.record(k % 3, 1, 4, t)
+    for view, copy in ((pm.windowed(700.0, 500.0, copy=False), pm.windowed(700.0, 500.0)),
+                       (pm.cumulative(copy=False), pm.cumulative())):
+        assert not view.flags.writeable
+        assert (view == copy).all()
+        with pytest.raises(ValueError):
+            view[0, 1, 4] = 5.0
+    assert pm.windowed(700.0, 500.0)[0, 1, 4] == 1.0  # the map is untouched
