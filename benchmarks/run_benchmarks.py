@@ -75,7 +75,14 @@ def med(xs: list[float]) -> float:
 
 
 def paper(repeats: int, tmp: Path, sets: list[str]) -> dict:
-    runs = [run_once(PAPER, tmp / f"paper{k}", sets) for k in range(repeats)]
+    """The paper run and its bare-SUMO replay, alternated: run 1, replay 1, run 2, ...
+    so that every ratio compares two measurements taken one after the other."""
+    runs, reps = [], []
+    for k in range(repeats):
+        r = run_once(PAPER, tmp / f"paper{k}", sets)
+        end_s = r["end_s"] + 60.0 if math.isfinite(r["end_s"]) else 40000.0
+        runs.append(r)
+        reps.append(child(CHILD_REPLAY, str(tmp / f"paper{k}"), str(end_s)))
     r0 = runs[0]
     print(f"paper run ({', '.join(sets) or 'as shipped'}): status {r0['status']}, "
           f"end t={r0['end_s']:,.0f} s, {r0['arrived']}/{r0['aircraft']} arrived")
@@ -87,23 +94,24 @@ def paper(repeats: int, tmp: Path, sets: list[str]) -> dict:
     replans = r0["replans"]
     per = 1e3 * med([r["routing_s"] for r in runs]) / max(1, replans)
     print(f"    replans       {replans}  ({per:.3f} ms each)")
-    return {"runs": runs, "median_wall_s": med(walls), "dir": tmp / "paper0"}
-
-
-def replay(run_dir: Path, end_s: float, repeats: int, run_median: float) -> None:
-    reps = [child(CHILD_REPLAY, str(run_dir), str(end_s)) for _ in range(repeats)]
-    w = med([r["wall_s"] for r in reps])
-    print(f"bare-SUMO replay of that run (realised routes, holds as stops, no controller): "
-          f"median of {repeats} {w:.2f} s (load {med([r['load_s'] for r in reps]):.2f} s, "
+    print(f"    SUMO steps    {r0.get('sumo_steps', 'n/a')} calls of simulation.step "
+          f"for {r0['end_s']:,.0f} simulated seconds")
+    rw = med([r["wall_s"] for r in reps])
+    print(f"bare-SUMO replay of each run (realised routes, holds as stops, no controller): "
+          f"median of {repeats} {rw:.2f} s (load {med([r['load_s'] for r in reps]):.2f} s, "
           f"stepping {med([r['step_s'] for r in reps]):.2f} s)")
-    print(f"  run / replay ratio: {run_median / w:.2f}")
+    ratios = [a["wall_s"] / b["wall_s"] for a, b in zip(runs, reps, strict=True)]
+    print(f"  run / replay: median of the {repeats} pairwise ratios {med(ratios):.2f} "
+          f"(all: " + ", ".join(f"{x:.2f}" for x in ratios) + f"); ratio of medians "
+          f"{med(walls) / rw:.2f}")
+    return {"runs": runs, "median_wall_s": med(walls)}
 
 
 def modes(tmp: Path, repeats: int, sets: list[str]) -> None:
-    res = {}
-    for m in ("hexbridge", "sumo"):
-        res[m] = [run_once(PAPER, tmp / f"mode_{m}{k}", [*sets, f"routing.router={m}"])
-                  for k in range(repeats)]
+    res: dict[str, list[dict]] = {"hexbridge": [], "sumo": []}
+    for k in range(repeats):  # alternated, so both modes see the same machine state
+        for m in ("hexbridge", "sumo"):
+            res[m].append(run_once(PAPER, tmp / f"mode_{m}{k}", [*sets, f"routing.router={m}"]))
     h = med([r["wall_s"] for r in res["hexbridge"]])
     s = med([r["wall_s"] for r in res["sumo"]])
     print(f"router modes on the paper run ({', '.join(sets) or 'as shipped'}), median of "
@@ -181,10 +189,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="hexbench-") as d:
         tmp = Path(d)
         if not args.skip_paper:
-            p = paper(args.repeats, tmp, args.set)
-            end_s = p["runs"][0]["end_s"] + 60.0
-            replay(p["dir"], end_s if math.isfinite(end_s) else 40000.0, args.repeats,
-                   p["median_wall_s"])
+            paper(args.repeats, tmp, args.set)
             modes(tmp, args.mode_repeats, args.set)
         if args.scale:
             print("scale (paper profile, batch sizes scaled by the cell count, "
