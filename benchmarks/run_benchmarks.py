@@ -3,6 +3,9 @@
     python benchmarks/run_benchmarks.py                 # paper run x5, replay, router modes
     python benchmarks/run_benchmarks.py --scale 5 10    # + grid scaling (20 rings is long)
     python benchmarks/run_benchmarks.py --studies       # + the three studies, 2 workers
+    python benchmarks/run_benchmarks.py --skip-paper --baseline /tmp/old --repeats 3
+        # before/after: the paper run with this tree and with an older checkout
+        # (git worktree add /tmp/old <commit>), alternated
 
 Every measurement runs in its own process (libsumo allows one simulation per
 process), one after the other, so the figures of one invocation are side by
@@ -58,16 +61,33 @@ print(json.dumps({"load_s": t1 - t0, "step_s": t2 - t1, "wall_s": time.perf_coun
 """
 
 
-def child(code: str, *args: str) -> dict:
+def child(code: str, *args: str, tree: Path = ROOT) -> dict:
+    """Run ``code`` in a new process that imports hexbridge from ``tree``."""
     proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
-                          cwd=ROOT)
+                          cwd=tree)
     if proc.returncode != 0:
         raise SystemExit(f"benchmark child failed:\n{proc.stderr[-2000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def run_once(scenario: Path, out: Path, sets: list[str], stepping: str = "event") -> dict:
-    return child(CHILD_RUN, str(scenario), str(out), json.dumps(sets), stepping)
+def run_once(scenario: Path, out: Path, sets: list[str], stepping: str = "event",
+             tree: Path = ROOT) -> dict:
+    return child(CHILD_RUN, str(scenario), str(out), json.dumps(sets), stepping, tree=tree)
+
+
+def baseline(tree: Path, repeats: int, tmp: Path, sets: list[str]) -> None:
+    """The paper run with this tree's code and with ``tree`` (e.g. a git worktree of an
+    older commit), alternated, so before/after figures are side by side."""
+    old, new = [], []
+    for k in range(repeats):
+        new.append(run_once(PAPER, tmp / f"new{k}", sets))
+        old.append(run_once(PAPER, tmp / f"old{k}", sets, tree=tree))
+    o, n = med([r["wall_s"] for r in old]), med([r["wall_s"] for r in new])
+    print(f"paper run, this tree vs {tree} (alternated, median of {repeats} each): "
+          f"{n:.2f} s vs {o:.2f} s, {o / n:.2f}x faster")
+    for key in ("sumo_s", "controller_s", "routing_s"):
+        print(f"    {key:<13} {med([r[key] for r in new]):.2f} s vs "
+              f"{med([r[key] for r in old]):.2f} s")
 
 
 def med(xs: list[float]) -> float:
@@ -182,6 +202,9 @@ def main() -> None:
     ap.add_argument("--scale", type=int, nargs="*", default=None, metavar="RINGS")
     ap.add_argument("--studies", action="store_true")
     ap.add_argument("--skip-paper", action="store_true")
+    ap.add_argument("--baseline", type=Path, default=None, metavar="TREE",
+                    help="also time the paper run with the hexbridge in TREE (a checkout of "
+                         "an older commit), alternated with this one")
     args = ap.parse_args()
     print(f"hexbridge benchmarks on {platform.node()} ({platform.machine()}, "
           f"{os.cpu_count()} cores, Python {platform.python_version()}), "
@@ -191,6 +214,8 @@ def main() -> None:
         if not args.skip_paper:
             paper(args.repeats, tmp, args.set)
             modes(tmp, args.mode_repeats, args.set)
+        if args.baseline is not None:
+            baseline(args.baseline.resolve(), args.repeats, tmp, args.set)
         if args.scale:
             print("scale (paper profile, batch sizes scaled by the cell count, "
                   "end.gridlock_rule=progress):")

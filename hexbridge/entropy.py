@@ -107,13 +107,16 @@ class EntropyTracker:
         self._h = np.zeros(int(n_cells))
         self._total = np.zeros(int(n_cells))
 
-    def update(self, T: np.ndarray) -> tuple[float, float]:
+    def update(self, T: np.ndarray, *, check: bool = True) -> tuple[float, float]:
+        """``(airspace_entropy(T), weighted_entropy(T))``; ``check=False`` skips the
+        checks of the changed cells' counts (for a map from :class:`PatternMap`)."""
         arr = np.asarray(T, dtype=np.float64)
         if arr.shape != self._T.shape:
             raise ValueError(f"T must have shape {self._T.shape}, got {arr.shape}")
         changed = np.flatnonzero((arr != self._T).reshape(arr.shape[0], -1).any(axis=1))
         if changed.size:
-            rows, b = _check(arr[changed], self._b)
+            rows, b = (_check(arr[changed], self._b) if check
+                       else (arr[changed], self._b))
             h, total = _cell_entropy(rows, b)
             self._h[changed] = h
             self._total[changed] = total

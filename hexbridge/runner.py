@@ -19,7 +19,13 @@ Timing conventions (SUMO 1.28, checked by the tests):
   route, driven part included, against the class on every route change). Hold
   edges carry a prohibitive global effort, so effort routing never picks one;
 * a vehicle added at ``T`` is placed at the end of its entry stub (the origin
-  midpoint) at ``T + step``: that is its entry time.
+  midpoint) at ``T + step``: that is its entry time;
+* SUMO is advanced straight to the next step at which an aircraft needs SUMO's
+  state (a segment end within the step, a hold timeout, a neighbour's change, an
+  entry). Samples, and k_t updates when they need no position (fixed k_t, or a
+  range disc that covers the whole airspace), are done by the controller alone in
+  the steps in between, in the order stepping every second would do them
+  (``stepping="every"`` does; tests/test_speedups.py compares the two).
 
 Crossing times recorded are these continuous times, derived from SUMO's state.
 """
@@ -123,6 +129,7 @@ class Aircraft:
     failed_exclusion: tuple[int, ...] | None = None
     route_after: list[str] = field(default_factory=list)  # SUMO route after the segment
     still_pos: tuple[float, float] | None = None  # position (miles) while stopped holding
+    hold_class: bool = False  # switched to the hold vehicle class (for good)
     efforts: np.ndarray | None = None  # per-vehicle SUMO efforts currently set (sumo router)
 
 
@@ -388,7 +395,7 @@ class Controller:
                 hid = hold_edge_id(q, r, held, k)
                 hold_ids.append(hid)
                 s.set_effort(a.id, hid, float(first[k]) if np.isfinite(first[k]) else BIG_EFFORT)
-            s.set_vclass(a.id, HOLD_VCLASS)
+            self._to_hold_class(a)
         route = s.reroute_effort(a.id)
         # the route repeats edges when a path revisits a cell: read on from the
         # vehicle's own position in it, not from the first match
@@ -586,13 +593,19 @@ class Controller:
         self._end_hold(a, T)
         s = self.sumo
         if self.sc.routing.router == "hexbridge":
-            s.set_vclass(a.id, HOLD_VCLASS)
+            self._to_hold_class(a)
             s.set_route(a.id, [road, *edges])
         s.release_stop(a.id, a.seg[-1], stopped)
         a.exit = plan.exit_edge
         a.phase = "holdmove"
         self._start_segment(a, edges, 1)
         self._schedule(a, k, self._seg_length(a.seg))
+
+    def _to_hold_class(self, a: Aircraft) -> None:
+        """Switch ``a`` to the hold vehicle class (it stays in it, see the module notes)."""
+        if not a.hold_class:
+            self.sumo.set_vclass(a.id, HOLD_VCLASS)
+            a.hold_class = True
 
     def _end_hold(self, a: Aircraft, T: float) -> None:
         a.hold_s += T - a.hold_start
@@ -744,7 +757,8 @@ class Controller:
         # sample (same floats as the full computation)
         n_rec = len(self.pmap)
         if n_rec != self._sampled_records:  # the cumulative map changes only with a record
-            self._entropies = self._entropy_cum.update(self.pmap.cumulative(copy=False))
+            self._entropies = self._entropy_cum.update(self.pmap.cumulative(copy=False),
+                                                       check=False)
             self._sampled_records = n_rec
         win = self.pmap.windowed(T, self.sc.routing.window_s, copy=False)
         self.timeseries.append({
@@ -753,7 +767,7 @@ class Controller:
             "mean_kt": float(np.mean(kts)) if kts else math.nan,
             "entropy": self._entropies[0],
             "entropy_weighted": self._entropies[1],
-            "entropy_windowed": self._entropy_win.update(win)[0],
+            "entropy_windowed": self._entropy_win.update(win, check=False)[0],
         })
 
     # -- main loop ----------------------------------------------------------------

@@ -161,10 +161,10 @@ def test_tracker_equals_the_full_computation_bit_for_bit(seed, base):
         for _k in range(int(rng.integers(0, 6))):
             c, i, j = rng.integers(n), rng.integers(6), rng.integers(6)
             if rng.random() < 0.3 and T[c, i, j] > 0:
-                T[c, i, j] -= 1.0
+                T[c, i, j] -= min(1.0, T[c, i, j])
             else:
                 T[c, i, j] += 1.0 if rng.random() < 0.8 else rng.random()
-        got = tr.update(T.copy())
+        got = tr.update(T.copy(), check=bool(rng.integers(2)))
         assert got == (airspace_entropy(T, base), weighted_entropy(T, base))
 
 
