@@ -15,7 +15,6 @@ medians, and compare figures of one invocation only.
 from __future__ import annotations
 
 import argparse
-import math
 import statistics
 import sys
 import time
@@ -58,15 +57,7 @@ def paired_median_us(old: Callable, new: Callable, args: Sequence[object],
 # -- the implementations before the fast paths, where the modules no longer hold them --
 
 
-def old_entropy_check(T, base=2.0):
-    arr = np.asarray(T, dtype=np.float64)
-    if arr.ndim == 2:
-        arr = arr[None]
-    if arr.ndim != 3 or arr.shape[-2:] != (6, 6):
-        raise ValueError("shape")
-    if not np.isfinite(arr).all() or (arr < 0).any():
-        raise ValueError("T must hold finite counts >= 0")
-    return arr, float(base)
+old_entropy_check = entropy._check_reference
 
 
 def old_airspace_entropy(T):
@@ -80,22 +71,7 @@ def old_weighted_entropy(T):
     return float((total * h).sum())
 
 
-def old_clipped_areas(grid, positions, r):
-    big = grid.reference_diameter / 2.0
-    d = np.hypot(positions[:, 0], positions[:, 1])
-    out = np.zeros(d.shape)
-    inner = d <= abs(r - big)
-    out[inner] = math.pi * min(r, big) ** 2
-    part = ~inner & (d < r + big)
-    if part.any():
-        dp = d[part]
-        c1 = np.clip((dp * dp + r * r - big * big) / (2 * dp * r), -1.0, 1.0)
-        c2 = np.clip((dp * dp + big * big - r * r) / (2 * dp * big), -1.0, 1.0)
-        k = 0.5 * np.sqrt(
-            np.maximum(0.0, (-dp + r + big) * (dp + r - big) * (dp - r + big) * (dp + r + big))
-        )
-        out[part] = r * r * np.arccos(c1) + big * big * np.arccos(c2) - k
-    return out
+old_clipped_areas = kt._clipped_areas_reference
 
 
 def old_densities_in_range(grid, positions, range_miles, owners=None):

@@ -39,6 +39,19 @@ def _check(T, base) -> tuple[np.ndarray, float]:
     return arr, b
 
 
+def _check_reference(T, base=2.0) -> tuple[np.ndarray, float]:
+    """The counts check of :func:`_check` before it used one min and one max, kept as
+    the oracle of its errors (the shape and base checks are :func:`_check`'s)."""
+    arr = np.asarray(T, dtype=np.float64)
+    if arr.ndim == 2:
+        arr = arr[None]
+    if arr.ndim != 3 or arr.shape[-2:] != (N_EDGES, N_EDGES):
+        raise ValueError("shape")
+    if not np.isfinite(arr).all() or (arr < 0).any():
+        raise ValueError("T must hold finite counts >= 0")
+    return arr, float(base)
+
+
 def _cell_entropy(arr: np.ndarray, b: float) -> tuple[np.ndarray, np.ndarray]:
     """(n,) entropies and (n,) totals of a checked (n, 6, 6) array.
 

@@ -131,10 +131,17 @@ def _clipped_areas(grid: HexGrid, positions: np.ndarray, r: float) -> np.ndarray
     """Vectorised :meth:`HexGrid.clipped_disc_area` (sq mi) for (m, 2) positions."""
     big = grid.reference_diameter / 2.0
     d = np.hypot(positions[:, 0], positions[:, 1])
-    inner = d <= abs(r - big)
-    if inner.all():  # the usual case: every disc inside or around the whole airspace
+    if (d <= abs(r - big)).all():  # the usual case: every disc inside or around the airspace
         return np.full(d.shape, math.pi * min(r, big) ** 2)
+    return _clipped_areas_reference(grid, positions, r)
+
+
+def _clipped_areas_reference(grid: HexGrid, positions: np.ndarray, r: float) -> np.ndarray:
+    """:func:`_clipped_areas` without its all-inside shortcut (its test oracle)."""
+    big = grid.reference_diameter / 2.0
+    d = np.hypot(positions[:, 0], positions[:, 1])
     out = np.zeros(d.shape)
+    inner = d <= abs(r - big)
     out[inner] = math.pi * min(r, big) ** 2
     part = ~inner & (d < r + big)
     if part.any():

@@ -69,16 +69,7 @@ def test_bad_input():
 # -- the streamlined _cell_entropy / checks against the frozen reference --------------
 
 
-def old_check(T, base):
-    """The input check before it used one min and one max (oracle of its errors)."""
-    arr = np.asarray(T, dtype=np.float64)
-    if arr.ndim == 2:
-        arr = arr[None]
-    if arr.ndim != 3 or arr.shape[-2:] != (6, 6):
-        raise ValueError("shape")
-    if not np.isfinite(arr).all() or (arr < 0).any():
-        raise ValueError("T must hold finite counts >= 0")
-    return arr, float(base)
+old_check = entropy_mod._check_reference
 
 
 def same_bits(a, b) -> bool:

@@ -174,23 +174,7 @@ def test_kt_scalar_bad_input_and_fallbacks():
         assert c(0.02).hex() == c._call_array(0.02).hex()
 
 
-def old_clipped_areas(grid, positions, r):
-    """_clipped_areas before its all-inside shortcut."""
-    big = grid.reference_diameter / 2.0
-    d = np.hypot(positions[:, 0], positions[:, 1])
-    out = np.zeros(d.shape)
-    inner = d <= abs(r - big)
-    out[inner] = math.pi * min(r, big) ** 2
-    part = ~inner & (d < r + big)
-    if part.any():
-        dp = d[part]
-        c1 = np.clip((dp * dp + r * r - big * big) / (2 * dp * r), -1.0, 1.0)
-        c2 = np.clip((dp * dp + big * big - r * r) / (2 * dp * big), -1.0, 1.0)
-        k = 0.5 * np.sqrt(
-            np.maximum(0.0, (-dp + r + big) * (dp + r - big) * (dp - r + big) * (dp + r + big))
-        )
-        out[part] = r * r * np.arccos(c1) + big * big * np.arccos(c2) - k
-    return out
+old_clipped_areas = kt_mod._clipped_areas_reference
 
 
 @pytest.mark.parametrize("range_miles", [2.0, 15.0, 25.0, 26.0, 50.0, math.inf])
