@@ -555,13 +555,19 @@ class Controller:
         self._entries_may_change = True
         a.wake_step = math.ceil((t + self.sc.holding.t_hold_s) / self.dt - 1e-9)
 
-    def _try_release(self, a: Aircraft, k: int, road: str, stopped: bool) -> None:
+    def _holder_state(self, a: Aircraft, T: float) -> tuple[str, bool]:
+        """SUMO's edge of holder ``a`` and whether it stands at its stop (read only when
+        the controller acts on it)."""
+        return self._sumo_road(a, T), bool(self.sumo.vehicle.getStopState(a.id) & 1)
+
+    def _try_release(self, a: Aircraft, k: int) -> None:
         T = k * self.dt
         if T < a.hold_start - EPS_T:
             return
         g = self.grid
         nb = int(g.neighbours[a.cell, a.exit])
         if self.is_free(nb, T):
+            road, stopped = self._holder_state(a, T)
             self._end_hold(a, T)
             self._cross(a, T, k, road, stopped)
             return
@@ -581,6 +587,7 @@ class Controller:
         held = a.exit
         if a.failed_exclusion == excluded:
             return  # same exclusions as the last failed replan: still no plan
+        road, stopped = self._holder_state(a, T)
         res = self._decide(a, T, "hold_timeout", road, excluded=excluded, held=held)
         if res is None:
             # whether a plan exists depends only on the exclusions (costs are finite and
@@ -1041,8 +1048,7 @@ class Controller:
             nbs = self._nbsets[a.cell]
             if (every or k >= a.wake_step or not nbs.isdisjoint(self._changed_prev)
                     or not nbs.isdisjoint(self._changed_now)):
-                road, stopped = self._sumo_road(a, T), bool(veh.getStopState(a.id) & 1)
-                self._try_release(a, k, road, stopped)
+                self._try_release(a, k)
             return
         if a.due_step > k:
             return
