@@ -174,6 +174,7 @@ class Controller:
         self.closed = np.zeros(g.n_cells, dtype=bool)
         for q, r in sc.grid.closed:
             self.closed[g.index[(q, r)]] = True
+        self._closed_or_none = self.closed if self.closed.any() else None
         self.curve = KtCurve(sc.kt.k_max, sc.kt.slope, sc.kt.intercept)
         self.sampler = OdSampler(g, sc.seed, {int(c) for c in np.flatnonzero(self.closed)})
         self.aircraft: list[Aircraft] = []
@@ -202,6 +203,8 @@ class Controller:
         self.changed_step = -1  # step at which occupancy last changed
         self._changed_now: set[int] = set()  # cells whose occupancy changed this step
         self._changed_prev: set[int] = set()  # ... and in the step before
+        self._nb = g.neighbours.tolist()  # neighbour of (cell, edge) as Python ints, -1 outside
+        self._nb_inside = [[n for n in row if n >= 0] for row in self._nb]
         self._nbsets = [frozenset(int(n) for n in g.neighbours[c] if n >= 0)
                         for c in range(g.n_cells)]
         self._heap: list[tuple[int, int]] = []  # (step, aircraft) candidates, lazily invalid
@@ -314,7 +317,7 @@ class Controller:
             view = self.routing_view(now)
         # the controller builds valid float64 inputs itself: no input checks
         return costs_mod.cell_costs(self.U_cells, view, kt, self.sc.routing.min_arc_cost,
-                                    self.closed, check=False)
+                                    self._closed_or_none, check=False)
 
     def is_free(self, cell: int, t: float) -> bool:
         return self.occupant[cell] < 0 and self.left_at[cell] <= t + EPS_T
@@ -488,7 +491,7 @@ class Controller:
         j = a.exit
         seg_end = a.seg[-1]
         self._record_traversal(a, j, t)
-        nb = int(g.neighbours[a.cell, j])
+        nb = self._nb[a.cell][j]
         self._leave_cell(a, t, k)
         if self.check and self.occupant[nb] >= 0:
             raise InvariantError(f"capacity: {a.id} enters cell {g.coord(nb)} at t={t:.2f} "
@@ -542,7 +545,7 @@ class Controller:
         if a.cell == a.dest_cell and a.exit == a.dest_edge:
             self._exit_airspace(a, t, k, stopped=False)
             return
-        nb = int(self.grid.neighbours[a.cell, a.exit])
+        nb = self._nb[a.cell][a.exit]
         if self.is_free(nb, t):
             self._cross(a, t, k, road, stopped=False)
             return
@@ -564,8 +567,7 @@ class Controller:
         T = k * self.dt
         if T < a.hold_start - EPS_T:
             return
-        g = self.grid
-        nb = int(g.neighbours[a.cell, a.exit])
+        nb = self._nb[a.cell][a.exit]
         if self.is_free(nb, T):
             road, stopped = self._holder_state(a, T)
             self._end_hold(a, T)
@@ -576,9 +578,9 @@ class Controller:
         # hold timeout: replan from the same state with exclusions (SPEC section 5)
         if self.sc.holding.policy == "exclude-occupied":
             # "currently occupied" at T: a neighbour vacated later in this step counts
-            excluded = tuple(int(n) for n in g.neighbours[a.cell]
-                             if n >= 0 and not self.is_free(int(n), T))
-            free_nb = len(excluded) < int((g.neighbours[a.cell] >= 0).sum())
+            inside = self._nb_inside[a.cell]
+            excluded = tuple(n for n in inside if not self.is_free(n, T))
+            free_nb = len(excluded) < len(inside)
             if not free_nb and a.cell != a.dest_cell:
                 a.wake_step = 2**62  # keep holding; look again when occupancy changes
                 return
@@ -628,8 +630,7 @@ class Controller:
     # -- entries ------------------------------------------------------------------
     def _entry_blocked_cells(self) -> set[int]:
         """Cells that an airborne aircraft is holding to enter (they go first)."""
-        g = self.grid
-        return {int(g.neighbours[self.aircraft[h].cell, self.aircraft[h].exit])
+        return {self._nb[self.aircraft[h].cell][self.aircraft[h].exit]
                 for h in self.holders}
 
     def _admit(self, k: int) -> None:
