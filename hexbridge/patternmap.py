@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import bisect
 import heapq
+import itertools
 import math
 
 import numpy as np
@@ -81,7 +82,7 @@ def _check_tau(tau: float) -> float:
 class _WindowState:
     """Incremental windowed counts for one window length."""
 
-    __slots__ = ("counts", "done", "heap", "expired", "thr")
+    __slots__ = ("counts", "done", "heap", "expired", "thr", "version")
 
     def __init__(self, n_cells: int):
         self.counts = np.zeros((n_cells, N_EDGES, N_EDGES), dtype=np.float64)
@@ -89,6 +90,7 @@ class _WindowState:
         self.heap: list[tuple[float, int]] = []  # (t, record index) of counted records
         self.expired: list[tuple[float, int]] = []  # (t, index) of the others, sorted
         self.thr = -math.inf  # threshold of the last query
+        self.version = 0  # changes whenever ``counts`` changes
 
 
 class _DecayState:
@@ -121,6 +123,7 @@ class PatternMap:
         self._cum = np.zeros((self.n_cells, N_EDGES, N_EDGES), dtype=np.float64)
         self._cell_records = np.zeros(self.n_cells, dtype=np.int64)
         self._windows: dict[float, _WindowState] = {}
+        self._window_versions = itertools.count(1)  # versions of the windowed states
         self._decays: dict[float, _DecayState] = {}
         # cell_versions state per (kind, param): (last view, versions)
         self._versions: dict[tuple[str, float | None], tuple[np.ndarray, np.ndarray]] = {}
@@ -226,10 +229,12 @@ class PatternMap:
             st.expired = list(zip(tarr[old].tolist(), old.tolist(), strict=True))
             st.done = n
             st.thr = thr
+            st.version = next(self._window_versions)
             self._windows[w] = st
             return st
         heap, expired, counts = st.heap, st.expired, st.counts
         cell, entry, exit_ = self._cell, self._entry, self._exit
+        changed = st.done < n
         if st.done < n:
             if n - st.done <= _SMALL_BATCH:
                 # a few new records: plain loop (counts are whole numbers, so the
@@ -250,18 +255,33 @@ class PatternMap:
             st.done = n
         # ``now`` went (a little) backwards: restore records back inside the window
         while expired and expired[-1][0] >= thr:
+            changed = True
             item = expired.pop()
             k = item[1]
             counts[cell[k], entry[k], exit_[k]] += 1.0
             heapq.heappush(heap, item)
         # expire records now outside the window (also late records stamped before it)
         while heap and heap[0][0] < thr:
+            changed = True
             item = heapq.heappop(heap)
             k = item[1]
             counts[cell[k], entry[k], exit_[k]] -= 1.0
             bisect.insort(expired, item)
         st.thr = thr
+        if changed:
+            st.version = next(self._window_versions)
         return st
+
+    def windowed_version(self, now: float, window: float) -> int:
+        """A number that changes whenever :meth:`windowed` for ``window`` changes: two
+        calls (any ``now``) that give the same number give equal views. ``window``
+        must be finite (the cumulative view changes exactly with ``len(self)``)."""
+        now = _check_time("now", now)
+        w = _check_window(window)
+        if math.isinf(w):
+            raise ValueError("windowed_version needs a finite window; use len() for the "
+                             "cumulative view")
+        return self._windowed_state(now, w).version
 
     def decayed(self, now: float, tau: float) -> np.ndarray:
         """(n_cells, 6, 6) sums of ``exp(-(now - t) / tau)`` over the traversals of each pair.

@@ -300,3 +300,26 @@ def test_views_without_copy_are_read_only_and_equal_to_copies():
         with pytest.raises(ValueError):
             view[0, 1, 4] = 5.0
     assert pm.windowed(700.0, 500.0)[0, 1, 4] == 1.0  # the map is untouched
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_windowed_version_changes_whenever_the_view_does(seed):
+    rng = np.random.default_rng(seed)
+    pm = PatternMap(4)
+    seen: dict[int, np.ndarray] = {}
+    now = 0.0
+    for _ in range(60):
+        r = rng.random()
+        if r < 0.4:
+            pm.record(int(rng.integers(4)), int(rng.integers(6)), int(rng.integers(6)),
+                      float(now + rng.uniform(-50.0, 5.0)))
+        now = max(0.0, now + float(rng.choice([0.0, 10.0, 100.0, -30.0])))
+        v = pm.windowed_version(now, 200.0)
+        view = pm.windowed(now, 200.0)
+        assert pm.windowed_version(now, 200.0) == v  # a second look changes nothing
+        if v in seen:
+            assert (seen[v] == view).all()  # one number, one view
+        seen[v] = view
+    with pytest.raises(ValueError, match="finite window"):
+        pm.windowed_version(now, math.inf)

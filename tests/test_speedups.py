@@ -4,6 +4,7 @@ table for table (real SUMO, the 19-cell demo airspace).
 * k_t without positions when every range disc covers the whole airspace;
 * a holder's position read once while it stands at its stop;
 * setRoute only when the route from the next cell on changed;
+* the last decision's cost array used again when the view and k_t are the same;
 * SUMO advanced several steps at once to the next step the controller must act.
 """
 
@@ -112,3 +113,21 @@ def test_event_stepping_equals_stepping_every_second(tmp_path, hexbridge_cache, 
     assert len(event.holds) > 5
     assert event.timings["sumo_steps"] < every.timings["sumo_steps"] / 2
     assert_same_run(tmp_path / "event", tmp_path / "every")
+
+
+@pytest.mark.parametrize("over", [{}, {"kt.mode": "fixed", "kt.value": 3.0},
+                                  {"routing.view": "none"}])
+def test_reusing_the_last_cost_array_changes_nothing(tmp_path, hexbridge_cache, monkeypatch,
+                                                     over):
+    sc = demo(**over)
+    fast, _ = run_scenario(sc, tmp_path / "fast", check_invariants=False)
+
+    def always_compute(self, now, kt):
+        view = self.routing_view(now)
+        return view, self.cost_array(now, kt, view)
+
+    monkeypatch.setattr(Controller, "_view_and_costs", always_compute)
+    slow, _ = run_scenario(sc, tmp_path / "slow", check_invariants=False)
+    assert fast.timings["costs_reused"] > 0
+    assert slow.timings["costs_reused"] == 0
+    assert_same_run(tmp_path / "fast", tmp_path / "slow")
