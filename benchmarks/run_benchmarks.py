@@ -34,11 +34,11 @@ import json, sys, time
 from hexbridge.config import load_scenario, parse_override
 from hexbridge.simulation import run_scenario
 sc = load_scenario(sys.argv[1], dict(parse_override(s) for s in json.loads(sys.argv[3])))
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 res, out = run_scenario(sc, sys.argv[2], stepping=sys.argv[4])
-wall = time.perf_counter() - t0
+wall, cpu = time.perf_counter() - t0, time.process_time() - c0
 n_ac = len(res.aircraft)
-print(json.dumps({"wall_s": wall, "loop_s": res.wall_s, "status": res.status,
+print(json.dumps({"wall_s": wall, "cpu_s": cpu, "loop_s": res.wall_s, "status": res.status,
                   "end_s": res.end_s, "aircraft": n_ac,
                   "arrived": sum(a["status"] == "arrived" for a in res.aircraft),
                   **res.timings}))
@@ -50,14 +50,15 @@ import sumo
 os.environ.setdefault("SUMO_HOME", sumo.SUMO_HOME)
 import libsumo
 run_dir, end_s = sys.argv[1], float(sys.argv[2])
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 libsumo.start(["sumo", "-c", os.path.join(run_dir, "run.sumocfg"), "--no-step-log", "true",
                "--no-warnings", "true", "--duration-log.disable", "true"])
 t1 = time.perf_counter()
 libsumo.simulation.step(end_s)
 t2 = time.perf_counter()
 libsumo.close()
-print(json.dumps({"load_s": t1 - t0, "step_s": t2 - t1, "wall_s": time.perf_counter() - t0}))
+print(json.dumps({"load_s": t1 - t0, "step_s": t2 - t1, "wall_s": time.perf_counter() - t0,
+                  "cpu_s": time.process_time() - c0}))
 """
 
 
@@ -124,6 +125,9 @@ def paper(repeats: int, tmp: Path, sets: list[str]) -> dict:
     print(f"  run / replay: median of the {repeats} pairwise ratios {med(ratios):.2f} "
           f"(all: " + ", ".join(f"{x:.2f}" for x in ratios) + f"); ratio of medians "
           f"{med(walls) / rw:.2f}")
+    cpu = [a["cpu_s"] / b["cpu_s"] for a, b in zip(runs, reps, strict=True)]
+    print(f"  the same in CPU time of the process (less sensitive to other load): median "
+          f"{med(cpu):.2f} (all: " + ", ".join(f"{x:.2f}" for x in cpu) + ")")
     return {"runs": runs, "median_wall_s": med(walls)}
 
 
