@@ -927,23 +927,24 @@ class Controller:
         if self._kt_virtual:
             heapq.heappush(self._kt_heap, (self._kt_step(a), a.idx))
 
+    def _kt_entry_valid(self, step: int, idx: int) -> bool:
+        """A kt heap entry is the aircraft's next update (entries go stale lazily)."""
+        return idx in self.airborne and step == self._kt_step(self.aircraft[idx])
+
     def _pop_kt_due(self, k: int) -> list[int]:
         """Aircraft whose k_t update falls in step ``k`` (their kt heap entries popped)."""
         heap, out = self._kt_heap, []
         while heap and heap[0][0] <= k:
             step, idx = heapq.heappop(heap)
-            if idx in self.airborne and step == self._kt_step(self.aircraft[idx]):
+            if self._kt_entry_valid(step, idx):
                 out.append(idx)
         return out
 
     def _next_kt_step(self) -> int | None:
         heap = self._kt_heap
-        while heap:
-            step, idx = heap[0]
-            if idx in self.airborne and step == self._kt_step(self.aircraft[idx]):
-                return step
+        while heap and not self._kt_entry_valid(*heap[0]):
             heapq.heappop(heap)
-        return None
+        return heap[0][0] if heap else None
 
     def _update_kt_due(self, due_kt: list[Aircraft], T: float) -> None:
         self._update_kt(due_kt, T)
