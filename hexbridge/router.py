@@ -11,9 +11,18 @@ grid but the one to the goal. U-turns (``j == i``) are ordinary arcs. Arcs into
 an excluded cell get weight ``np.inf``.
 
 The CSR structure of the transposed graph is built once per grid; a query
-only refreshes its weights and runs one Dijkstra from the goal
-(``scipy.sparse.csgraph.dijkstra``), which gives every state's cost-to-goal.
+runs one Dijkstra from the goal over it, which gives the states' cost-to-goal.
 Costs are in the units of the cost array (miles, SPEC section 3).
+
+Two searches give the same result (same paths, same floating-point costs):
+``"compiled"``, the C search of :mod:`hexbridge._dijkstra`, which reads the
+weights from the cost array and stops once the current cell's neighbour states
+are settled; and ``"scipy"``, ``scipy.sparse.csgraph.dijkstra`` over the whole
+graph. Among equal-cost paths both take the one their settle order gives:
+increasing cost-to-goal, equal costs in decreasing state index (scipy's order
+since its Dijkstra uses a priority queue; the C search keeps it, see its
+header). The compiled search is the default when the module was built at
+install (it needs a C compiler); without it the router uses scipy.
 """
 
 from __future__ import annotations
@@ -27,6 +36,15 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
 from .geometry import N_EDGES, HexGrid, check_edge
+
+try:
+    from ._dijkstra import search as _compiled_search
+except ImportError:  # built without a C compiler: scipy's search, same results
+    _compiled_search = None
+
+DIJKSTRA_SEARCHES = ("compiled", "scipy")
+# the search a Router uses unless told otherwise
+DEFAULT_DIJKSTRA = "compiled" if _compiled_search is not None else "scipy"
 
 TIE_RTOL = 1e-9  # first arcs within this relative tolerance of the best count as ties
 
@@ -58,7 +76,7 @@ def _check_dest(grid: HexGrid, dest) -> int:
 
 
 def _check_costs(grid: HexGrid, costs) -> np.ndarray:
-    arr = np.asarray(costs, dtype=np.float64)
+    arr = np.ascontiguousarray(costs, dtype=np.float64)
     want = (grid.n_cells, N_EDGES, N_EDGES)
     if arr.shape != want:
         raise ValueError(f"costs must have shape {want}, got {arr.shape}")
@@ -98,9 +116,18 @@ def _check_excluded(grid: HexGrid, excluded) -> list[int]:
 class Router:
     """Dijkstra router over the cell-crossing state graph of one grid."""
 
-    def __init__(self, grid: HexGrid):
+    def __init__(self, grid: HexGrid, dijkstra: str | None = None):
         if not isinstance(grid, HexGrid):
             raise ValueError(f"grid must be a HexGrid, got {type(grid).__name__}")
+        if dijkstra is None:
+            dijkstra = DEFAULT_DIJKSTRA
+        if dijkstra not in DIJKSTRA_SEARCHES:
+            raise ValueError(f"dijkstra must be one of {', '.join(DIJKSTRA_SEARCHES)}, "
+                             f"got {dijkstra!r}")
+        if dijkstra == "compiled" and _compiled_search is None:
+            raise ValueError("dijkstra 'compiled' needs hexbridge._dijkstra, which was not "
+                             "built (no C compiler at install); use 'scipy'")
+        self.dijkstra = dijkstra
         self.grid = grid
         n = grid.n_cells
         self.n_states = N_EDGES * n
@@ -132,6 +159,9 @@ class Router:
             shape=(self.n_nodes, self.n_nodes),
         )
         self._data = self._graph.data
+        self._indices = self._graph.indices
+        self._dist = np.empty(self.n_nodes)
+        self._pred = np.empty(self.n_nodes, dtype=np.int32)
         self._dest_cell = grid.boundary[:, 0].tolist()
         self._dest_edge = grid.boundary[:, 1].tolist()
 
@@ -184,27 +214,38 @@ class Router:
     ) -> Plan | None:
         """:meth:`plan` on checked inputs: Python scalars and lists for the six
         first arcs and the predecessor walk (same floats, same ties as numpy)."""
-        data = self._data
-        np.take(arr.reshape(-1), self._order, out=data)
-        excl: set[int] | tuple[()] = ()
-        if exc:  # no set() built for the usual empty tuple
-            excl = set(exc)
-            indptr = self._indptr_list
-            for y in excl:
-                data[indptr[N_EDGES * y] : indptr[N_EDGES * y + N_EDGES]] = np.inf
-        goal = self.n_states + d
-        dist, pred = dijkstra(self._graph, directed=True, indices=goal, return_predecessors=True)
-
-        fac = (arr[c, i, :] if first is None else first).tolist()
         nbrow = self._nb_list[c]
         trow = self._target_list[c]
         dest_cell, dest_edge = self._dest_cell[d], self._dest_edge[d]
+        goal = self.n_states + d
+        excl: set[int] | tuple[()] = ()
+        if exc:  # no set() built for the usual empty tuple
+            excl = set(exc)
+        # the states the first arcs lead to; the goal itself when leaving through dest
+        usable = [j for j in range(N_EDGES)
+                  if (c == dest_cell and j == dest_edge)
+                  or (nbrow[j] >= 0 and nbrow[j] not in excl)]
+        if self.dijkstra == "compiled":
+            dist, pred = self._dist, self._pred
+            targets = tuple(trow[j] for j in usable if not (c == dest_cell and j == dest_edge))
+            _compiled_search(arr, self._order, self._indices, self._indptr, self.grid.n_cells,
+                             tuple(excl), goal, targets, dist, pred)
+        else:
+            data = self._data
+            np.take(arr.reshape(-1), self._order, out=data)
+            indptr = self._indptr_list
+            for y in excl:
+                data[indptr[N_EDGES * y] : indptr[N_EDGES * y + N_EDGES]] = np.inf
+            dist, pred = dijkstra(self._graph, directed=True, indices=goal,
+                                  return_predecessors=True)
+
+        fac = (arr[c, i, :] if first is None else first).tolist()
         inf = math.inf
         totals = [inf] * N_EDGES
-        for j in range(N_EDGES):
+        for j in usable:
             if c == dest_cell and j == dest_edge:
                 totals[j] = fac[j]
-            elif nbrow[j] >= 0 and nbrow[j] not in excl:
+            else:
                 totals[j] = fac[j] + dist.item(trow[j])
         best = min(totals)
         if not best < inf:

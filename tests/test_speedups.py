@@ -5,7 +5,8 @@ table for table (real SUMO, the 19-cell demo airspace).
 * a holder's position read once while it stands at its stop;
 * setRoute only when the route from the next cell on changed;
 * the last decision's cost array used again when the view and k_t are the same;
-* SUMO advanced several steps at once to the next step the controller must act.
+* SUMO advanced several steps at once to the next step the controller must act;
+* the compiled Dijkstra instead of scipy's (hold timeouts and exclusions included).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+import hexbridge.router as router_mod
 import hexbridge.runner as runner_mod
 from hexbridge.config import load_scenario
 from hexbridge.geometry import HexGrid
@@ -131,3 +133,16 @@ def test_reusing_the_last_cost_array_changes_nothing(tmp_path, hexbridge_cache, 
     assert fast.timings["costs_reused"] > 0
     assert slow.timings["costs_reused"] == 0
     assert_same_run(tmp_path / "fast", tmp_path / "slow")
+
+
+@pytest.mark.parametrize("over", [{}, {"holding.policy": "exclude-waited"}])
+def test_the_compiled_dijkstra_changes_nothing(tmp_path, hexbridge_cache, monkeypatch, over):
+    sc = demo(**{"holding.t_hold_s": 60.0, **over})  # many hold timeouts: first arcs, exclusions
+    assert router_mod.DEFAULT_DIJKSTRA == "compiled"
+    fast, _ = run_scenario(sc, tmp_path / "compiled", check_invariants=False)
+    monkeypatch.setattr(router_mod, "DEFAULT_DIJKSTRA", "scipy")
+    slow, _ = run_scenario(sc, tmp_path / "scipy", check_invariants=False)
+    timeouts = [d for d in fast.decisions if d["reason"] == "hold_timeout"]
+    assert len(timeouts) > 5
+    assert sum(len(d["excluded_cells"]) for d in timeouts) > 0
+    assert_same_run(tmp_path / "compiled", tmp_path / "scipy")
