@@ -1,9 +1,10 @@
 """Build hook for the one compiled module; all metadata lives in pyproject.toml.
 
-hexbridge._dijkstra is the router's Dijkstra search in C (scipy's settle order,
-stopping once the needed nodes are settled). It is optional: without a C
-compiler the install still succeeds and the router uses
-scipy.sparse.csgraph.dijkstra, which returns the same paths, only slower.
+hexbridge._speedups holds the model core's two hot kernels in C: the router's
+Dijkstra (scipy's settle order, stopping once the needed nodes are settled) and
+the cost array. It is optional: without a C compiler the install still succeeds
+and the model core uses scipy and numpy, which give the same results, slower.
+-ffp-contract=off: no fused multiply-add, so the floats are numpy's.
 """
 
 from setuptools import Extension, setup
@@ -11,9 +12,9 @@ from setuptools import Extension, setup
 setup(
     ext_modules=[
         Extension(
-            "hexbridge._dijkstra",
-            sources=["hexbridge/_dijkstra.c"],
-            extra_compile_args=["-O2"],
+            "hexbridge._speedups",
+            sources=["hexbridge/_speedups.c"],
+            extra_compile_args=["-O2", "-ffp-contract=off"],
             optional=True,
         )
     ]

@@ -29,8 +29,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.toml"
 
+# Both children import libsumo before their clock starts: the replay does, and the
+# run's adapter would otherwise import it inside run_scenario (0.3 to 0.5 s that
+# the run/replay ratio charged to the controller until 2026-12-13).
 CHILD_RUN = r"""
 import json, sys, time
+import libsumo
 from hexbridge.config import load_scenario, parse_override
 from hexbridge.simulation import run_scenario
 sc = load_scenario(sys.argv[1], dict(parse_override(s) for s in json.loads(sys.argv[3])))

@@ -20,6 +20,11 @@ import numpy as np
 
 from .geometry import N_EDGES, HexGrid, check_edge
 
+try:  # the same floats in C, for views of whole-number counts (see hexbridge/_speedups.c)
+    from ._speedups import cell_costs_counts as _cell_costs_counts
+except ImportError:  # built without a C compiler
+    _cell_costs_counts = None
+
 DEFAULT_MIN_ARC_COST = 0.01
 
 
@@ -125,9 +130,17 @@ def cell_costs(
     ``check=False`` skips every input check (for callers that build valid
     inputs themselves: float64 arrays of the right shapes, ``k_t`` and
     ``min_arc_cost`` Python or numpy numbers, ``closed`` a bool array); the
-    result is bit-identical to the checked call on valid inputs.
+    result is bit-identical to the checked call on valid inputs. For a view of
+    whole-number counts (the windowed and cumulative views) in C-ordered arrays,
+    and no closed cell, it is computed in C when :mod:`hexbridge._speedups` was
+    built: the same operations in the same order, so the same floats.
     """
     if not check:
+        if (_cell_costs_counts is not None and closed is None
+                and U_cells.flags.c_contiguous and T.flags.c_contiguous):
+            out = np.empty(U_cells.shape)
+            if _cell_costs_counts(U_cells, T, float(k_t), float(min_arc_cost), out):
+                return out
         c = _traffic_into(T, float(k_t))
         np.add(U_cells, c, out=c)
         np.maximum(c, float(min_arc_cost), out=c)

@@ -15,10 +15,11 @@ runs one Dijkstra from the goal over it, which gives the states' cost-to-goal.
 Costs are in the units of the cost array (miles, SPEC section 3).
 
 Two searches give the same result (same paths, same floating-point costs):
-``"compiled"``, the C search of :mod:`hexbridge._dijkstra`, which reads the
-weights from the cost array and stops once the current cell's neighbour states
-are settled; and ``"scipy"``, ``scipy.sparse.csgraph.dijkstra`` over the whole
-graph. Among equal-cost paths both take the one their settle order gives:
+``"compiled"``, the C code of :mod:`hexbridge._speedups` (``StateGraph.plan``:
+the search reads the weights from the cost array and stops once the current
+cell's neighbour states are settled, then the first arc and the path as below);
+and ``"scipy"``, ``scipy.sparse.csgraph.dijkstra`` over the whole graph and the
+rest in Python. Among equal-cost paths both take the one their settle order gives:
 increasing cost-to-goal, equal costs in decreasing state index (scipy's order
 since its Dijkstra uses a priority queue; the C search keeps it, see its
 header). The compiled search is the default when the module was built at
@@ -38,13 +39,13 @@ from scipy.sparse.csgraph import dijkstra
 from .geometry import N_EDGES, HexGrid, check_edge
 
 try:
-    from ._dijkstra import search as _compiled_search
+    from ._speedups import StateGraph as _StateGraph
 except ImportError:  # built without a C compiler: scipy's search, same results
-    _compiled_search = None
+    _StateGraph = None
 
 DIJKSTRA_SEARCHES = ("compiled", "scipy")
 # the search a Router uses unless told otherwise
-DEFAULT_DIJKSTRA = "compiled" if _compiled_search is not None else "scipy"
+DEFAULT_DIJKSTRA = "compiled" if _StateGraph is not None else "scipy"
 
 TIE_RTOL = 1e-9  # first arcs within this relative tolerance of the best count as ties
 
@@ -88,7 +89,7 @@ def _check_costs(grid: HexGrid, costs) -> np.ndarray:
 def _check_first(first_arc_costs) -> np.ndarray | None:
     if first_arc_costs is None:
         return None
-    arr = np.asarray(first_arc_costs, dtype=np.float64)
+    arr = np.ascontiguousarray(first_arc_costs, dtype=np.float64)
     if arr.shape != (N_EDGES,):
         raise ValueError(f"first_arc_costs must have shape (6,), got {arr.shape}")
     if not (arr >= 0).all():
@@ -124,8 +125,8 @@ class Router:
         if dijkstra not in DIJKSTRA_SEARCHES:
             raise ValueError(f"dijkstra must be one of {', '.join(DIJKSTRA_SEARCHES)}, "
                              f"got {dijkstra!r}")
-        if dijkstra == "compiled" and _compiled_search is None:
-            raise ValueError("dijkstra 'compiled' needs hexbridge._dijkstra, which was not "
+        if dijkstra == "compiled" and _StateGraph is None:
+            raise ValueError("dijkstra 'compiled' needs hexbridge._speedups, which was not "
                              "built (no C compiler at install); use 'scipy'")
         self.dijkstra = dijkstra
         self.grid = grid
@@ -159,9 +160,10 @@ class Router:
             shape=(self.n_nodes, self.n_nodes),
         )
         self._data = self._graph.data
-        self._indices = self._graph.indices
-        self._dist = np.empty(self.n_nodes)
-        self._pred = np.empty(self.n_nodes, dtype=np.int32)
+        self._compiled = None
+        if dijkstra == "compiled":
+            self._compiled = _StateGraph(indptr, self._graph.indices, order, n * N_EDGES ** 2,
+                                         nb.reshape(-1), tgt.reshape(-1))
         self._dest_cell = grid.boundary[:, 0].tolist()
         self._dest_edge = grid.boundary[:, 1].tolist()
 
@@ -212,40 +214,36 @@ class Router:
         exc: Iterable[int],
         first: np.ndarray | None,
     ) -> Plan | None:
-        """:meth:`plan` on checked inputs: Python scalars and lists for the six
-        first arcs and the predecessor walk (same floats, same ties as numpy)."""
-        nbrow = self._nb_list[c]
-        trow = self._target_list[c]
+        """:meth:`plan` on checked inputs. Compiled: all of it in C. Scipy: the search,
+        then Python scalars and lists for the six first arcs and the predecessor walk
+        (same floats, same ties as numpy)."""
         dest_cell, dest_edge = self._dest_cell[d], self._dest_edge[d]
         goal = self.n_states + d
+        if self._compiled is not None:
+            found = self._compiled.plan(arr, first, c, i, goal, dest_cell, dest_edge,
+                                        tuple(exc) if exc else (), TIE_RTOL)
+            if found is None:
+                return None
+            return Plan(exit_edge=found[0], cost=found[1], crossings=found[2])
+        data = self._data
+        np.take(arr.reshape(-1), self._order, out=data)
         excl: set[int] | tuple[()] = ()
         if exc:  # no set() built for the usual empty tuple
             excl = set(exc)
-        # the states the first arcs lead to; the goal itself when leaving through dest
-        usable = [j for j in range(N_EDGES)
-                  if (c == dest_cell and j == dest_edge)
-                  or (nbrow[j] >= 0 and nbrow[j] not in excl)]
-        if self.dijkstra == "compiled":
-            dist, pred = self._dist, self._pred
-            targets = tuple(trow[j] for j in usable if not (c == dest_cell and j == dest_edge))
-            _compiled_search(arr, self._order, self._indices, self._indptr, self.grid.n_cells,
-                             tuple(excl), goal, targets, dist, pred)
-        else:
-            data = self._data
-            np.take(arr.reshape(-1), self._order, out=data)
             indptr = self._indptr_list
             for y in excl:
                 data[indptr[N_EDGES * y] : indptr[N_EDGES * y + N_EDGES]] = np.inf
-            dist, pred = dijkstra(self._graph, directed=True, indices=goal,
-                                  return_predecessors=True)
+        dist, pred = dijkstra(self._graph, directed=True, indices=goal, return_predecessors=True)
 
         fac = (arr[c, i, :] if first is None else first).tolist()
+        nbrow = self._nb_list[c]
+        trow = self._target_list[c]
         inf = math.inf
         totals = [inf] * N_EDGES
-        for j in usable:
+        for j in range(N_EDGES):
             if c == dest_cell and j == dest_edge:
                 totals[j] = fac[j]
-            else:
+            elif nbrow[j] >= 0 and nbrow[j] not in excl:
                 totals[j] = fac[j] + dist.item(trow[j])
         best = min(totals)
         if not best < inf:

@@ -1,9 +1,10 @@
-"""The compiled Dijkstra (hexbridge._dijkstra) returns what scipy's returns.
+"""The compiled kernels (hexbridge._speedups) return what scipy and numpy return.
 
 Which of two equal-cost paths a search returns depends on the order in which it
 settles nodes of equal distance, and results for a seed depend on that. The
 graphs here are full of ties (small integer weights, unusable arcs) so that a
-different settle order shows up as a different predecessor.
+different settle order shows up as a different predecessor. The cost kernel must
+give numpy's floats bit for bit.
 """
 
 from __future__ import annotations
@@ -13,17 +14,20 @@ import pytest
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
+import hexbridge.costs as costs_mod
 import hexbridge.router as router_mod
 from hexbridge.geometry import HexGrid
 from hexbridge.router import Router
 
-search = router_mod._compiled_search
+StateGraph = router_mod._StateGraph
+N_EDGES_CELLS = 6
 
 
-def test_the_compiled_search_was_built():
-    # setup.py builds it when a C compiler is present (this machine has gcc); a
-    # router without it falls back to scipy: same results, about 3x slower per plan
-    assert search is not None, "hexbridge._dijkstra was not built: pip install -e . with gcc"
+def test_the_compiled_kernels_were_built():
+    # setup.py builds them when a C compiler is present (this machine has gcc);
+    # without them the router uses scipy and the costs numpy: same results, slower
+    assert StateGraph is not None, "hexbridge._speedups was not built: pip install -e . with gcc"
+    assert costs_mod._cell_costs_counts is not None
     assert router_mod.DEFAULT_DIJKSTRA == "compiled"
 
 
@@ -44,11 +48,13 @@ def random_graph(rng, n, weights):
 
 
 def run_compiled(g, source, targets=None, n_cells=0, excluded=()):
+    """The compiled search on the plain graph ``g`` (its data as the cost array)."""
     n = g.shape[0]
     dist, pred = np.empty(n), np.empty(n, dtype=np.int32)
-    order = np.arange(g.nnz, dtype=np.int64)
-    settled = search(g.data, order, g.indices.astype(np.int32), g.indptr.astype(np.int32),
-                     n_cells, excluded, source, targets, dist, pred)
+    cells = np.full(N_EDGES_CELLS * n_cells, -1, dtype=np.int64)  # no grid: no neighbours
+    graph = StateGraph(g.indptr, g.indices, np.arange(g.nnz), g.nnz, cells,
+                       np.zeros_like(cells))
+    settled = graph.search(g.data, excluded, source, targets, dist, pred)
     return dist, pred, settled
 
 
@@ -142,21 +148,77 @@ def test_bad_search_choice_and_bad_arrays_are_refused():
     with pytest.raises(ValueError, match="dijkstra must be one of compiled, scipy"):
         Router(g, "fibonacci")
     r = Router(g, "compiled")
+    graph = r._compiled
     C = np.ones((g.n_cells, 6, 6))
     dist, pred = np.empty(r.n_nodes), np.empty(r.n_nodes, dtype=np.int32)
-    ok = (C, r._order, r._indices, r._indptr, g.n_cells, (), r.n_states, None, dist, pred)
-    assert search(*ok) == r.n_nodes - (g.n_boundary - 1)  # every state and one goal
+    ok = (C, (), r.n_states, None, dist, pred)
+    assert graph.search(*ok) == r.n_nodes - (g.n_boundary - 1)  # every state and one goal
     cases = {
         "costs must be a contiguous array of 8-byte items": (C.astype(np.float32),),
-        "source out of range": ok[:6] + (r.n_nodes,),
-        "excluded cell out of range": ok[:5] + ((g.n_cells,),),
-        "target out of range": ok[:7] + ((-1,),),
-        "array sizes do not match": ok[:8] + (dist[:-1],),
-        "indices or order out of range": (C[:1],),
+        "costs must hold 252 values": (C[:1],),
+        "excluded cell out of range": (C, (g.n_cells,)),
+        "source out of range": (C, (), r.n_nodes),
+        "target out of range": (C, (), r.n_states, (-1,)),
+        "dist and pred must have one item per node": (C, (), r.n_states, None, dist[:-1]),
     }
     for message, head in cases.items():
-        args = head + ok[len(head):]
         with pytest.raises(ValueError, match=message):
-            search(*args)
-    with pytest.raises(TypeError, match="excluded must be a tuple"):
-        search(*ok[:5], [0], *ok[6:])
+            graph.search(*head, *ok[len(head):])
+    with pytest.raises(TypeError):
+        graph.search(C, [0], *ok[2:])  # excluded must be a tuple
+    with pytest.raises(ValueError, match="plan: cell, entry, goal or destination out of range"):
+        graph.plan(C, None, g.n_cells, 0, r.n_states, 0, 0, (), 1e-9)
+    indptr, indices = r._graph.indptr, r._graph.indices
+    with pytest.raises(ValueError, match="indices or order out of range"):
+        StateGraph(indptr, indices, r._order, 10, NO_GRID, NO_GRID)
+    with pytest.raises(ValueError, match="do not describe one CSR graph"):
+        StateGraph(indptr[:-1], indices, r._order, C.size, NO_GRID, NO_GRID)
+    with pytest.raises(ValueError, match="neighbours or targets out of range"):
+        StateGraph(indptr, indices, r._order, C.size, np.full(42, 7), np.zeros(42, np.int64))
+
+
+NO_GRID = np.empty(0, dtype=np.int64)
+
+
+@pytest.mark.parametrize("view", ["counts", "sparse counts", "empty"])
+def test_the_cost_kernel_gives_numpys_floats(view):
+    rng = np.random.default_rng(21)
+    g = HexGrid(5, 2.5)
+    U = costs_mod.scaled_u(g, rng.uniform(0.5, 2.0, g.n_cells))
+    U[3, 1, 2] = np.inf  # an unusable pair
+    for _ in range(50):
+        if view == "counts":
+            T = rng.integers(0, 40, (g.n_cells, 6, 6)).astype(float)
+        elif view == "sparse counts":
+            T = np.where(rng.random((g.n_cells, 6, 6)) < 0.05,
+                         rng.integers(1, 9, (g.n_cells, 6, 6)), 0).astype(float)
+        else:
+            T = np.zeros((g.n_cells, 6, 6))
+        k = float(rng.choice([0.0, 1.0, 2.5, rng.uniform(0, 6.5)]))
+        floor = float(rng.choice([0.01, 0.3, 1.7]))
+        ref = np.maximum(U + costs_mod.traffic_term(T, k), floor)  # the checked path
+        out = np.empty_like(U)
+        assert costs_mod._cell_costs_counts(U, T, k, floor, out)
+        np.testing.assert_array_equal(out, ref)
+        assert out.tobytes() == ref.tobytes()  # same bits, -0.0 and all
+        fast = costs_mod.cell_costs(U, T, k, floor, check=False)
+        assert fast.tobytes() == ref.tobytes()
+
+
+def test_the_cost_kernel_refuses_views_that_are_not_counts():
+    g = HexGrid(2, 2.5)
+    U = costs_mod.scaled_u(g)
+    out = np.empty_like(U)
+    T = np.zeros((g.n_cells, 6, 6))
+    T[4, 0, 1] = 0.5  # a decayed view's weight: numpy's own summation order matters
+    assert costs_mod._cell_costs_counts(U, T, 1.0, 0.01, out) is False
+    T[4, 0, 1] = 2.0 ** 53  # too large for an exact sum
+    assert costs_mod._cell_costs_counts(U, T, 1.0, 0.01, out) is False
+    T[4, 0, 1] = 3.0
+    assert costs_mod._cell_costs_counts(U, T, 1.0, 0.01, out) is True
+    with pytest.raises(ValueError, match="U, T and out must all hold n"):
+        costs_mod._cell_costs_counts(U, T[:2], 1.0, 0.01, out)
+    # the numpy fallback gives the decayed view's costs
+    T[4, 0, 1] = 0.5
+    ref = np.maximum(U + costs_mod.traffic_term(T, 1.0), 0.01)
+    assert costs_mod.cell_costs(U, T, 1.0, 0.01, check=False).tobytes() == ref.tobytes()

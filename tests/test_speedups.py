@@ -6,7 +6,8 @@ table for table (real SUMO, the 19-cell demo airspace).
 * setRoute only when the route from the next cell on changed;
 * the last decision's cost array used again when the view and k_t are the same;
 * SUMO advanced several steps at once to the next step the controller must act;
-* the compiled Dijkstra instead of scipy's (hold timeouts and exclusions included).
+* the compiled kernels (Dijkstra and cost array) instead of scipy's search and
+  numpy's costs (hold timeouts and exclusions included).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+import hexbridge.costs as costs_mod
 import hexbridge.router as router_mod
 import hexbridge.runner as runner_mod
 from hexbridge.config import load_scenario
@@ -135,12 +137,15 @@ def test_reusing_the_last_cost_array_changes_nothing(tmp_path, hexbridge_cache, 
     assert_same_run(tmp_path / "fast", tmp_path / "slow")
 
 
-@pytest.mark.parametrize("over", [{}, {"holding.policy": "exclude-waited"}])
-def test_the_compiled_dijkstra_changes_nothing(tmp_path, hexbridge_cache, monkeypatch, over):
+@pytest.mark.parametrize("over", [{}, {"holding.policy": "exclude-waited"},
+                                  {"routing.view": "none", "kt.mode": "fixed", "kt.value": 4.0}])
+def test_the_compiled_kernels_change_nothing(tmp_path, hexbridge_cache, monkeypatch, over):
     sc = demo(**{"holding.t_hold_s": 60.0, **over})  # many hold timeouts: first arcs, exclusions
     assert router_mod.DEFAULT_DIJKSTRA == "compiled"
+    assert costs_mod._cell_costs_counts is not None
     fast, _ = run_scenario(sc, tmp_path / "compiled", check_invariants=False)
     monkeypatch.setattr(router_mod, "DEFAULT_DIJKSTRA", "scipy")
+    monkeypatch.setattr(costs_mod, "_cell_costs_counts", None)
     slow, _ = run_scenario(sc, tmp_path / "scipy", check_invariants=False)
     timeouts = [d for d in fast.decisions if d["reason"] == "hold_timeout"]
     assert len(timeouts) > 5
