@@ -7,7 +7,8 @@
  *   search()  Dijkstra from one node, stopping once the requested nodes are settled;
  *   plan()    Router.plan's query: the search from the destination's goal node,
  *             the choice of the first arc and the walk along the predecessors.
- * cell_costs_counts(): the (n, 6, 6) cost array max(U + 1 - k T / sum(T), floor).
+ * cell_costs_counts(): the (n, 6, 6) cost array max(U + 1 - k T / sum(T), floor);
+ * hold_costs_counts(): the six first-arc costs after a hold timeout.
  *
  * Same results as the numpy/scipy code they replace, to the bit (the tests in
  * tests/test_router_compiled.py compare them, and tests/test_speedups.py whole runs):
@@ -573,6 +574,8 @@ static PyTypeObject StateGraphType = {
 };
 
 /* ------------------------------------------------------------------------- */
+static double counts_total(const double *tc);
+
 PyDoc_STRVAR(cell_costs_doc,
 "cell_costs_counts(U, T, k, floor, out) -> bool\n"
 "\n"
@@ -606,17 +609,10 @@ static PyObject *cell_costs_counts(PyObject *self, PyObject *args)
         double *out = b_out.buf;
         Py_ssize_t n = b_u.len / 8 / 36, x, m;
         int whole = 1;
-        for (x = 0; x < n && whole; x++) {
+        for (x = 0; x < n; x++) {
             const double *tc = t + 36 * x;
-            double total = 0.0, safe;
-            for (m = 0; m < 36; m++) {
-                if (!(tc[m] >= 0.0 && tc[m] < 9007199254740992.0 && floor(tc[m]) == tc[m])) {
-                    whole = 0;
-                    break;
-                }
-                total += tc[m];
-            }
-            if (!whole || !(total < 9007199254740992.0)) {
+            double total = counts_total(tc), safe;
+            if (total < 0.0) {
                 whole = 0;
                 break;
             }
@@ -638,8 +634,83 @@ rel_u:
     return result;
 }
 
+/* the sum of one cell's 36 counts; -1 if they are not all whole numbers below 2**53 */
+static double counts_total(const double *tc)
+{
+    double total = 0.0;
+    int m;
+    for (m = 0; m < 36; m++) {
+        if (!(tc[m] >= 0.0 && tc[m] < 9007199254740992.0 && floor(tc[m]) == tc[m]))
+            return -1.0;
+        total += tc[m];
+    }
+    return total < 9007199254740992.0 ? total : -1.0;
+}
+
+PyDoc_STRVAR(hold_costs_doc,
+"hold_costs_counts(U_row, T_cell, entry, held, k, floor, out) -> bool\n"
+"\n"
+"The first arc after a hold timeout: out[j] = max(U_row[j] + (1 - (k * T_cell[entry,\n"
+"j]) / s), floor), s = sum(T_cell) or 1 when it is 0, and out[held] = +inf\n"
+"(hexbridge.costs.hold_first_arc_costs, same operations). U_row and out hold 6\n"
+"float64, T_cell 36. Returns False, `out` undefined, unless T_cell holds\n"
+"whole-number counts below 2**53.");
+
+static PyObject *hold_costs_counts(PyObject *self, PyObject *args)
+{
+    PyObject *o_u, *o_t, *o_out, *result = NULL;
+    Py_ssize_t entry, held;
+    double k, floor_cost;
+    Py_buffer b_u, b_t, b_out;
+    (void)self;
+
+    if (!PyArg_ParseTuple(args, "OOnnddO:hold_costs_counts", &o_u, &o_t, &entry, &held, &k,
+                          &floor_cost, &o_out))
+        return NULL;
+    if (entry < 0 || entry >= N_EDGES || held < 0 || held >= N_EDGES) {
+        PyErr_SetString(PyExc_ValueError, "entry and held must be edges 0..5");
+        return NULL;
+    }
+    if (get_buffer(o_u, &b_u, 0, "U_row", 8, "d") < 0)
+        return NULL;
+    if (get_buffer(o_t, &b_t, 0, "T_cell", 8, "d") < 0)
+        goto rel_u;
+    if (get_buffer(o_out, &b_out, 1, "out", 8, "d") < 0)
+        goto rel_t;
+    if (b_u.len != 8 * N_EDGES || b_t.len != 8 * 36 || b_out.len != 8 * N_EDGES) {
+        PyErr_SetString(PyExc_ValueError, "U_row and out must hold 6 values, T_cell 36");
+        goto rel_out;
+    }
+    {
+        const double *u = b_u.buf, *tc = b_t.buf;
+        double *out = b_out.buf, total = counts_total(tc), safe;
+        int j;
+        if (total < 0.0) {
+            result = Py_False;
+            Py_INCREF(result);
+            goto rel_out;
+        }
+        safe = total > 0.0 ? total : 1.0;
+        for (j = 0; j < N_EDGES; j++) {
+            double c = u[j] + (1.0 - (k * tc[entry * N_EDGES + j]) / safe);
+            out[j] = (c >= floor_cost || c != c) ? c : floor_cost;
+        }
+        out[held] = INFINITY;
+        result = Py_True;
+        Py_INCREF(result);
+    }
+rel_out:
+    PyBuffer_Release(&b_out);
+rel_t:
+    PyBuffer_Release(&b_t);
+rel_u:
+    PyBuffer_Release(&b_u);
+    return result;
+}
+
 static PyMethodDef module_methods[] = {
     {"cell_costs_counts", cell_costs_counts, METH_VARARGS, cell_costs_doc},
+    {"hold_costs_counts", hold_costs_counts, METH_VARARGS, hold_costs_doc},
     {NULL, NULL, 0, NULL},
 };
 

@@ -22,8 +22,9 @@ from .geometry import N_EDGES, HexGrid, check_edge
 
 try:  # the same floats in C, for views of whole-number counts (see hexbridge/_speedups.c)
     from ._speedups import cell_costs_counts as _cell_costs_counts
+    from ._speedups import hold_costs_counts as _hold_costs_counts
 except ImportError:  # built without a C compiler
-    _cell_costs_counts = None
+    _cell_costs_counts = _hold_costs_counts = None
 
 DEFAULT_MIN_ARC_COST = 0.01
 
@@ -183,9 +184,16 @@ def hold_first_arc_costs(
     allowed. ``U_cell`` (6, 6) miles, ``T_cell`` (6, 6) routing view.
 
     ``check=False`` skips the input checks (valid float64 arrays, edge indices
-    as ints); bit-identical to the checked call on valid inputs.
+    as ints); bit-identical to the checked call on valid inputs (in C for a view
+    of whole-number counts, as :func:`cell_costs`).
     """
     if not check:
+        if (_hold_costs_counts is not None and U_cell.flags.c_contiguous
+                and T_cell.flags.c_contiguous):
+            out = np.empty(N_EDGES)
+            if _hold_costs_counts(U_cell[held], T_cell, entry, held, float(k_t),
+                                  float(min_arc_cost), out):
+                return out
         t = T_cell.sum(axis=(-2, -1), keepdims=True)
         tot = t.reshape(-1)[0]
         out = np.multiply(float(k_t), T_cell[entry, :])

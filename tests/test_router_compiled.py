@@ -28,6 +28,7 @@ def test_the_compiled_kernels_were_built():
     # without them the router uses scipy and the costs numpy: same results, slower
     assert StateGraph is not None, "hexbridge._speedups was not built: pip install -e . with gcc"
     assert costs_mod._cell_costs_counts is not None
+    assert costs_mod._hold_costs_counts is not None
     assert router_mod.DEFAULT_DIJKSTRA == "compiled"
 
 
@@ -203,6 +204,16 @@ def test_the_cost_kernel_gives_numpys_floats(view):
         assert out.tobytes() == ref.tobytes()  # same bits, -0.0 and all
         fast = costs_mod.cell_costs(U, T, k, floor, check=False)
         assert fast.tobytes() == ref.tobytes()
+        for x in range(g.n_cells):  # every cell, an entry and a held edge each
+            entry, held = (int(v) for v in rng.integers(0, 6, 2))
+            hold_ref = costs_mod.hold_first_arc_costs(U[x], T[x], k, entry, held, floor)
+            hold_out = np.empty(6)
+            assert costs_mod._hold_costs_counts(U[x, held], T[x], entry, held, k, floor,
+                                                hold_out)
+            assert hold_out.tobytes() == hold_ref.tobytes()
+            hold_fast = costs_mod.hold_first_arc_costs(U[x], T[x], k, entry, held, floor,
+                                                       check=False)
+            assert hold_fast.tobytes() == hold_ref.tobytes()
 
 
 def test_the_cost_kernel_refuses_views_that_are_not_counts():
@@ -218,6 +229,19 @@ def test_the_cost_kernel_refuses_views_that_are_not_counts():
     assert costs_mod._cell_costs_counts(U, T, 1.0, 0.01, out) is True
     with pytest.raises(ValueError, match="U, T and out must all hold n"):
         costs_mod._cell_costs_counts(U, T[:2], 1.0, 0.01, out)
+    six = np.empty(6)
+    assert costs_mod._hold_costs_counts(U[4, 2], T[4], 0, 2, 1.0, 0.01, six) is True
+    T[4, 3, 3] = 0.25
+    assert costs_mod._hold_costs_counts(U[4, 2], T[4], 0, 2, 1.0, 0.01, six) is False
+    with pytest.raises(ValueError, match="entry and held must be edges 0..5"):
+        costs_mod._hold_costs_counts(U[4, 2], T[4], 6, 2, 1.0, 0.01, six)
+    with pytest.raises(ValueError, match="U_row and out must hold 6 values, T_cell 36"):
+        costs_mod._hold_costs_counts(U[4], T[4], 0, 2, 1.0, 0.01, six)
+    hold_ref = np.maximum(U[4, 2] + costs_mod.traffic_term(T[4], 1.0)[0], 0.01)
+    hold_ref[2] = np.inf
+    fallback = costs_mod.hold_first_arc_costs(U[4], T[4], 1.0, 0, 2, 0.01, check=False)
+    assert fallback.tobytes() == hold_ref.tobytes()
+    T[4, 3, 3] = 3.0
     # the numpy fallback gives the decayed view's costs
     T[4, 0, 1] = 0.5
     ref = np.maximum(U + costs_mod.traffic_term(T, 1.0), 0.01)

@@ -143,9 +143,11 @@ def test_the_compiled_kernels_change_nothing(tmp_path, hexbridge_cache, monkeypa
     sc = demo(**{"holding.t_hold_s": 60.0, **over})  # many hold timeouts: first arcs, exclusions
     assert router_mod.DEFAULT_DIJKSTRA == "compiled"
     assert costs_mod._cell_costs_counts is not None
+    assert costs_mod._hold_costs_counts is not None
     fast, _ = run_scenario(sc, tmp_path / "compiled", check_invariants=False)
     monkeypatch.setattr(router_mod, "DEFAULT_DIJKSTRA", "scipy")
     monkeypatch.setattr(costs_mod, "_cell_costs_counts", None)
+    monkeypatch.setattr(costs_mod, "_hold_costs_counts", None)
     slow, _ = run_scenario(sc, tmp_path / "scipy", check_invariants=False)
     timeouts = [d for d in fast.decisions if d["reason"] == "hold_timeout"]
     assert len(timeouts) > 5
