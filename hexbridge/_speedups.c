@@ -574,7 +574,50 @@ static PyTypeObject StateGraphType = {
 };
 
 /* ------------------------------------------------------------------------- */
-static double counts_total(const double *tc);
+/* the sum of one cell's 36 counts; -1 if they are not all whole numbers below 2**53 */
+static double counts_total(const double *tc)
+{
+    double total = 0.0;
+    int m;
+    for (m = 0; m < 36; m++) {
+        if (!(tc[m] >= 0.0 && tc[m] < 9007199254740992.0 && floor(tc[m]) == tc[m]))
+            return -1.0;
+        total += tc[m];
+    }
+    return total < 9007199254740992.0 ? total : -1.0;
+}
+
+/* max(u + (1 - (k * t) / safe), floor) as numpy computes it (np.maximum: NaN stays) */
+static double arc_cost(double u, double t, double k, double safe, double floor_cost)
+{
+    double c = u + (1.0 - (k * t) / safe);
+    return (c >= floor_cost || c != c) ? c : floor_cost;
+}
+
+/* the cost kernels' float64 buffers: U and T read, out written; sizes checked by
+ * the caller. Released with release_buffers(b, 3). */
+static int get_cost_buffers(PyObject *o_u, PyObject *o_t, PyObject *o_out, Py_buffer b[3],
+                            const char *u_name, const char *t_name)
+{
+    if (get_buffer(o_u, &b[0], 0, u_name, 8, "d") < 0)
+        return -1;
+    if (get_buffer(o_t, &b[1], 0, t_name, 8, "d") < 0) {
+        PyBuffer_Release(&b[0]);
+        return -1;
+    }
+    if (get_buffer(o_out, &b[2], 1, "out", 8, "d") < 0) {
+        PyBuffer_Release(&b[1]);
+        PyBuffer_Release(&b[0]);
+        return -1;
+    }
+    return 0;
+}
+
+static void release_buffers(Py_buffer *b, int n)
+{
+    while (n-- > 0)
+        PyBuffer_Release(&b[n]);
+}
 
 PyDoc_STRVAR(cell_costs_doc,
 "cell_costs_counts(U, T, k, floor, out) -> bool\n"
@@ -589,62 +632,30 @@ static PyObject *cell_costs_counts(PyObject *self, PyObject *args)
 {
     PyObject *o_u, *o_t, *o_out, *result = NULL;
     double k, floor_cost;
-    Py_buffer b_u, b_t, b_out;
+    Py_buffer b[3];
     (void)self;
 
     if (!PyArg_ParseTuple(args, "OOddO:cell_costs_counts", &o_u, &o_t, &k, &floor_cost, &o_out))
         return NULL;
-    if (get_buffer(o_u, &b_u, 0, "U", 8, "d") < 0)
+    if (get_cost_buffers(o_u, o_t, o_out, b, "U", "T") < 0)
         return NULL;
-    if (get_buffer(o_t, &b_t, 0, "T", 8, "d") < 0)
-        goto rel_u;
-    if (get_buffer(o_out, &b_out, 1, "out", 8, "d") < 0)
-        goto rel_t;
-    if (b_u.len != b_t.len || b_u.len != b_out.len || (b_u.len / 8) % 36) {
+    if (b[0].len != b[1].len || b[0].len != b[2].len || (b[0].len / 8) % 36) {
         PyErr_SetString(PyExc_ValueError, "U, T and out must all hold n * 36 values");
-        goto rel_out;
-    }
-    {
-        const double *u = b_u.buf, *t = b_t.buf;
-        double *out = b_out.buf;
-        Py_ssize_t n = b_u.len / 8 / 36, x, m;
-        int whole = 1;
-        for (x = 0; x < n; x++) {
-            const double *tc = t + 36 * x;
-            double total = counts_total(tc), safe;
-            if (total < 0.0) {
-                whole = 0;
-                break;
-            }
-            safe = total > 0.0 ? total : 1.0;
-            for (m = 0; m < 36; m++) {
-                double c = u[36 * x + m] + (1.0 - (k * tc[m]) / safe);
-                /* np.maximum: the larger, NaN if c is NaN */
-                out[36 * x + m] = (c >= floor_cost || c != c) ? c : floor_cost;
-            }
+    } else {
+        const double *u = b[0].buf, *t = b[1].buf;
+        double *out = b[2].buf;
+        Py_ssize_t n = b[0].len / 8 / 36, x;
+        int whole = 1, m;
+        for (x = 0; x < n && whole; x++) {
+            double total = counts_total(t + 36 * x), safe = total > 0.0 ? total : 1.0;
+            whole = total >= 0.0;
+            for (m = 0; m < 36 && whole; m++)
+                out[36 * x + m] = arc_cost(u[36 * x + m], t[36 * x + m], k, safe, floor_cost);
         }
         result = PyBool_FromLong(whole);
     }
-rel_out:
-    PyBuffer_Release(&b_out);
-rel_t:
-    PyBuffer_Release(&b_t);
-rel_u:
-    PyBuffer_Release(&b_u);
+    release_buffers(b, 3);
     return result;
-}
-
-/* the sum of one cell's 36 counts; -1 if they are not all whole numbers below 2**53 */
-static double counts_total(const double *tc)
-{
-    double total = 0.0;
-    int m;
-    for (m = 0; m < 36; m++) {
-        if (!(tc[m] >= 0.0 && tc[m] < 9007199254740992.0 && floor(tc[m]) == tc[m]))
-            return -1.0;
-        total += tc[m];
-    }
-    return total < 9007199254740992.0 ? total : -1.0;
 }
 
 PyDoc_STRVAR(hold_costs_doc,
@@ -661,7 +672,7 @@ static PyObject *hold_costs_counts(PyObject *self, PyObject *args)
     PyObject *o_u, *o_t, *o_out, *result = NULL;
     Py_ssize_t entry, held;
     double k, floor_cost;
-    Py_buffer b_u, b_t, b_out;
+    Py_buffer b[3];
     (void)self;
 
     if (!PyArg_ParseTuple(args, "OOnnddO:hold_costs_counts", &o_u, &o_t, &entry, &held, &k,
@@ -671,40 +682,22 @@ static PyObject *hold_costs_counts(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "entry and held must be edges 0..5");
         return NULL;
     }
-    if (get_buffer(o_u, &b_u, 0, "U_row", 8, "d") < 0)
+    if (get_cost_buffers(o_u, o_t, o_out, b, "U_row", "T_cell") < 0)
         return NULL;
-    if (get_buffer(o_t, &b_t, 0, "T_cell", 8, "d") < 0)
-        goto rel_u;
-    if (get_buffer(o_out, &b_out, 1, "out", 8, "d") < 0)
-        goto rel_t;
-    if (b_u.len != 8 * N_EDGES || b_t.len != 8 * 36 || b_out.len != 8 * N_EDGES) {
+    if (b[0].len != 8 * N_EDGES || b[1].len != 8 * 36 || b[2].len != 8 * N_EDGES) {
         PyErr_SetString(PyExc_ValueError, "U_row and out must hold 6 values, T_cell 36");
-        goto rel_out;
-    }
-    {
-        const double *u = b_u.buf, *tc = b_t.buf;
-        double *out = b_out.buf, total = counts_total(tc), safe;
+    } else {
+        const double *u = b[0].buf, *tc = b[1].buf;
+        double *out = b[2].buf, total = counts_total(tc), safe = total > 0.0 ? total : 1.0;
         int j;
-        if (total < 0.0) {
-            result = Py_False;
-            Py_INCREF(result);
-            goto rel_out;
+        if (total >= 0.0) {
+            for (j = 0; j < N_EDGES; j++)
+                out[j] = arc_cost(u[j], tc[entry * N_EDGES + j], k, safe, floor_cost);
+            out[held] = INFINITY;
         }
-        safe = total > 0.0 ? total : 1.0;
-        for (j = 0; j < N_EDGES; j++) {
-            double c = u[j] + (1.0 - (k * tc[entry * N_EDGES + j]) / safe);
-            out[j] = (c >= floor_cost || c != c) ? c : floor_cost;
-        }
-        out[held] = INFINITY;
-        result = Py_True;
-        Py_INCREF(result);
+        result = PyBool_FromLong(total >= 0.0);
     }
-rel_out:
-    PyBuffer_Release(&b_out);
-rel_t:
-    PyBuffer_Release(&b_t);
-rel_u:
-    PyBuffer_Release(&b_u);
+    release_buffers(b, 3);
     return result;
 }
 
