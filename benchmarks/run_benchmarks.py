@@ -48,15 +48,28 @@ print(json.dumps({"wall_s": wall, "cpu_s": cpu, "loop_s": res.wall_s, "status": 
                   **res.timings}))
 """
 
+# The replay: SUMO alone on the run's realised routes and holds. With a third
+# argument "outputs" it also writes what the run asks SUMO to write (tripinfo,
+# vehroute with exit times, statistics: the run's own options), so that the two
+# SUMOs do the same work and the ratio is the controller's share alone.
 CHILD_REPLAY = r"""
 import json, os, sys, time
 import sumo
 os.environ.setdefault("SUMO_HOME", sumo.SUMO_HOME)
 import libsumo
+from hexbridge.sumo_adapter import sumo_options
 run_dir, end_s = sys.argv[1], float(sys.argv[2])
+opts = ["--no-step-log", "true", "--duration-log.disable", "true"]
+if sys.argv[3:] == ["outputs"]:  # the run's options (they include the two above)
+    out = os.path.join(run_dir, "replay-outputs")
+    os.makedirs(out, exist_ok=True)
+    opts = sumo_options(os.path.join(run_dir, "hex.net.xml"), 1.0, {
+        "tripinfo-output": os.path.join(out, "tripinfo.xml"),
+        "statistic-output": os.path.join(out, "statistics.xml"),
+        "vehroute-output": os.path.join(out, "vehroutes.xml")}, seed=1)
 t0, c0 = time.perf_counter(), time.process_time()
-libsumo.start(["sumo", "-c", os.path.join(run_dir, "run.sumocfg"), "--no-step-log", "true",
-               "--no-warnings", "true", "--duration-log.disable", "true"])
+libsumo.start(["sumo", "-c", os.path.join(run_dir, "run.sumocfg"), "--no-warnings", "true",
+               *opts])
 t1 = time.perf_counter()
 libsumo.simulation.step(end_s)
 t2 = time.perf_counter()
@@ -100,14 +113,16 @@ def med(xs: list[float]) -> float:
 
 
 def paper(repeats: int, tmp: Path, sets: list[str]) -> dict:
-    """The paper run and its bare-SUMO replay, alternated: run 1, replay 1, run 2, ...
-    so that every ratio compares two measurements taken one after the other."""
-    runs, reps = [], []
+    """The paper run and its bare-SUMO replays, alternated: run 1, replay 1, replay 1
+    with outputs, run 2, ... so that every ratio compares measurements taken one
+    after the other."""
+    runs, reps, reps_out = [], [], []
     for k in range(repeats):
         r = run_once(PAPER, tmp / f"paper{k}", sets)
         end_s = r["end_s"] + 60.0 if math.isfinite(r["end_s"]) else 40000.0
         runs.append(r)
         reps.append(child(CHILD_REPLAY, str(tmp / f"paper{k}"), str(end_s)))
+        reps_out.append(child(CHILD_REPLAY, str(tmp / f"paper{k}"), str(end_s), "outputs"))
     r0 = runs[0]
     print(f"paper run ({', '.join(sets) or 'as shipped'}): status {r0['status']}, "
           f"end t={r0['end_s']:,.0f} s, {r0['arrived']}/{r0['aircraft']} arrived")
@@ -132,6 +147,12 @@ def paper(repeats: int, tmp: Path, sets: list[str]) -> dict:
     cpu = [a["cpu_s"] / b["cpu_s"] for a, b in zip(runs, reps, strict=True)]
     print(f"  the same in CPU time of the process (less sensitive to other load): median "
           f"{med(cpu):.2f} (all: " + ", ".join(f"{x:.2f}" for x in cpu) + ")")
+    ro = med([r["wall_s"] for r in reps_out])
+    print(f"replay writing the run's SUMO outputs (tripinfo, vehroute, statistics): median "
+          f"of {repeats} {ro:.2f} s (stepping {med([r['step_s'] for r in reps_out]):.2f} s)")
+    ratios_out = [a["wall_s"] / b["wall_s"] for a, b in zip(runs, reps_out, strict=True)]
+    print(f"  run / that replay: median of the {repeats} pairwise ratios "
+          f"{med(ratios_out):.2f} (all: " + ", ".join(f"{x:.2f}" for x in ratios_out) + ")")
     return {"runs": runs, "median_wall_s": med(walls)}
 
 
