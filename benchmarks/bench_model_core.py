@@ -196,6 +196,11 @@ def main(argv: list[str] | None = None) -> None:
             lambda a: costs.cell_costs(U, a[0], a[1], 0.01, closed),
             lambda a: costs.cell_costs(U, a[0], a[1], 0.01, closed, check=False),
             cc_args)
+    # no closed cell, a view of counts: the compiled kernel when it was built
+    compare("cell_costs(U, view, kt, 0.01)  [check=True -> check=False, no closed cell]",
+            lambda a: costs.cell_costs(U, a[0], a[1], 0.01),
+            lambda a: costs.cell_costs(U, a[0], a[1], 0.01, check=False),
+            cc_args)
 
     hold_args = []
     for k in range(n_calls):
@@ -222,8 +227,13 @@ def main(argv: list[str] | None = None) -> None:
             lambda a: router._plan_reference(*a),
             lambda a: router.plan(*a),
             plan_args)
-    compare("Router.plan(...)  [reference -> check=False]",
+    compare(f"Router.plan(...)  [reference -> check=False, {router.dijkstra} search]",
             lambda a: router._plan_reference(*a),
+            lambda a: router.plan(*a, check=False),
+            plan_args)
+    scipy_router = Router(grid, "scipy")
+    compare(f"Router.plan(..., check=False)  [scipy search -> {router.dijkstra}]",
+            lambda a: scipy_router.plan(*a, check=False),
             lambda a: router.plan(*a, check=False),
             plan_args)
 
