@@ -19,9 +19,13 @@ from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import quoteattr
 
+import numpy as np
 import pandas as pd
+import scipy
 
 from . import __version__
+from . import costs as costs_mod
+from . import router as router_mod
 from .config import Scenario, dump_toml
 from .netgen import NET_FILE, STUB_M, generate_network, network_matches
 from .outputs import atomic_write_parquet, atomic_write_text, write_marker
@@ -189,7 +193,14 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     else:
         net_rel = os.path.relpath(net, out)
     resolved = sc.to_dict()
-    resolved["versions"] = {"hexbridge": __version__, "sumo": sumo_version()}
+    resolved["versions"] = {
+        "hexbridge": __version__, "sumo": sumo_version(), "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        # the model core's kernels: C (hexbridge/_speedups.c) or numpy and scipy, the
+        # same results either way (tests/test_router_compiled.py)
+        "router_search": router_mod.DEFAULT_DIJKSTRA,
+        "cost_kernels": "compiled" if costs_mod._cell_costs_counts is not None else "numpy",
+    }
     resolved["network"] = {"path": str(net.resolve())}
     atomic_write_text(out / "config.resolved.toml", dump_toml(resolved))
     outputs = {

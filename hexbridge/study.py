@@ -462,10 +462,11 @@ _NOT_SIMULATION = {"study.py", "report.py", "calibrate.py", "cli.py", "cli_sim.p
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
     """Short hash of the hexbridge simulation sources this process runs (model, runner,
-    adapter, network): runs made by different code show up in the study table (and the
-    report) instead of mixing silently."""
+    adapter, network, the C kernels' source): runs made by different code show up in the
+    study table (and the report) instead of mixing silently."""
     h = hashlib.sha256(__version__.encode())
-    for p in sorted(Path(__file__).resolve().parent.glob("*.py")):
+    here = Path(__file__).resolve().parent
+    for p in sorted([*here.glob("*.py"), *here.glob("*.c")]):
         if p.name in _NOT_SIMULATION:
             continue
         h.update(p.name.encode())

@@ -12,6 +12,7 @@ table for table (real SUMO, the 19-cell demo airspace).
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import pandas as pd
@@ -153,3 +154,8 @@ def test_the_compiled_kernels_change_nothing(tmp_path, hexbridge_cache, monkeypa
     assert len(timeouts) > 5
     assert sum(len(d["excluded_cells"]) for d in timeouts) > 0
     assert_same_run(tmp_path / "compiled", tmp_path / "scipy")
+    used = {name: tomllib.loads((tmp_path / name / "config.resolved.toml").read_text())[
+        "versions"] for name in ("compiled", "scipy")}
+    assert (used["compiled"]["router_search"], used["compiled"]["cost_kernels"]) == (
+        "compiled", "compiled")
+    assert (used["scipy"]["router_search"], used["scipy"]["cost_kernels"]) == ("scipy", "numpy")

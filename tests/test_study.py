@@ -370,3 +370,24 @@ def test_study_on_a_scheduler_address(tmp_path, sumo_home):
     assert res.ran == 2 and set(res.table["status"]) <= {"complete", "gridlock", "max_time"}
     info = json.loads((tmp_path / "remote" / "study.json").read_text())
     assert info["scheduler"] == cluster.scheduler_address
+
+
+def test_the_code_fingerprint_covers_the_c_kernels(tmp_path, monkeypatch):
+    import hexbridge.study as study_mod
+
+    def fingerprint() -> str:
+        study_mod.code_fingerprint.cache_clear()  # it is cached per process
+        return study_mod.code_fingerprint()
+
+    (tmp_path / "router.py").write_text("x = 1\n")
+    (tmp_path / "_speedups.c").write_text("int x;\n")
+    monkeypatch.setattr(study_mod, "__file__", str(tmp_path / "study.py"))
+    try:
+        before = fingerprint()
+        (tmp_path / "_speedups.c").write_text("int y;\n")
+        after_c = fingerprint()
+        (tmp_path / "notes.txt").write_text("not a source\n")
+        assert after_c != before
+        assert fingerprint() == after_c
+    finally:
+        study_mod.code_fingerprint.cache_clear()  # the real sources for later tests
