@@ -477,7 +477,6 @@ static PyObject *graph_plan(StateGraph *g, PyObject *args)
             totals[j] = fac[j];
         else
             totals[j] = fac[j] + g->dist[g->target[cell * N_EDGES + j]];
-        g->wanted[g->target[cell * N_EDGES + j]] = 0;
     }
     best = totals[0];
     for (j = 1; j < N_EDGES; j++)
@@ -524,7 +523,7 @@ static PyObject *graph_plan(StateGraph *g, PyObject *args)
         }
     }
     result = Py_BuildValue("(ndO)", j0, totals[j0], crossings);
-unblock:
+unblock: /* the scratch flags are all clear between calls */
     for (j = 0; j < N_EDGES; j++)
         g->wanted[g->target[cell * N_EDGES + j]] = 0;
     memset(g->blocked, 0, (size_t)g->n_cells);
