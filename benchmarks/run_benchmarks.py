@@ -147,6 +147,10 @@ def paper(repeats: int, tmp: Path, sets: list[str]) -> dict:
     cpu = [a["cpu_s"] / b["cpu_s"] for a, b in zip(runs, reps, strict=True)]
     print(f"  the same in CPU time of the process (less sensitive to other load): median "
           f"{med(cpu):.2f} (all: " + ", ".join(f"{x:.2f}" for x in cpu) + ")")
+    ctl = [a["controller_s"] / b["step_s"] for a, b in zip(runs, reps, strict=True)]
+    print(f"  controller time / the replay's SUMO stepping (the target's 'the controller "
+          f"costs no more than SUMO itself'): median {med(ctl):.2f} (all: "
+          + ", ".join(f"{x:.2f}" for x in ctl) + ")")
     ro = med([r["wall_s"] for r in reps_out])
     print(f"replay writing the run's SUMO outputs (tripinfo, vehroute, statistics): median "
           f"of {repeats} {ro:.2f} s (stepping {med([r['step_s'] for r in reps_out]):.2f} s)")
