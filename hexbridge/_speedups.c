@@ -397,7 +397,8 @@ static PyObject *graph_search(StateGraph *g, PyObject *args)
         result = PyLong_FromSsize_t(settled);
     }
     memset(g->blocked, 0, (size_t)(g->n_cells > 0 ? g->n_cells : 1));
-rel_pred:
+rel_pred: /* plan() relies on the scratch flags being clear between calls */
+    memset(g->wanted, 0, (size_t)g->n);
     PyBuffer_Release(&b_pred);
 rel_dist:
     PyBuffer_Release(&b_dist);

@@ -246,3 +246,22 @@ def test_the_cost_kernel_refuses_views_that_are_not_counts():
     T[4, 0, 1] = 0.5
     ref = np.maximum(U + costs_mod.traffic_term(T, 1.0), 0.01)
     assert costs_mod.cell_costs(U, T, 1.0, 0.01, check=False).tobytes() == ref.tobytes()
+
+
+def test_a_search_or_a_refused_call_leaves_no_state_behind():
+    # the graph keeps scratch flags (targets, excluded cells) between calls
+    g = HexGrid(2, 2.5)
+    used, fresh = Router(g, "compiled"), Router(g, "compiled")
+    rng = np.random.default_rng(31)
+    C = rng.integers(1, 3, (g.n_cells, 6, 6)).astype(float)
+    dist, pred = np.empty(used.n_nodes), np.empty(used.n_nodes, dtype=np.int32)
+    for trial in range(40):
+        c, entry = int(rng.integers(g.n_cells)), int(rng.integers(6))
+        dest = int(rng.integers(g.n_boundary))
+        targets = tuple(int(t) for t in rng.integers(0, used.n_states, 3))
+        used._compiled.search(C, (int(rng.integers(g.n_cells)),), used.n_states, targets,
+                              dist, pred)
+        with pytest.raises(ValueError):  # refused after marking every state and a cell
+            used._compiled.search(C, (0, g.n_cells), used.n_states,
+                                  (*range(used.n_states), -1), dist, pred)
+        assert used.plan(C, c, entry, dest) == fresh.plan(C, c, entry, dest), trial
