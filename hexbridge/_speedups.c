@@ -318,6 +318,18 @@ static Py_ssize_t run_search(StateGraph *g, const double *costs, Py_ssize_t sour
     return settled;
 }
 
+/* 1 if every value is >= 0 (+inf allowed; NaN and negatives are not) */
+static int all_nonnegative(const double *x, Py_ssize_t n)
+{
+    Py_ssize_t k;
+    for (k = 0; k < n; k++)
+        if (!(x[k] >= 0.0))
+            return 0;
+    return 1;
+}
+
+/* The cost array of a query. Dijkstra needs arcs >= 0: with a negative or NaN
+ * weight a node could be settled again and the queue outgrow its nnz + 1 slots. */
 static int get_costs(StateGraph *g, PyObject *o_costs, Py_buffer *b)
 {
     if (get_buffer(o_costs, b, 0, "costs", 8, "d") < 0)
@@ -325,6 +337,11 @@ static int get_costs(StateGraph *g, PyObject *o_costs, Py_buffer *b)
     if (b->len / 8 != g->n_costs) {
         PyErr_Format(PyExc_ValueError, "costs must hold %zd values, got %zd", g->n_costs,
                      b->len / 8);
+        PyBuffer_Release(b);
+        return -1;
+    }
+    if (!all_nonnegative(b->buf, g->n_costs)) {
+        PyErr_SetString(PyExc_ValueError, "costs must be >= 0 (+inf allowed), no NaN");
         PyBuffer_Release(b);
         return -1;
     }
@@ -433,6 +450,10 @@ static PyObject *graph_plan(StateGraph *g, PyObject *args)
     if (!PyArg_ParseTuple(args, "OOnnnnnO!d:plan", &o_costs, &o_first, &cell, &entry, &goal,
                           &dest_cell, &dest_edge, &PyTuple_Type, &o_excl, &tie_rtol))
         return NULL;
+    if (!(tie_rtol >= 0.0 && tie_rtol < INFINITY)) {
+        PyErr_SetString(PyExc_ValueError, "plan: tie_rtol must be a finite number >= 0");
+        return NULL;
+    }
     if (cell < 0 || cell >= g->n_cells || entry < 0 || entry >= N_EDGES || goal < g->n_states
         || goal >= g->n || dest_cell < 0 || dest_cell >= g->n_cells || dest_edge < 0
         || dest_edge >= N_EDGES) {
@@ -455,6 +476,10 @@ static PyObject *graph_plan(StateGraph *g, PyObject *args)
         }
         memcpy(fac, b_first.buf, sizeof fac);
         PyBuffer_Release(&b_first);
+        if (!all_nonnegative(fac, N_EDGES)) {
+            PyErr_SetString(PyExc_ValueError, "first must be >= 0 (+inf allowed), no NaN");
+            goto rel_costs;
+        }
     }
     if (mark_blocked(g, o_excl, 1) < 0)
         goto unblock;
@@ -488,8 +513,8 @@ static PyObject *graph_plan(StateGraph *g, PyObject *args)
         Py_INCREF(result);
         goto unblock;
     }
-    thr = best + tie_rtol * best;
-    for (j0 = 0; !(totals[j0] <= thr); j0++)
+    thr = best + tie_rtol * best; /* >= best: every value here is >= 0 */
+    for (j0 = 0; j0 < N_EDGES - 1 && !(totals[j0] <= thr); j0++)
         ;
     /* count the crossings, then build the tuple */
     node = (cell == dest_cell && j0 == dest_edge) ? goal : g->target[cell * N_EDGES + j0];

@@ -265,3 +265,26 @@ def test_a_search_or_a_refused_call_leaves_no_state_behind():
             used._compiled.search(C, (0, g.n_cells), used.n_states,
                                   (*range(used.n_states), -1), dist, pred)
         assert used.plan(C, c, entry, dest) == fresh.plan(C, c, entry, dest), trial
+
+
+@pytest.mark.parametrize("bad", [np.nan, -0.5, -np.inf])
+def test_costs_dijkstra_cannot_use_are_refused_not_searched(bad):
+    # a negative or NaN weight could settle a node twice and overrun the queue
+    g = HexGrid(1, 2.5)
+    r = Router(g, "compiled")
+    graph, goal = r._compiled, r.n_states
+    C = np.ones((g.n_cells, 6, 6))
+    dist, pred = np.empty(r.n_nodes), np.empty(r.n_nodes, dtype=np.int32)
+    poisoned = C.copy()
+    poisoned[3, 2, 4] = bad
+    with pytest.raises(ValueError, match=r"costs must be >= 0 \(\+inf allowed\), no NaN"):
+        graph.plan(poisoned, None, 0, 0, goal, 0, 0, (), 1e-9)
+    with pytest.raises(ValueError, match=r"costs must be >= 0 \(\+inf allowed\), no NaN"):
+        graph.search(poisoned, (), goal, None, dist, pred)
+    with pytest.raises(ValueError, match=r"first must be >= 0 \(\+inf allowed\), no NaN"):
+        graph.plan(C, np.full(6, bad), 0, 0, goal, 0, 0, (), 1e-9)
+    with pytest.raises(ValueError, match="tie_rtol must be a finite number >= 0"):
+        graph.plan(C, None, 0, 0, goal, 0, 0, (), bad)
+    inf_ok = C.copy()
+    inf_ok[3] = np.inf  # an unusable cell is fine
+    assert graph.plan(inf_ok, None, 0, 0, goal, 0, 0, (), 1e-9) is not None
