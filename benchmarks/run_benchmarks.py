@@ -112,6 +112,13 @@ def med(xs: list[float]) -> float:
     return statistics.median(xs)
 
 
+def pairs(label: str, top: list[dict], top_key: str, bottom: list[dict], bottom_key: str,
+          tail: str = "") -> None:
+    """Print the median and every one of the pairwise ratios top[k] / bottom[k]."""
+    xs = [a[top_key] / b[bottom_key] for a, b in zip(top, bottom, strict=True)]
+    print(f"{label} {med(xs):.2f} (all: " + ", ".join(f"{x:.2f}" for x in xs) + f"){tail}")
+
+
 def paper(repeats: int, tmp: Path, sets: list[str]) -> dict:
     """The paper run and its bare-SUMO replays, alternated: run 1, replay 1, replay 1
     with outputs, run 2, ... so that every ratio compares measurements taken one
@@ -140,23 +147,17 @@ def paper(repeats: int, tmp: Path, sets: list[str]) -> dict:
     print(f"bare-SUMO replay of each run (realised routes, holds as stops, no controller): "
           f"median of {repeats} {rw:.2f} s (load {med([r['load_s'] for r in reps]):.2f} s, "
           f"stepping {med([r['step_s'] for r in reps]):.2f} s)")
-    ratios = [a["wall_s"] / b["wall_s"] for a, b in zip(runs, reps, strict=True)]
-    print(f"  run / replay: median of the {repeats} pairwise ratios {med(ratios):.2f} "
-          f"(all: " + ", ".join(f"{x:.2f}" for x in ratios) + f"); ratio of medians "
-          f"{med(walls) / rw:.2f}")
-    cpu = [a["cpu_s"] / b["cpu_s"] for a, b in zip(runs, reps, strict=True)]
-    print(f"  the same in CPU time of the process (less sensitive to other load): median "
-          f"{med(cpu):.2f} (all: " + ", ".join(f"{x:.2f}" for x in cpu) + ")")
-    ctl = [a["controller_s"] / b["step_s"] for a, b in zip(runs, reps, strict=True)]
-    print(f"  controller time / the replay's SUMO stepping (the target's 'the controller "
-          f"costs no more than SUMO itself'): median {med(ctl):.2f} (all: "
-          + ", ".join(f"{x:.2f}" for x in ctl) + ")")
+    pairs(f"  run / replay: median of the {repeats} pairwise ratios", runs, "wall_s", reps,
+          "wall_s", f"; ratio of medians {med(walls) / rw:.2f}")
+    pairs("  the same in CPU time of the process (less sensitive to other load): median",
+          runs, "cpu_s", reps, "cpu_s")
+    pairs("  controller time / the replay's SUMO stepping (the target's 'the controller "
+          "costs no more than SUMO itself'): median", runs, "controller_s", reps, "step_s")
     ro = med([r["wall_s"] for r in reps_out])
     print(f"replay writing the run's SUMO outputs (tripinfo, vehroute, statistics): median "
           f"of {repeats} {ro:.2f} s (stepping {med([r['step_s'] for r in reps_out]):.2f} s)")
-    ratios_out = [a["wall_s"] / b["wall_s"] for a, b in zip(runs, reps_out, strict=True)]
-    print(f"  run / that replay: median of the {repeats} pairwise ratios "
-          f"{med(ratios_out):.2f} (all: " + ", ".join(f"{x:.2f}" for x in ratios_out) + ")")
+    pairs(f"  run / that replay: median of the {repeats} pairwise ratios", runs, "wall_s",
+          reps_out, "wall_s")
     return {"runs": runs, "median_wall_s": med(walls)}
 
 

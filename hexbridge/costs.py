@@ -29,6 +29,12 @@ except ImportError:  # built without a C compiler
 DEFAULT_MIN_ARC_COST = 0.01
 
 
+def cost_kernels() -> str:
+    """Which cost kernels :func:`cell_costs` and :func:`hold_first_arc_costs` use on
+    count views: ``"compiled"`` (hexbridge._speedups) or ``"numpy"``; same floats."""
+    return "compiled" if _cell_costs_counts is not None else "numpy"
+
+
 def _check_kt(k_t: float) -> float:
     if isinstance(k_t, bool) or not isinstance(k_t, (int, float, np.integer, np.floating)):
         raise ValueError(f"k_t must be a finite number >= 0, got {k_t!r}")

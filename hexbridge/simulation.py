@@ -199,7 +199,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
         # the model core's kernels: C (hexbridge/_speedups.c) or numpy and scipy, the
         # same results either way (tests/test_router_compiled.py)
         "router_search": router_mod.DEFAULT_DIJKSTRA,
-        "cost_kernels": "compiled" if costs_mod._cell_costs_counts is not None else "numpy",
+        "cost_kernels": costs_mod.cost_kernels(),
     }
     resolved["network"] = {"path": str(net.resolve())}
     atomic_write_text(out / "config.resolved.toml", dump_toml(resolved))
