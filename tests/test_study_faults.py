@@ -1,6 +1,6 @@
-"""Study fault drills (real processes, no mocks): the Dask worker process running a
-simulation is SIGKILLed in the middle of the run, while ``hexbridge study`` is running
-in its own process.
+"""Study fault drills (real processes, real SUMO, no mocks): the Dask worker process
+running a simulation is SIGKILLed in the middle of the run, while ``hexbridge study`` is
+running in its own process.
 
 What must hold (docs/studies.md, "Resuming" and "Failures"):
 
@@ -9,6 +9,14 @@ What must hold (docs/studies.md, "Resuming" and "Failures"):
 * the killed run is retried once (``WORKER_RETRIES``) and finishes, or, killed on both
   attempts, is recorded as failed in ``study.parquet`` and its ``run.json``;
 * a second ``hexbridge study`` runs only what is left and keeps the finished runs.
+
+The drills are deterministic: no clock decides what happens. The study runs with the
+test-only gate of ``tests/drill_gate/sitecustomize.py``, which holds every run of a
+worker in flight (SUMO started, its outputs open, ``run.json`` saying incomplete) until
+the drill lets it go. The drill lets runs go one by one and kills a worker while it
+holds a known run: the same sequence of events on every machine. (Before the gate, the
+drill raced the runs with a clock and failed on fresh machines when a retry finished
+before it could be seen.)
 
 Each drill prints a ``DRILL`` line with what it observed (``pytest -s`` shows them).
 """
@@ -33,11 +41,12 @@ import pytest
 from hexbridge.outputs import read_marker
 
 ROOT = Path(__file__).resolve().parents[1]
-FINAL = {"complete", "gridlock", "max_time"}
+GATE_CODE = Path(__file__).resolve().parent / "drill_gate"
+FINAL = {"complete", "gridlock", "stalled", "max_time"}
 
-# 2 configurations x 3 seeds on a rings=2 (19-cell) airspace; two aircraft kept in the air
-# for 30,000 s at a 0.25 s step: about 1 to 4 s per run in its worker (with the invariant
-# checks the test suite turns on), long enough to catch one in flight.
+# 2 configurations x 3 seeds on a rings=2 (19-cell) airspace, two aircraft in the air
+# at a time for 3,000 s: about a second per run. The gate, not the run length, keeps a
+# run in flight while the drill kills its worker.
 STUDY_TOML = """
 name = "faults"
 seeds = 3
@@ -45,8 +54,8 @@ seeds = 3
 [base]
 grid = { rings = 2 }
 flight = { step_s = 0.25 }
-traffic = { kind = "constant", volume = 2, duration_s = 30000.0, warmup_s = 100.0 }
-end = { max_time_s = 45000.0, gridlock_s = 3000.0 }
+traffic = { kind = "constant", volume = 2, duration_s = 3000.0, warmup_s = 100.0 }
+end = { max_time_s = 6000.0, gridlock_s = 3000.0 }
 
 [configs.fixed0]
 "kt.mode" = "fixed"
@@ -57,15 +66,20 @@ end = { max_time_s = 45000.0, gridlock_s = 3000.0 }
 "kt.value" = 3.0
 """
 RUNS = [f"{c}-s{s}" for c in ("fixed0", "fixed3") for s in (1, 2, 3)]
-MIN_IN_FLIGHT_S = 0.3  # a run is killed once it has been running this long
-TIMEOUT_S = 90.0
+# a guard against a hung drill only: nothing waits on a clock to decide what to do
+TIMEOUT_S = 300.0
 
 
-def _start(study: Path, out: Path, cwd: Path) -> subprocess.Popen:
+def _start(study: Path, out: Path, cwd: Path, gate: Path | None = None) -> subprocess.Popen:
+    env = dict(os.environ)
+    if gate is not None:
+        env["HEXBRIDGE_DRILL_GATE"] = str(gate)
+        env["PYTHONPATH"] = os.pathsep.join(
+            p for p in (str(GATE_CODE), env.get("PYTHONPATH", "")) if p)
     return subprocess.Popen(
         [sys.executable, "-m", "hexbridge.cli", "study", str(study), "--workers", "2",
          "--out", str(out), "--no-progress"],
-        cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
 
 
 def _finish(proc: subprocess.Popen) -> tuple[int, str, str]:
@@ -88,36 +102,66 @@ def _snapshot(out: Path, names) -> dict[str, dict[str, tuple[int, str]]]:
     return {n: _files(out / "runs" / n) for n in names}
 
 
-def _finished(out: Path) -> dict[str, float]:
-    """Runs whose run.json says complete with a final status: name -> run.json mtime."""
-    done = {}
+def _finished(out: Path) -> set[str]:
+    """Runs whose run.json says complete with a final status."""
+    done = set()
     for n in RUNS:
         m = read_marker(out / "runs" / n)
         if m and m.get("complete") and m.get("status") in FINAL:
-            done[n] = (out / "runs" / n / "run.json").stat().st_mtime
+            done.add(n)
     return done
 
 
-def _worker_runs(study_pid: int, out: Path) -> dict[str, int]:
-    """Run name -> pid of the process (a Dask worker, child of the study process) that
-    has files of that run folder open (SUMO's outputs, from libsumo in the worker)."""
-    runs_dir = str((out / "runs").resolve()) + os.sep
-    found: dict[str, int] = {}
-    try:
-        children = psutil.Process(study_pid).children(recursive=True)
-    except psutil.NoSuchProcess:
+@dataclass(frozen=True)
+class Held:
+    """A run held in flight by the gate: its run folder name, worker pid and tag."""
+
+    run: str
+    pid: int
+    tag: str
+
+
+class Gate:
+    """The drill's side of tests/drill_gate/sitecustomize.py."""
+
+    def __init__(self, path: Path, proc: subprocess.Popen | None = None):
+        path.mkdir()
+        self.path = path
+        self.proc = proc
+        self.released: set[str] = set()  # tags let go, or killed
+
+    def held(self) -> list[Held]:
+        """Runs in flight now, waiting to be let go (in the order they arrived)."""
+        found = []
+        for p in sorted(self.path.glob("*.inflight"), key=lambda p: p.stat().st_mtime_ns):
+            m = json.loads(p.read_text())
+            if m["tag"] not in self.released:
+                found.append(Held(m["run"], int(m["pid"]), m["tag"]))
         return found
-    for c in children:
-        try:
-            cmd = " ".join(c.cmdline())
-            if "multiprocessing" not in cmd and "dask" not in cmd and "distributed" not in cmd:
-                continue
-            for f in c.open_files():
-                if f.path.startswith(runs_dir):
-                    found[f.path[len(runs_dir):].split(os.sep, 1)[0]] = c.pid
-        except (psutil.NoSuchProcess, psutil.AccessDenied, psutil.ZombieProcess):
-            continue
-    return found
+
+    def release(self, h: Held) -> None:
+        (self.path / f"{h.tag}.go").write_text("")
+        self.released.add(h.tag)
+
+    def wait(self, what: str, pred):
+        """Poll until ``pred()`` gives something true; fail if the study ends first."""
+        deadline = time.monotonic() + TIMEOUT_S
+        while time.monotonic() < deadline:
+            got = pred()
+            if got:
+                return got
+            if self.proc.poll() is not None:
+                pytest.fail(f"the study ended (exit {self.proc.returncode}) while the drill "
+                            f"waited for {what}:\n{self.proc.stderr.read()[-3000:]}")
+            time.sleep(0.02)
+        pytest.fail(f"hung: waited {TIMEOUT_S:.0f} s for {what}")
+
+    def release_all(self) -> None:
+        """Let every run go, those held now and those still to come, until the study ends."""
+        while self.proc.poll() is None:
+            for h in self.held():
+                self.release(h)
+            time.sleep(0.02)
 
 
 @dataclass
@@ -125,57 +169,35 @@ class Kill:
     run: str  # the run whose worker was killed
     pid: int  # the worker process
     at: float  # time.time() of the SIGKILL
-    after_s: float  # seconds after the study was started
-    in_flight_s: float  # how long the run had been running in that worker
     finished: dict[str, dict[str, tuple[int, str]]]  # finished runs, snapshot before the kill
-    latest: str | None  # the run finished last before the kill (its worker was killed)
+    latest: str | None  # the run that worker had finished just before
 
 
-def _kill_in_flight(proc: subprocess.Popen, out: Path, t_start: float, *,
-                    run: str | None = None, started_after: float = 0.0,
-                    need_finished: bool = True) -> Kill:
-    """Wait until a run is in flight (run.json complete=false, a worker holds its files)
-    and SIGKILL its worker. With ``need_finished`` (the first kill), wait until a run has
-    finished and kill the worker that finished the latest one while it runs its next run:
-    the study's client may still hold that result, which then lives only in the dying
-    worker (the worst case for "finished runs are kept"). ``run``/``started_after``: kill
-    only that run, in an attempt started after that time (the retry)."""
-    deadline = time.monotonic() + TIMEOUT_S
-    seen_since: dict[tuple[str, int], float] = {}
-    ran_by: dict[str, int] = {}
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            pytest.fail(f"the study ended (exit {proc.returncode}) before a run could be "
-                        f"killed:\n{proc.stderr.read()[-3000:]}")
-        now = time.monotonic()
-        flying = _worker_runs(proc.pid, out)
-        ran_by.update(flying)
-        seen_since = {k: v for k, v in seen_since.items() if flying.get(k[0]) == k[1]}
-        for r, pid in flying.items():
-            seen_since.setdefault((r, pid), now)
-        done = _finished(out)
-        latest = max(done, key=done.get) if done else None
-        for (r, pid), since in seen_since.items():
-            if now - since < MIN_IN_FLIGHT_S or r in done:
-                continue
-            if run is not None and r != run:
-                continue
-            m = read_marker(out / "runs" / r)
-            if not m or m.get("complete") is not False or "status" in m:
-                continue  # not (or no longer) running
-            if float(m.get("started", 0.0)) <= started_after:
-                continue  # still the attempt seen before
-            if need_finished and (latest is None or ran_by.get(latest) != pid):
-                continue
-            finished = _snapshot(out, done)
-            if flying.get(r) != pid or _finished(out).keys() != done.keys():
-                break  # something moved while taking the snapshot: look again
-            os.kill(pid, signal.SIGKILL)
-            t = time.time()
-            return Kill(r, pid, t, t - t_start, now - since, finished,
-                        latest if need_finished else None)
-        time.sleep(0.02)
-    pytest.fail(f"no run to kill was found in flight within {TIMEOUT_S:.0f} s")
+def _kill(gate: Gate, h: Held, out: Path, latest: str | None) -> Kill:
+    """SIGKILL the worker holding ``h`` (a child of the study process, checked first)."""
+    children = {c.pid for c in psutil.Process(gate.proc.pid).children(recursive=True)}
+    assert h.pid in children, f"pid {h.pid} is not a process of the study"
+    m = read_marker(out / "runs" / h.run)
+    assert m and m.get("complete") is False and "status" not in m, m  # really in flight
+    finished = _snapshot(out, _finished(out))
+    os.kill(h.pid, signal.SIGKILL)
+    gate.released.add(h.tag)  # gone with its worker: never held again
+    return Kill(h.run, h.pid, time.time(), finished, latest)
+
+
+def _kill_after_a_finished_run(gate: Gate, out: Path) -> Kill:
+    """Both workers hold a run; let one go and, once it has finished and that worker holds
+    its next run, kill that worker: the study's client may still hold the finished result,
+    which then lives only in the dying worker (the worst case for "finished runs are
+    kept")."""
+    first = gate.wait("both workers to hold a run",
+                      lambda: (h := gate.held()) and len({x.pid for x in h}) >= 2 and h)
+    a = first[0]
+    gate.release(a)
+    nxt = gate.wait(f"{a.run} to finish and its worker to hold its next run",
+                    lambda: a.run in _finished(out)
+                    and [h for h in gate.held() if h.pid == a.pid])
+    return _kill(gate, nxt[0], out, latest=a.run)
 
 
 def _summary(stdout: str) -> tuple[int, int]:
@@ -207,8 +229,10 @@ def _study(tmp_path: Path) -> tuple[Path, Path]:
 def test_sigkilled_worker_is_retried_and_finished_runs_are_kept(tmp_path, sumo_home):
     study, out = _study(tmp_path)
     t0 = time.time()
-    proc = _start(study, out, tmp_path)
-    kill = _kill_in_flight(proc, out, t0)
+    gate = Gate(tmp_path / "gate")
+    proc = gate.proc = _start(study, out, tmp_path, gate.path)
+    kill = _kill_after_a_finished_run(gate, out)
+    gate.release_all()  # the retry of the killed run, and the other runs
     rc, stdout, stderr = _finish(proc)
     wall = time.time() - t0
     assert rc == 0, stdout + stderr  # the killed run was retried: nothing failed
@@ -231,8 +255,7 @@ def test_sigkilled_worker_is_retried_and_finished_runs_are_kept(tmp_path, sumo_h
     info = json.loads((out / "study.json").read_text())
     assert info["complete"] and info["ran"] == 6 and info["counts"] == {
         k: int(v) for k, v in t["status"].value_counts().items()}
-    print(f"\nDRILL retry: killed worker pid {kill.pid} running {kill.run} "
-          f"{kill.in_flight_s:.2f} s into the run, {kill.after_s:.1f} s after the start "
+    print(f"\nDRILL retry: killed worker pid {kill.pid} holding {kill.run} in flight "
           f"(finished before: {sorted(kill.finished)}, latest {kill.latest} on that worker); "
           f"exit {rc} after {wall:.1f} s; {kill.run} rerun from "
           f"{m['started'] - kill.at:+.2f} s: {m['status']}, {m['aircraft']} aircraft, "
@@ -256,11 +279,14 @@ def test_sigkilled_worker_is_retried_and_finished_runs_are_kept(tmp_path, sumo_h
 def test_worker_killed_on_both_attempts_is_recorded_and_resumed(tmp_path, sumo_home):
     study, out = _study(tmp_path)
     t0 = time.time()
-    proc = _start(study, out, tmp_path)
-    first = _kill_in_flight(proc, out, t0)
+    gate = Gate(tmp_path / "gate")
+    proc = gate.proc = _start(study, out, tmp_path, gate.path)
+    first = _kill_after_a_finished_run(gate, out)
     # the retry of the same run, in another (or the restarted) worker: kill it too
-    second = _kill_in_flight(proc, out, t0, run=first.run, started_after=first.at,
-                             need_finished=False)
+    retry = gate.wait(f"the retry of {first.run}",
+                      lambda: [h for h in gate.held() if h.run == first.run])
+    second = _kill(gate, retry[0], out, latest=None)
+    gate.release_all()
     rc, stdout, stderr = _finish(proc)
     wall = time.time() - t0
     assert rc == 1, stdout + stderr  # a run failed (docs/studies.md: exit status 1)
@@ -282,10 +308,9 @@ def test_worker_killed_on_both_attempts_is_recorded_and_resumed(tmp_path, sumo_h
     m = read_marker(out / "runs" / first.run)
     assert m["complete"] is False and m["status"] == "error"
     assert m["error"] == row["error"]
-    print(f"\nDRILL twice: killed {first.run} in worker {first.pid} "
-          f"({first.in_flight_s:.2f} s in, {first.after_s:.1f} s after the start), then its "
-          f"retry in worker {second.pid} ({second.in_flight_s:.2f} s in, "
-          f"{second.after_s:.1f} s); exit {rc} after {wall:.1f} s; recorded: {row['error']}")
+    print(f"\nDRILL twice: killed {first.run} in worker {first.pid} (after {first.latest} "
+          f"finished there), then its retry in worker {second.pid}; exit {rc} after "
+          f"{wall:.1f} s; recorded: {row['error']}")
 
     # a second invocation runs only the failed run and keeps the 5 others
     kept = _snapshot(out, [n for n in RUNS if n != first.run])
