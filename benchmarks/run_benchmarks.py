@@ -182,7 +182,6 @@ def scaled_scenario(rings: int, tmp: Path) -> Path:
     data["name"] = f"paper-r{rings}"
     data["grid"]["rings"] = rings
     data["traffic"]["batch_sizes"] = [max(1, round(n * f)) for n in PAPER_BATCH_SIZES]
-    data["end"]["gridlock_rule"] = "progress"
     path = tmp / f"paper-r{rings}.toml"
     path.write_text(dump_toml(data), encoding="utf-8")
     return path
@@ -251,8 +250,7 @@ def main() -> None:
         if args.baseline is not None:
             baseline(args.baseline.resolve(), args.repeats, tmp, args.set)
         if args.scale:
-            print("scale (paper profile, batch sizes scaled by the cell count, "
-                  "end.gridlock_rule=progress):")
+            print("scale (paper profile, batch sizes scaled by the cell count):")
             scale(args.scale, tmp)
         if args.studies:
             print("publication studies (15 seeds, 2 workers):")

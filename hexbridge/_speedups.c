@@ -7,7 +7,7 @@
  *   search()  Dijkstra from one node, stopping once the requested nodes are settled;
  *   plan()    Router.plan's query: the search from the destination's goal node,
  *             the choice of the first arc and the walk along the predecessors.
- * cell_costs_counts(): the (n, 6, 6) cost array max(U + 1 - k T / sum(T), floor);
+ * cell_costs_counts(): the (n, 6, 6) cost array max(U + 1 - k T / max(sum(T), 1), floor);
  * hold_costs_counts(): the six first-arc costs after a hold timeout.
  *
  * Same results as the numpy/scipy code they replace, to the bit (the tests in
@@ -425,20 +425,23 @@ rel_costs:
 }
 
 PyDoc_STRVAR(plan_doc,
-"plan(costs, first, cell, entry, goal, dest_cell, dest_edge, excluded, tie_rtol)\n"
+"plan(costs, first, cell, entry, goal, dest_cell, dest_edge, excluded, tie_rtol, tie_u)\n"
 "\n"
 "Router.plan on the state graph: Dijkstra from node `goal` (the destination's\n"
 "goal node) until the states the current cell's exits lead to are settled; the\n"
 "first arc from (cell, entry), costs[cell, entry] or `first` (6 float64, or\n"
-"None), to the least total, the lowest exit within tie_rtol of it; then the\n"
-"predecessors to the goal. Returns None when the goal cannot be reached, else\n"
-"(exit_edge, cost, crossings) with crossings a tuple of (cell, entry, exit).");
+"None): the exits whose total is within tie_rtol of the least are tied; tie_u < 0\n"
+"takes the lowest of them, tie_u in [0, 1) the one at floor(tie_u * n_tied); then\n"
+"the predecessors to the goal. Returns None when the goal cannot be reached, else\n"
+"(exit_edge, cost, crossings, tied) with crossings a tuple of (cell, entry, exit)\n"
+"and tied the tied exits in increasing order.");
 
 static PyObject *graph_plan(StateGraph *g, PyObject *args)
 {
-    PyObject *o_costs, *o_first, *o_excl, *result = NULL, *crossings = NULL;
-    Py_ssize_t cell, entry, goal, dest_cell, dest_edge, left = 0, j, j0, node, count;
-    double tie_rtol, fac[N_EDGES], totals[N_EDGES], best, thr;
+    PyObject *o_costs, *o_first, *o_excl, *result = NULL, *crossings = NULL, *tied = NULL;
+    Py_ssize_t cell, entry, goal, dest_cell, dest_edge, left = 0, j, j0, node, count, n_tied;
+    Py_ssize_t tied_j[N_EDGES];
+    double tie_rtol, tie_u, fac[N_EDGES], totals[N_EDGES], best, thr;
     int usable[N_EDGES];
     const double *costs;
     Py_buffer b_costs, b_first;
@@ -447,11 +450,15 @@ static PyObject *graph_plan(StateGraph *g, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "plan needs the StateGraph of a grid: (n, 6, 6) costs");
         return NULL;
     }
-    if (!PyArg_ParseTuple(args, "OOnnnnnO!d:plan", &o_costs, &o_first, &cell, &entry, &goal,
-                          &dest_cell, &dest_edge, &PyTuple_Type, &o_excl, &tie_rtol))
+    if (!PyArg_ParseTuple(args, "OOnnnnnO!dd:plan", &o_costs, &o_first, &cell, &entry, &goal,
+                          &dest_cell, &dest_edge, &PyTuple_Type, &o_excl, &tie_rtol, &tie_u))
         return NULL;
     if (!(tie_rtol >= 0.0 && tie_rtol < INFINITY)) {
         PyErr_SetString(PyExc_ValueError, "plan: tie_rtol must be a finite number >= 0");
+        return NULL;
+    }
+    if (!(tie_u < 1.0)) { /* NaN too */
+        PyErr_SetString(PyExc_ValueError, "plan: tie_u must be < 0 (lowest) or in [0, 1)");
         return NULL;
     }
     if (cell < 0 || cell >= g->n_cells || entry < 0 || entry >= N_EDGES || goal < g->n_states
@@ -514,8 +521,25 @@ static PyObject *graph_plan(StateGraph *g, PyObject *args)
         goto unblock;
     }
     thr = best + tie_rtol * best; /* >= best: every value here is >= 0 */
-    for (j0 = 0; j0 < N_EDGES - 1 && !(totals[j0] <= thr); j0++)
-        ;
+    n_tied = 0;
+    for (j = 0; j < N_EDGES; j++)
+        if (totals[j] <= thr)
+            tied_j[n_tied++] = j;
+    if (tie_u < 0.0) {
+        j0 = tied_j[0];
+    } else {
+        Py_ssize_t m = (Py_ssize_t)(tie_u * (double)n_tied);
+        j0 = tied_j[m < n_tied ? m : n_tied - 1];
+    }
+    tied = PyTuple_New(n_tied);
+    if (!tied)
+        goto unblock;
+    for (j = 0; j < n_tied; j++) {
+        PyObject *item = PyLong_FromSsize_t(tied_j[j]);
+        if (!item)
+            goto unblock;
+        PyTuple_SET_ITEM(tied, j, item);
+    }
     /* count the crossings, then build the tuple */
     node = (cell == dest_cell && j0 == dest_edge) ? goal : g->target[cell * N_EDGES + j0];
     for (count = 1; node != goal; count++) {
@@ -548,12 +572,13 @@ static PyObject *graph_plan(StateGraph *g, PyObject *args)
             }
         }
     }
-    result = Py_BuildValue("(ndO)", j0, totals[j0], crossings);
+    result = Py_BuildValue("(ndOO)", j0, totals[j0], crossings, tied);
 unblock: /* the scratch flags are all clear between calls */
     for (j = 0; j < N_EDGES; j++)
         g->wanted[g->target[cell * N_EDGES + j]] = 0;
     memset(g->blocked, 0, (size_t)g->n_cells);
     Py_XDECREF(crossings);
+    Py_XDECREF(tied);
 rel_costs:
     PyBuffer_Release(&b_costs);
     return result;
@@ -647,8 +672,8 @@ static void release_buffers(Py_buffer *b, int n)
 PyDoc_STRVAR(cell_costs_doc,
 "cell_costs_counts(U, T, k, floor, out) -> bool\n"
 "\n"
-"out = max(U + (1 - (k * T) / s), floor) per cell, s = sum(T) of the cell or 1\n"
-"when it is 0 (float64 arrays of n * 36 values; the operations of\n"
+"out = max(U + (1 - (k * T) / s), floor) per cell, s = max(sum(T) of the cell, 1)\n"
+"(SPEC section 3; for counts the sum, or 1 when it is 0) (float64 arrays of n * 36 values; the operations of\n"
 "hexbridge.costs.cell_costs in its order). Only for whole-number counts below\n"
 "2**53, whose sum is exact in any order: returns False, with `out` undefined,\n"
 "if T holds anything else.");
@@ -672,7 +697,7 @@ static PyObject *cell_costs_counts(PyObject *self, PyObject *args)
         Py_ssize_t n = b[0].len / 8 / 36, x;
         int whole = 1, m;
         for (x = 0; x < n && whole; x++) {
-            double total = counts_total(t + 36 * x), safe = total > 0.0 ? total : 1.0;
+            double total = counts_total(t + 36 * x), safe = total >= 1.0 ? total : 1.0;
             whole = total >= 0.0;
             for (m = 0; m < 36 && whole; m++)
                 out[36 * x + m] = arc_cost(u[36 * x + m], t[36 * x + m], k, safe, floor_cost);
@@ -687,7 +712,7 @@ PyDoc_STRVAR(hold_costs_doc,
 "hold_costs_counts(U_row, T_cell, entry, held, k, floor, out) -> bool\n"
 "\n"
 "The first arc after a hold timeout: out[j] = max(U_row[j] + (1 - (k * T_cell[entry,\n"
-"j]) / s), floor), s = sum(T_cell) or 1 when it is 0, and out[held] = +inf\n"
+"j]) / s), floor), s = max(sum(T_cell), 1), and out[held] = +inf\n"
 "(hexbridge.costs.hold_first_arc_costs, same operations). U_row and out hold 6\n"
 "float64, T_cell 36. Returns False, `out` undefined, unless T_cell holds\n"
 "whole-number counts below 2**53.");
@@ -713,7 +738,7 @@ static PyObject *hold_costs_counts(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "U_row and out must hold 6 values, T_cell 36");
     } else {
         const double *u = b[0].buf, *tc = b[1].buf;
-        double *out = b[2].buf, total = counts_total(tc), safe = total > 0.0 ? total : 1.0;
+        double *out = b[2].buf, total = counts_total(tc), safe = total >= 1.0 ? total : 1.0;
         int j;
         if (total >= 0.0) {
             for (j = 0; j < N_EDGES; j++)

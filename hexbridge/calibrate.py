@@ -133,6 +133,7 @@ def sweep_table(runs: pd.DataFrame) -> pd.DataFrame:
         rows.append({
             "volume": int(vol), "kt": float(kt), "runs": len(g), "runs_ok": len(ok),
             "gridlock": int((ok["status"] == "gridlock").sum()),
+            "stalled": int((ok["status"] == "stalled").sum()),
             "max_time": int((ok["status"] == "max_time").sum()),
             "failed": int((~g["ok"]).sum()), "aircraft": int(ok["aircraft"].sum()),
             "never_arrived": int((ok["aircraft"] - ok["arrived"]).sum()),
@@ -158,11 +159,11 @@ def best_kt(sweep: pd.DataFrame, reference_area: float) -> pd.DataFrame:
                      "time_mean_s": float(b["time_mean_s"]),
                      "travel_mean_s": float(b["travel_mean_s"]),
                      "never_arrived": int(b["never_arrived"]),
-                     "gridlock_runs": int(b["gridlock"]), "max_time_runs": int(b["max_time"]),
-                     "best_kt_arrived_only": alt})
+                     "gridlock_runs": int(b["gridlock"]), "stalled_runs": int(b["stalled"]),
+                     "max_time_runs": int(b["max_time"]), "best_kt_arrived_only": alt})
     return pd.DataFrame(rows, columns=["volume", "rho", "best_kt", "time_mean_s",
                                        "travel_mean_s", "never_arrived", "gridlock_runs",
-                                       "max_time_runs", "best_kt_arrived_only"])
+                                       "stalled_runs", "max_time_runs", "best_kt_arrived_only"])
 
 
 def fit_sigmoid(rho: Any, kt: Any, k_upper: float | None = None) -> tuple[Fit | None, str]:
@@ -236,14 +237,15 @@ def _figure(sweep: pd.DataFrame, best: pd.DataFrame, fit: Fit | None, area: floa
         g = sweep[sweep["volume"] == vol].sort_values("kt")
         c = cmap(k / max(1, len(vols) - 1))
         ax1.plot(g["kt"], g["time_mean_s"], "-o", color=c, ms=3, lw=1, label=f"N={vol}")
-        bad = g[(g["gridlock"] > 0) | (g["max_time"] > 0) | (g["failed"] > 0)]
+        bad = g[(g["gridlock"] > 0) | (g["stalled"] > 0) | (g["max_time"] > 0)
+                | (g["failed"] > 0)]
         if len(bad):
             ax1.plot(bad["kt"], bad["time_mean_s"], "x", color="red", ms=7)
     ax1.set_xlabel("fixed k_t")
     ax1.set_ylabel("mean time in airspace (s)")
     ax1.set_yscale("log")
     ax1.set_title("Mean time in the airspace of the counted aircraft\n(red x: a run gridlocked, "
-                  "timed out or failed)", fontsize=9)
+                  "stalled, timed out or failed)", fontsize=9)
     ax1.grid(alpha=0.3)
     ax1.legend(fontsize=7, ncol=2)
     if len(best):

@@ -48,6 +48,7 @@ def load_cli_scenario(path: str, sets: list[str], seed: int | None, CliError):
 
 def _cmd_run(args, CliError) -> int:
     from .netgen import NetgenError
+    from .outputs import FINAL_STATUSES
     from .runner import RunError
     from .simulation import default_run_dir, run_scenario
     from .sumo_adapter import SumoError
@@ -102,4 +103,4 @@ def _cmd_run(args, CliError) -> int:
     print(f"  final entropy   {ent:.3f} bits (cumulative map)")
     print(f"  wall time       {wall:.2f} s  (sim end t={res.end_s:,.0f} s)")
     print(f"  results         {out}")
-    return 0 if res.status in ("complete", "gridlock", "max_time") else 130
+    return 0 if res.status in FINAL_STATUSES else 130

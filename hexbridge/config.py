@@ -49,6 +49,9 @@ class HoldingConfig:
     t_hold_s: float = 150.0
     policy: str = "exclude-occupied"  # exclude-occupied | exclude-waited
     max_in_airspace: int = 0  # self-limitation entry rule; 0 = off
+    # SPEC section 5: at a hold timeout the excluded cells are excluded as the next cell
+    # only ("next-cell"), or removed from the whole planning graph ("whole-plan")
+    exclude_scope: str = "next-cell"
 
 
 @dataclass(frozen=True)
@@ -69,6 +72,8 @@ class RoutingConfig:
     tau_s: float = 500.0
     min_arc_cost: float = 0.01
     router: str = "hexbridge"  # hexbridge | sumo
+    # SPEC section 4: equal-cost first exits, a seeded uniform draw or the lowest edge
+    tie_break: str = "random"  # random | lowest-edge
 
 
 @dataclass(frozen=True)
@@ -93,11 +98,11 @@ class TrafficConfig:
 @dataclass(frozen=True)
 class EndConfig:
     max_time_s: float = 40000.0
+    # SPEC section 5: gridlock = no aircraft changed cell for gridlock_s
     gridlock_s: float = 3600.0
-    # SPEC section 5: gridlock = no aircraft changed cell for gridlock_s ("cell-change").
-    # "progress" (extension): no aircraft entered or left the airspace for gridlock_s,
-    # which also ends livelocks where held aircraft shuffle between cells forever.
-    gridlock_rule: str = "cell-change"
+    # SPEC section 5: stalled = no aircraft entered or left the airspace for stall_s
+    # (a livelock: aircraft change cells but never get out); 0 = off
+    stall_s: float = 3600.0
 
 
 @dataclass(frozen=True)
@@ -143,6 +148,14 @@ SECTIONS: dict[str, type] = {
     "traffic": TrafficConfig,
     "end": EndConfig,
     "output": OutputConfig,
+}
+
+
+# keys that existed once: what to use instead
+REMOVED_KEYS: dict[str, dict[str, str]] = {
+    "end": {"gridlock_rule": "removed; the stall rule replaces it: end.stall_s (seconds "
+                             "without an aircraft entering or leaving the airspace; status "
+                             "'stalled'; 0 = off) ends livelocks, end.gridlock_s gridlocks"},
 }
 
 
@@ -210,6 +223,8 @@ def _section(cls: type, data: Any, prefix: str) -> Any:
     if not isinstance(data, Mapping):
         raise ConfigError(f"{prefix}: must be a table, got {type(data).__name__}")
     names = {f.name for f in fields(cls)}
+    for key in sorted(set(data) & set(REMOVED_KEYS.get(prefix, {}))):
+        raise ConfigError(f"{prefix}.{key}: {REMOVED_KEYS[prefix][key]}")
     unknown = sorted(set(data) - names)
     if unknown:
         raise ConfigError(
@@ -267,6 +282,7 @@ def _validate(sc: Scenario) -> Scenario:
     mia = _int("holding.max_in_airspace", h.max_in_airspace)
     if mia < 0:
         raise ConfigError(f"holding.max_in_airspace: must be >= 0 (0 = off), got {mia}")
+    scope = _choice("holding.exclude_scope", h.exclude_scope, ("next-cell", "whole-plan"))
     mode = _choice("kt.mode", kt.mode, ("adaptive", "fixed"))
     value = _nonneg("kt.value", kt.value)
     k_max = _nonneg("kt.k_max", kt.k_max)
@@ -283,6 +299,7 @@ def _validate(sc: Scenario) -> Scenario:
     tau = _positive("routing.tau_s", ro.tau_s)
     mac = _positive("routing.min_arc_cost", ro.min_arc_cost)
     router = _choice("routing.router", ro.router, ("hexbridge", "sumo"))
+    tie_break = _choice("routing.tie_break", ro.tie_break, ("random", "lowest-edge"))
     kind = _choice("traffic.kind", tr.kind,
                    ("batches", "releases", "pairs", "constant", "sweep"))
     sizes = tuple(_int(f"traffic.batch_sizes[{k}]", x) for k, x in enumerate(_seq(
@@ -344,7 +361,7 @@ def _validate(sc: Scenario) -> Scenario:
         raise ConfigError(f"end.max_time_s: at most {MAX_STEPS:.0e} steps of flight.step_s, "
                           f"got {max_time / step:.3g}")
     gridlock = _positive("end.gridlock_s", en.gridlock_s)
-    gridlock_rule = _choice("end.gridlock_rule", en.gridlock_rule, ("cell-change", "progress"))
+    stall = _nonneg("end.stall_s", en.stall_s)
     sample = _positive("output.sample_s", out.sample_s)
     if not isinstance(out.fcd, bool):
         raise ConfigError(f"output.fcd: must be true or false, got {out.fcd!r}")
@@ -362,12 +379,12 @@ def _validate(sc: Scenario) -> Scenario:
         seed=seed,
         grid=GridConfig(rings, edge_miles, closed, tuple(u_scale)),
         flight=FlightConfig(speed, step),
-        holding=HoldingConfig(t_hold, policy, mia),
+        holding=HoldingConfig(t_hold, policy, mia, scope),
         kt=KtConfig(mode, value, k_max, slope, intercept, kt_update, kt_range),
-        routing=RoutingConfig(view, window, tau, mac, router),
+        routing=RoutingConfig(view, window, tau, mac, router, tie_break),
         traffic=TrafficConfig(kind, sizes, times, releases, tuple(pairs), volume, duration,
                               warmup),
-        end=EndConfig(max_time, gridlock, gridlock_rule),
+        end=EndConfig(max_time, gridlock, stall),
         output=OutputConfig(sample, out.fcd, out.summary),
     )
 

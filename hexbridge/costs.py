@@ -2,12 +2,17 @@
 
 For one cell with routing view ``T`` and the ownship's factor ``k_t``::
 
-    C = U + (1 - k_t * T / sum(T))
+    C = U + (1 - k_t * T / max(sum(T), 1))
 
 ``U`` is the unimpeded transit cost in miles; the traffic term is
 dimensionless and added to it as the publication does, so costs are in
-"miles" (cost units). Decided points (SPEC section 3): ``sum(T) = 0`` gives a
-traffic term of 1 for every pair, and every arc cost is floored at
+"miles" (cost units). Decided points (SPEC section 3): the share is
+``T / max(sum(T), 1)``, which is ``T / sum(T)`` for the count views (a non-empty
+count totals at least 1) and a traffic term of 1 for every pair of an empty
+cell; under the exponentially decayed view a cell whose decayed total has
+fallen below one traversal pulls proportionally less, so it returns to the
+traffic term 1 as its records fade (with a plain ratio every record of a cell
+fades alike and the decay would discount nothing). Every arc cost is floored at
 ``min_arc_cost`` (default 0.01) so that Dijkstra sees non-negative arcs.
 ``np.inf`` marks an unusable pair (closed cell).
 """
@@ -76,17 +81,18 @@ def _check_u(name: str, U, ndim: int) -> np.ndarray:
 
 
 def traffic_term(T: np.ndarray, k_t: float) -> np.ndarray:
-    """Dimensionless traffic term ``1 - k_t * T / sum(T)`` (SPEC section 3).
+    """Dimensionless traffic term ``1 - k_t * T / max(sum(T), 1)`` (SPEC section 3).
 
     ``T`` is one cell's (6, 6) view or a stack (n, 6, 6) (traversal counts,
     any non-negative weights); the sum is taken per cell. A cell with
-    ``sum(T) = 0`` gets 1 for every pair. ``k_t >= 0`` (dimensionless).
+    ``sum(T) = 0`` gets 1 for every pair; a decayed view whose total is below 1
+    pulls proportionally less. ``k_t >= 0`` (dimensionless).
     Returns an array of the shape of ``T``.
     """
     k = _check_kt(k_t)
     arr = _check_pattern("T", T)
     total = arr.sum(axis=(-2, -1), keepdims=True)
-    safe = np.where(total > 0, total, 1.0)
+    safe = np.maximum(total, 1.0)
     return 1.0 - k * arr / safe
 
 
@@ -108,10 +114,10 @@ def scaled_u(grid: HexGrid, u_scale: np.ndarray | None = None) -> np.ndarray:
 
 
 def _traffic_into(arr: np.ndarray, k: float) -> np.ndarray:
-    """``1 - k * arr / safe(sum)`` as :func:`traffic_term` (same operations, same
+    """``1 - k * arr / max(sum, 1)`` as :func:`traffic_term` (same operations, same
     order, so the same floats), in one new array. No validation."""
     total = arr.sum(axis=(-2, -1), keepdims=True)
-    safe = np.where(total > 0, total, 1.0)
+    safe = np.maximum(total, 1.0)
     out = np.multiply(k, arr)
     np.divide(out, safe, out=out)
     np.subtract(1.0, out, out=out)
@@ -203,7 +209,7 @@ def hold_first_arc_costs(
         t = T_cell.sum(axis=(-2, -1), keepdims=True)
         tot = t.reshape(-1)[0]
         out = np.multiply(float(k_t), T_cell[entry, :])
-        np.divide(out, tot if tot > 0 else 1.0, out=out)
+        np.divide(out, max(tot, 1.0), out=out)
         np.subtract(1.0, out, out=out)
         np.add(U_cell[held, :], out, out=out)
         np.maximum(out, float(min_arc_cost), out=out)

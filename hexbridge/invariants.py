@@ -23,7 +23,9 @@ invariant, the aircraft, the cell ``(q, r)`` and the time. Checked:
   (after ``t_hold_s``) or by crossing through the held edge; a held aircraft
   enters at once (within a step) when the cell ahead empties; the excluded cells
   of a hold timeout are the occupied neighbours (``exclude-occupied``) or the one
-  waited for (``exclude-waited``); entrants never take a cell an airborne
+  waited for (``exclude-waited``), excluded as the next cell (``next-cell``) or
+  from the whole plan (``whole-plan``), as the run's ``holding.exclude_scope``
+  says; entrants never take a cell an airborne
   aircraft is holding for, queue first come first served, respect
   ``max_in_airspace``;
 * flight (SPEC 6): a crossing lasts at least its flown distance (edge-midpoint
@@ -35,7 +37,9 @@ invariant, the aircraft, the cell ``(q, r)`` and the time. Checked:
   fixed value); each decision used the aircraft's current k_t;
 * decisions optimal (SPEC 3, 4, 5): every decision's ``path_cost`` is the
   optimum of the model's routing query rebuilt from the first ``map_records``
-  traversals, and its exit edge starts an optimal path.
+  traversals, and its exit edge starts an optimal path; the recorded tied exits
+  are the query's tied first exits, the exit taken is one of them and, under
+  ``routing.tie_break = "lowest-edge"`` with the hexbridge router, the lowest.
 """
 
 from __future__ import annotations
@@ -60,7 +64,7 @@ from .runner import InvariantError
 
 TABLES = ("aircraft", "traversals", "decisions", "timeseries", "kt", "holds")
 REQUIRED = ("aircraft", "traversals", "decisions", "timeseries")
-STATUSES = ("arrived", "in_airspace", "gridlock", "waiting")
+STATUSES = ("arrived", "in_airspace", "gridlock", "waiting")  # of aircraft
 COST_RTOL = 1e-6  # relative tolerance of path costs
 LEN_TOL_M = 0.01  # per SUMO edge: netconvert writes lengths with 2 decimals
 MILE_M = 1609.344
@@ -829,8 +833,11 @@ class _Checker:
         T = float(last["t_s"])
         n_arr = sum(a.status == "arrived" for a in self.order)
         n_in = sum(a.status in ("in_airspace", "gridlock") for a in self.order)
-        w_lo = sum(a.status == "waiting" and a.release_s <= T + tol for a in self.order)
-        w_hi = sum(a.status == "waiting" and a.release_s <= T + dt + tol for a in self.order)
+        # the sample at T describes the state before step T's events: the aircraft queued
+        # by then were released up to the step before (one released later, up to T, is
+        # "waiting" in the aircraft table but not queued yet)
+        w_lo = sum(a.status == "waiting" and a.release_s <= T - dt - tol for a in self.order)
+        w_hi = sum(a.status == "waiting" and a.release_s <= T - dt + tol for a in self.order)
         if "arrived" in ts.columns and int(last["arrived"]) != n_arr:
             raise self.fail("conservation", None, None, T,
                             f"last timeseries row: arrived {int(last['arrived'])}, aircraft "
@@ -982,7 +989,10 @@ class _Checker:
         reason = _col(de, "reason")
         held = [_as_float(x) for x in _col(de, "held_edge")]
         mrec = _col(de, "map_records").astype(np.int64)
+        tied_col = _col(de, "tied_exits") if "tied_exits" in de.columns else None
         mac = ro.min_arc_cost
+        next_cell = sc.holding.exclude_scope == "next-cell"
+        lowest = ro.tie_break == "lowest-edge" and ro.router == "hexbridge"
         cache_key = None
         C = view = None
         for k in range(n):
@@ -1009,6 +1019,11 @@ class _Checker:
             if reason[k] == "hold_timeout":
                 first = costs_mod.hold_first_arc_costs(U_cells[c], view[c], float(kts[k]), i,
                                                        int(held[k]), mac)
+                if next_cell and excl:  # excluded as the next cell only
+                    for e in range(N_EDGES):
+                        if int(g.neighbours[c, e]) in excl:
+                            first[e] = math.inf
+                    excl = ()
             plan = router.plan(C, c, i, a.dest_boundary, excluded=excl, first_arc_costs=first)
             if plan is None:
                 raise self.fail("decision", aid, c, t,
@@ -1033,6 +1048,22 @@ class _Checker:
                     raise self.fail("decision", aid, c, t,
                                     f"exit {j} starts a path of cost {via!r}, optimum "
                                     f"{plan.cost!r} through exit {plan.exit_edge}")
+            if tied_col is not None:
+                self._tie(aid, c, t, j, tuple(int(e) for e in tied_col[k]), plan.tied, lowest)
+
+    def _tie(self, aid: str, c: int, t: float, j: int, recorded: tuple[int, ...],
+             tied: tuple[int, ...], lowest: bool) -> None:
+        """SPEC section 4: the decision's tied exits are the query's, it took one of them
+        (the lowest under the lowest-edge rule)."""
+        if recorded != tied:
+            raise self.fail("decision", aid, c, t,
+                            f"tied exits recorded {list(recorded)}, the query's are {list(tied)}")
+        if j not in tied:
+            raise self.fail("decision", aid, c, t, f"exit {j} is not among the tied exits "
+                                                   f"{list(tied)}")
+        if lowest and j != tied[0]:
+            raise self.fail("decision", aid, c, t, f"lowest-edge rule: took exit {j} of the "
+                                                   f"tied exits {list(tied)}")
 
     def run(self) -> None:
         self.aircraft()

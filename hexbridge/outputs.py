@@ -13,6 +13,10 @@ from typing import Any
 import pandas as pd
 
 RUN_MARKER = "run.json"
+# the statuses of a finished run (SPEC section 5): everybody arrived, gridlock (no aircraft
+# changed cell for end.gridlock_s), stalled (none entered or left for end.stall_s), or
+# end.max_time_s reached; "interrupted" and "error" are not finished
+FINAL_STATUSES = ("complete", "gridlock", "stalled", "max_time")
 
 
 def _umask_mode() -> int:

@@ -4,8 +4,8 @@ Everything here reads the tables that the runs wrote (``study.parquet``, each ru
 ``run.json`` and ``aircraft``/``timeseries``/``traversals`` Parquet tables); nothing
 reaches into a simulation. Which aircraft a figure includes is said where it is shown:
 
-* travel time: aircraft that arrived, in runs that finished (complete, gridlock or
-  max_time); aircraft still in the airspace or still waiting at the end of a run
+* travel time: aircraft that arrived, in runs that finished (complete, gridlock,
+  stalled or max_time); aircraft still in the airspace or still waiting at the end of a run
   have no travel time, and are counted as ``never_arrived``;
 * time in the airspace: every aircraft that entered, the ones that did not arrive
   counted up to the end of their run;
@@ -244,7 +244,9 @@ def summary_table(data: StudyData) -> pd.DataFrame:
                  if (cfg, int(s)) in data.timeseries]
         rows.append({
             "config": cfg, "runs": len(runs), "runs_ok": len(ok),
+            "complete": int((ok["status"] == "complete").sum()),
             "gridlock": int((ok["status"] == "gridlock").sum()),
+            "stalled": int((ok["status"] == "stalled").sum()),
             "max_time": int((ok["status"] == "max_time").sum()),
             "failed": int((~runs["ok"]).sum()),
             "aircraft": len(ac), "arrived": len(arrived),
@@ -714,9 +716,11 @@ def write_report(study_dirs: Sequence[str | Path], out: str | Path | None = None
 # -- HTML -------------------------------------------------------------------------
 
 SUMMARY_LEGEND = [
-    ("runs", "runs scheduled; runs_ok finished (complete, gridlock or max_time); gridlock and "
-             "max_time count finished runs that stopped that way; failed = error, interrupted "
-             "or not run (left out of every statistic)"),
+    ("runs", "runs scheduled; runs_ok finished (complete, gridlock, stalled or max_time); "
+             "complete, gridlock, stalled and max_time count the finished runs that stopped "
+             "that way (gridlock: no aircraft changed cell for end.gridlock_s; stalled: none "
+             "entered or left the airspace for end.stall_s); failed = error, interrupted or "
+             "not run (left out of every statistic)"),
     ("aircraft", "aircraft of the finished runs; never_arrived: still in the airspace or "
                  "waiting at the run end; never_entered: still waiting at the run end"),
     ("travel (pooled)", "mean travel time (exit - entry) of the arrived aircraft, 95% "
@@ -830,7 +834,8 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
                                                      strict=True)]
     s["travel_seed_ci"] = [_ci(lo, hi) for lo, hi in zip(s["travel_seed_ci_lo_s"],
                                                           s["travel_seed_ci_hi_s"], strict=True)]
-    cols = ["study", "config", "runs", "runs_ok", "gridlock", "max_time", "failed", "aircraft",
+    cols = ["study", "config", "runs", "runs_ok", "complete", "gridlock", "stalled", "max_time",
+            "failed", "aircraft",
             "never_arrived", "never_entered", "travel_mean_s", "travel_ci", "travel_seed_mean_s",
             "travel_seed_ci", "n_seeds", "entry_delay_mean_s", "entry_delay_all_mean_s",
             "time_in_airspace_mean_s", "entropy_final", "entropy_weighted_final",
@@ -884,7 +889,7 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
         parts.append("</div>")
 
     row("traffic", "Aircraft in the airspace over time (mean over the finished runs; after a "
-                   "complete run ends it counts 0, a gridlocked or timed-out run keeps its "
+                   "complete run ends it counts 0, a gridlocked, stalled or timed-out run keeps its "
                    "last value); dashed: aircraft waiting to enter")
     row("entropy", "Airspace entropy over time")
     row("kt", "Mean k_t of the aircraft in the airspace beside the traffic")

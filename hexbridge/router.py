@@ -14,6 +14,18 @@ The CSR structure of the transposed graph is built once per grid; a query
 runs one Dijkstra from the goal over it, which gives the states' cost-to-goal.
 Costs are in the units of the cost array (miles, SPEC section 3).
 
+Equal-cost first exits (SPEC section 4): only the first arc of a plan is acted
+on. The exits ``j`` whose total ``first[j] + cost-to-goal(target of j)`` is within
+a relative ``TIE_RTOL`` (1e-9) of the least total are tied; they come out in
+``Plan.tied`` (increasing edge order). Without ``tie_draw`` the lowest tied exit
+is taken (``routing.tie_break = "lowest-edge"``); with ``tie_draw = u`` in
+[0, 1) the tied exit ``tied[floor(u * len(tied))]``, so a uniform ``u`` from the
+run's own tie stream gives a uniform choice (``"random"``, the default). The
+totals come from the one search from the goal, so a tie costs nothing extra, and
+the choice depends on the search's distances only, never on the order in which it
+settles equal-distance states.
+
+The rest of the path, after the first arc, follows the search's predecessors:
 Two searches give the same result (same paths, same floating-point costs):
 ``"compiled"``, the C code of :mod:`hexbridge._speedups` (``StateGraph.plan``:
 the search reads the weights from the cost array and stops once the current
@@ -64,6 +76,7 @@ class Plan:
     exit_edge: int
     cost: float
     crossings: tuple[tuple[int, int, int], ...]
+    tied: tuple[int, ...] = ()  # the tied first exits (increasing), exit_edge among them
 
 
 def _check_dest(grid: HexGrid, dest) -> int:
@@ -95,6 +108,15 @@ def _check_first(first_arc_costs) -> np.ndarray | None:
     if not (arr >= 0).all():
         raise ValueError("first_arc_costs must be >= 0 (np.inf allowed), no NaN")
     return arr
+
+
+def _check_tie_draw(tie_draw) -> float | None:
+    if tie_draw is None:
+        return None
+    if isinstance(tie_draw, bool) or not isinstance(tie_draw, (int, float, np.floating)) or \
+            not (0.0 <= float(tie_draw) < 1.0):
+        raise ValueError(f"tie_draw must be None or a number in [0, 1), got {tie_draw!r}")
+    return float(tie_draw)
 
 
 def _check_excluded(grid: HexGrid, excluded) -> list[int]:
@@ -176,6 +198,7 @@ class Router:
         excluded: Iterable[int] = (),
         first_arc_costs: np.ndarray | None = None,
         *,
+        tie_draw: float | None = None,
         check: bool = True,
     ) -> Plan | None:
         """Least-cost path from state "just entered ``cell`` through ``entry``" to
@@ -183,9 +206,11 @@ class Router:
 
         ``costs`` (n, 6, 6) arc costs (miles, np.inf = unusable), ``excluded``
         cells that no arc may enter, ``first_arc_costs`` (6,) replacing
-        ``costs[cell, entry, :]`` for the first arc only (hold timeout). Ties
-        between first arcs within 1e-9 relative go to the smallest exit index.
-        Returns None if the goal cannot be reached.
+        ``costs[cell, entry, :]`` for the first arc only (hold timeout; np.inf
+        for an exit that must not be the first). Ties between first exits within
+        1e-9 relative: the lowest exit index, or with ``tie_draw`` (a number in
+        [0, 1)) the tied exit ``tied[floor(tie_draw * len(tied))]`` (module
+        docstring). Returns None if the goal cannot be reached.
 
         ``check=False`` skips the input checks, for callers that build valid
         inputs themselves: ``costs`` a float64 (n, 6, 6) array >= 0,
@@ -201,9 +226,11 @@ class Router:
             arr = _check_costs(grid, costs)
             first = _check_first(first_arc_costs)
             exc: Iterable[int] = _check_excluded(grid, excluded)
+            u = _check_tie_draw(tie_draw)
         else:
             c, i, d, arr, first, exc = cell, entry, dest, costs, first_arc_costs, excluded
-        return self._plan(arr, c, i, d, exc, first)
+            u = tie_draw
+        return self._plan(arr, c, i, d, exc, first, -1.0 if u is None else u)
 
     def _plan(
         self,
@@ -213,18 +240,19 @@ class Router:
         d: int,
         exc: Iterable[int],
         first: np.ndarray | None,
+        u: float,
     ) -> Plan | None:
-        """:meth:`plan` on checked inputs. Compiled: all of it in C. Scipy: the search,
-        then Python scalars and lists for the six first arcs and the predecessor walk
-        (same floats, same ties as numpy)."""
+        """:meth:`plan` on checked inputs (``u < 0``: the lowest tied exit). Compiled: all
+        of it in C. Scipy: the search, then Python scalars and lists for the six first
+        arcs and the predecessor walk (same floats, same ties as numpy)."""
         dest_cell, dest_edge = self._dest_cell[d], self._dest_edge[d]
         goal = self.n_states + d
         if self._compiled is not None:
             found = self._compiled.plan(arr, first, c, i, goal, dest_cell, dest_edge,
-                                        tuple(exc) if exc else (), TIE_RTOL)
+                                        tuple(exc) if exc else (), TIE_RTOL, u)
             if found is None:
                 return None
-            return Plan(exit_edge=found[0], cost=found[1], crossings=found[2])
+            return Plan(exit_edge=found[0], cost=found[1], crossings=found[2], tied=found[3])
         data = self._data
         np.take(arr.reshape(-1), self._order, out=data)
         excl: set[int] | tuple[()] = ()
@@ -249,9 +277,8 @@ class Router:
         if not best < inf:
             return None
         thr = best + TIE_RTOL * best
-        j0 = 0
-        while not totals[j0] <= thr:
-            j0 += 1
+        tied = tuple(j for j in range(N_EDGES) if totals[j] <= thr)
+        j0 = tied[0] if u < 0 else tied[min(int(u * len(tied)), len(tied) - 1)]
         cost = totals[j0]
 
         crossings = [(c, i, j0)]
@@ -267,7 +294,7 @@ class Router:
             else:  # pragma: no cover - defensive: dist[node] is finite
                 raise RuntimeError("broken predecessor chain")
             node = nxt
-        return Plan(exit_edge=j0, cost=cost, crossings=tuple(crossings))
+        return Plan(exit_edge=j0, cost=cost, crossings=tuple(crossings), tied=tied)
 
     def _plan_reference(
         self,
@@ -278,8 +305,9 @@ class Router:
         excluded: Iterable[int] = (),
         first_arc_costs: np.ndarray | None = None,
     ) -> Plan | None:
-        """The numpy implementation of :meth:`plan` before the fast path (kept
-        unchanged as the test oracle and benchmark baseline of :meth:`plan`)."""
+        """The numpy implementation of :meth:`plan` before the fast path (kept as the
+        test oracle and benchmark baseline of :meth:`plan`; the tied exits added, the
+        lowest taken)."""
         grid = self.grid
         c = grid.check_cell(cell)
         i = check_edge("entry", entry)
@@ -310,7 +338,8 @@ class Router:
         best = float(totals.min())
         if not np.isfinite(best):
             return None
-        j0 = int(np.argmax(totals <= best + TIE_RTOL * best))
+        tied = tuple(int(j) for j in np.flatnonzero(totals <= best + TIE_RTOL * best))
+        j0 = tied[0]
         cost = float(totals[j0])
 
         crossings = [(c, i, j0)]
@@ -326,7 +355,7 @@ class Router:
             else:  # pragma: no cover - defensive: dist[node] is finite
                 raise RuntimeError("broken predecessor chain")
             node = nxt
-        return Plan(exit_edge=j0, cost=cost, crossings=tuple(crossings))
+        return Plan(exit_edge=j0, cost=cost, crossings=tuple(crossings), tied=tied)
 
 
 def reference_plan(

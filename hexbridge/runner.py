@@ -62,6 +62,8 @@ from .router import Plan, Router
 from .traffic import OdSampler, Release, initial_releases
 
 EPS_T = 1e-6
+TIE_STREAM = 0x71E  # the tie draws' own random stream: [seed, TIE_STREAM]
+TIE_BATCH = 4096  # tie draws taken from the stream at a time (the same sequence)
 # positions lie on lanes inside the cells; lanes sit up to half a lane width (1.6 m)
 # off the cell chords, so the cells' vertex radius plus this bounds every position
 POS_MARGIN_MI = 0.01
@@ -135,7 +137,7 @@ class Aircraft:
 
 @dataclass
 class RunResult:
-    status: str  # complete | gridlock | max_time | interrupted
+    status: str  # complete | gridlock | stalled | max_time | interrupted
     end_s: float
     aircraft: list[dict[str, Any]]
     traversals: list[dict[str, Any]]
@@ -175,6 +177,17 @@ class Controller:
         for q, r in sc.grid.closed:
             self.closed[g.index[(q, r)]] = True
         self._closed_or_none = self.closed if self.closed.any() else None
+        self._shortest_crossing_m = float(g.U[0, 1]) * MILE_M  # neighbouring edges' midpoints
+        self._route_by_model = True  # the last decision's route is the model's (not SUMO's)
+        # SPEC section 4: equal-cost first exits drawn from a stream of their own, so a
+        # seed keeps its origins, destinations and releases whatever the tie rule
+        self._tie_random = sc.routing.tie_break == "random"
+        self._tie_rng = np.random.default_rng([int(sc.seed), TIE_STREAM])
+        self._tie_draws: list[float] = []
+        self._tie_pos = 0
+        # SPEC section 5: hold-timeout exclusions apply to the next cell only, or to
+        # the whole planning graph
+        self._next_cell_scope = sc.holding.exclude_scope == "next-cell"
         self.curve = KtCurve(sc.kt.k_max, sc.kt.slope, sc.kt.intercept)
         self.sampler = OdSampler(g, sc.seed, {int(c) for c in np.flatnonzero(self.closed)})
         self.aircraft: list[Aircraft] = []
@@ -212,7 +225,8 @@ class Controller:
         self._entries_may_change = True  # occupancy, queues or holders changed
         self.n_arrived = 0
         self.timings = {"sumo_s": 0.0, "controller_s": 0.0, "routing_s": 0.0, "replans": 0,
-                        "routes_unchanged": 0, "sumo_steps": 0, "costs_reused": 0}
+                        "routes_unchanged": 0, "sumo_steps": 0, "costs_reused": 0,
+                        "sumo_overruled": 0}
         # edge ids by (cell, i, j) for speed
         self._pair_ids = [[[self._pair_edges(c, i, j) for j in range(N_EDGES)]
                            for i in range(N_EDGES)] for c in range(g.n_cells)]
@@ -344,6 +358,18 @@ class Controller:
         return self.occupant[cell] < 0 and self.left_at[cell] <= t + EPS_T
 
     # -- routing ------------------------------------------------------------------
+    def _tie_draw(self) -> float | None:
+        """The next uniform draw of the tie stream (one per decision), or None for the
+        lowest-edge rule."""
+        if not self._tie_random:
+            return None
+        if self._tie_pos >= len(self._tie_draws):
+            self._tie_draws = self._tie_rng.random(TIE_BATCH).tolist()
+            self._tie_pos = 0
+        u = self._tie_draws[self._tie_pos]
+        self._tie_pos += 1
+        return u
+
     def _plan_edges(self, plan: Plan) -> list[str]:
         edges: list[str] = []
         for c, i, j in plan.crossings:
@@ -357,21 +383,34 @@ class Controller:
                 excluded: tuple[int, ...] = (), held: int = -1,
                 old_rest: list[str] | None = None) -> tuple[Plan, list[str]] | None:
         """Plan from (a.cell, a.entry); returns the plan and the SUMO edges after the
-        current one. For a hold timeout the first arc starts at the held edge."""
+        current one. For a hold timeout the first arc starts at the held edge, and the
+        ``excluded`` cells are excluded as the next cell only (``next-cell`` scope: their
+        first arcs cost np.inf) or from the whole graph (``whole-plan``)."""
         t0 = _time.perf_counter()
         view, C = self._view_and_costs(now, a.kt)
         first = None
+        graph_excluded = excluded
         if reason == "hold_timeout":
             first = costs_mod.hold_first_arc_costs(
                 self.U_cells[a.cell], view[a.cell], a.kt, a.entry, held,
                 self.sc.routing.min_arc_cost, check=False)
-        plan = self.router.plan(C, a.cell, a.entry, a.dest, excluded=excluded,
-                                first_arc_costs=first, check=False)
+            if self._next_cell_scope and excluded:
+                nb = self._nb[a.cell]
+                for j in range(N_EDGES):
+                    if nb[j] in excluded:
+                        first[j] = math.inf
+                graph_excluded = ()
+        plan = self.router.plan(C, a.cell, a.entry, a.dest, excluded=graph_excluded,
+                                first_arc_costs=first, tie_draw=self._tie_draw(), check=False)
         if plan is None:
             self.timings["routing_s"] += _time.perf_counter() - t0
             return None
+        tied = plan.tied
+        self._route_by_model = True
         if self.sc.routing.router == "sumo":
-            plan = self._sumo_route(a, C, first, excluded, held, current_edge, old_rest or [])
+            plan = self._sumo_choice(a, plan, C, first, graph_excluded, held, current_edge,
+                                     old_rest or [])
+
         edges = self._plan_edges(plan)
         if reason == "hold_timeout":  # the first crossing's pair is flown on a hold edge
             q, r = self.grid.coord(a.cell)
@@ -387,9 +426,27 @@ class Controller:
             "path_cost": plan.cost, "reason": reason,
             "held_edge": held if reason == "hold_timeout" else None,
             "map_records": len(self.pmap), "excluded_cells": list(excluded),
-            "path_cells": len(plan.crossings),
+            "path_cells": len(plan.crossings), "n_tied": len(tied), "tied_exits": list(tied),
         })
         return plan, edges
+
+    def _sumo_choice(self, a: Aircraft, model: Plan, C: np.ndarray, first: np.ndarray | None,
+                     excluded: tuple[int, ...], held: int, current_edge: str | None,
+                     old_rest: list[str]) -> Plan:
+        """The ``sumo`` router mode: SUMO's own route stands when its first exit is one of
+        the model's tied exits (SPEC section 4). After a hold timeout its cost is the
+        model's: SUMO routes from the vehicle's current edge and never comes back to it,
+        so a tail that the model's plan runs through the current cell and entry again is
+        out of SUMO's reach (its first exit may still be tied). When SUMO's first exit is
+        not tied (only such a hold-timeout plan has been seen to cause it) the model's
+        plan is flown instead (set with setRoute) and counted in ``sumo_overruled``."""
+        plan = self._sumo_route(a, C, first, excluded, held, current_edge, old_rest)
+        if plan.exit_edge not in model.tied:
+            self.timings["sumo_overruled"] += 1
+            return model
+        self._route_by_model = False
+        cost = model.cost if first is not None else plan.cost
+        return Plan(plan.exit_edge, cost, plan.crossings, model.tied)
 
     def _sumo_route(self, a: Aircraft, C: np.ndarray, first: np.ndarray | None,
                     excluded: tuple[int, ...], held: int, current_edge: str | None,
@@ -411,6 +468,7 @@ class Controller:
         a.efforts = E
         q, r = g.coord(a.cell)
         hold_ids: list[str] = []
+        ahead: list[tuple[str, float]] = []
         if first is not None:
             for k in range(N_EDGES):
                 if k == held:
@@ -418,6 +476,20 @@ class Controller:
                 hid = hold_edge_id(q, r, held, k)
                 hold_ids.append(hid)
                 s.set_effort(a.id, hid, float(first[k]) if np.isfinite(first[k]) else BIG_EFFORT)
+            # the first arc of a hold-timeout plan is a hold edge (k = held costs inf): the
+            # edges from the held midpoint straight into the cell waited for are blocked,
+            # but only at the times at which SUMO's router would enter them straight from
+            # the current edge (it counts the current edge's whole travel time), so that
+            # a plan may still come back and cross the held edge later (it takes at least
+            # three more crossings to do so)
+            nb, back = self._nb[a.cell][held], opposite(held)
+            now = self._step_T
+            t1 = now + (self.sumo.lane_length(current_edge) + self._shortest_crossing_m) / self.v
+            for j in range(N_EDGES):
+                ids = self._pair_ids[nb][back][j]
+                if ids:
+                    ahead.append((ids[0], float(a.efforts[nb, back, j])))
+                    s.set_effort(a.id, ids[0], BIG_EFFORT, now - self.dt, t1)
             self._to_hold_class(a)
         route = s.reroute_effort(a.id)
         # the route repeats edges when a path revisits a cell: read on from the
@@ -426,6 +498,8 @@ class Controller:
         if first is not None:
             for hid in hold_ids:
                 s.set_effort(a.id, hid, BIG_EFFORT)
+            for eid, effort in ahead:
+                s.set_effort(a.id, eid, effort, now - self.dt, t1)
         plan = self._route_to_plan(a, route, here, C, first, old_rest)
         if plan is None:  # SUMO found nothing better than forbidden edges: keep the model's
             raise RunError(f"{a.id}: SUMO route {route} does not follow the model's graph")
@@ -529,7 +603,7 @@ class Controller:
         a.exit = plan.exit_edge
         a.phase = "fly"
         s = self.sumo
-        if self.sc.routing.router == "hexbridge":
+        if self._route_by_model:
             # SUMO's route from here on is [road, *old_rest, *a.route_after]: set only
             # a changed one (setRoute re-validates the whole route, ~0.1 ms)
             if edges != a.route_after:
@@ -621,7 +695,7 @@ class Controller:
         plan, edges = res
         self._end_hold(a, T)
         s = self.sumo
-        if self.sc.routing.router == "hexbridge":
+        if self._route_by_model:
             self._to_hold_class(a)
             s.set_route(a.id, [road, *edges])
         s.release_stop(a.id, a.seg[-1], stopped)
@@ -737,6 +811,8 @@ class Controller:
         plan, edges = res
         if self.sc.routing.router == "hexbridge":
             self.sumo.add_vehicle(a.id, [stub, *edges], STUB_M)
+        elif self._route_by_model:  # SUMO's choice overruled (_sumo_choice)
+            self.sumo.set_route(a.id, [stub, *edges])
         a.exit = plan.exit_edge
         a.phase = "fly"
         c0, i0, j0 = plan.crossings[0]
@@ -825,13 +901,9 @@ class Controller:
                 if self._all_done():
                     self._sample(T)
                     break
-                if self.airborne and T - self._last_progress() >= sc.end.gridlock_s - EPS_T:
-                    status = "gridlock"
-                    what = ("changed cell" if sc.end.gridlock_rule == "cell-change"
-                            else "entered or left the airspace")
-                    message = (f"no aircraft {what} for {sc.end.gridlock_s:g} s "
-                               f"(since t={self._last_progress():.1f} s) with "
-                               f"{len(self.airborne)} in the airspace")
+                stop = self._stopped(T)
+                if stop is not None:
+                    status, message = stop
                     self._sample(T)
                     break
                 if k >= max_step:
@@ -879,10 +951,23 @@ class Controller:
             raise InvariantError(f"capacity: at t={T:.2f} {len(self.airborne)} aircraft in the "
                                  f"airspace but {(self.occupant >= 0).sum()} cells occupied")
 
-    def _last_progress(self) -> float:
-        if self.sc.end.gridlock_rule == "cell-change":
-            return self.last_change_s
-        return self.last_progress_s
+    def _stopped(self, T: float) -> tuple[str, str] | None:
+        """SPEC section 5: (status, message) when the run must stop at ``T`` with aircraft
+        in the airspace: ``gridlock`` when none changed cell for ``end.gridlock_s``,
+        ``stalled`` when none entered or left the airspace for ``end.stall_s`` (a
+        livelock; 0 = off). Gridlock is looked at first: it implies a stall."""
+        if not self.airborne:
+            return None
+        end = self.sc.end
+        n = len(self.airborne)
+        if T - self.last_change_s >= end.gridlock_s - EPS_T:
+            return "gridlock", (f"no aircraft changed cell for {end.gridlock_s:g} s (since "
+                                f"t={self.last_change_s:.1f} s) with {n} in the airspace")
+        if end.stall_s and T - self.last_progress_s >= end.stall_s - EPS_T:
+            return "stalled", (f"no aircraft entered or left the airspace for "
+                               f"{end.stall_s:g} s (since t={self.last_progress_s:.1f} s) "
+                               f"with {n} in the airspace")
+        return None
 
     def _all_done(self) -> bool:
         return (not self.airborne and not self.n_waiting
@@ -908,9 +993,13 @@ class Controller:
         if self.pending_pos < len(self.pending):
             rel = self.aircraft[self.pending[self.pending_pos]].release_s
             cand.append(max(k + 1, math.ceil(rel / self.dt - 1e-9)))
-        if self.airborne:
-            cand.append(max(k + 1, math.ceil((self._last_progress() + self.sc.end.gridlock_s)
+        if self.airborne:  # the steps at which a gridlock or a stall would stop the run
+            end = self.sc.end
+            cand.append(max(k + 1, math.ceil((self.last_change_s + end.gridlock_s)
                                              / self.dt - 1e-9)))
+            if end.stall_s:
+                cand.append(max(k + 1, math.ceil((self.last_progress_s + end.stall_s)
+                                                 / self.dt - 1e-9)))
         return max(k + 1, min(cand))
 
     def _event_step(self, a: Aircraft) -> int:

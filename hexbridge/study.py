@@ -23,7 +23,7 @@ Every (configuration, seed) is one task: it builds and validates its scenario an
 calls :func:`hexbridge.simulation.run_scenario` into ``STUDY_DIR/runs/<config>-s<seed>``
 with the study's one shared network. Tasks run in Dask worker processes, one at a
 time per process (libsumo allows one simulation per process). A run whose
-``run.json`` says complete with a final status (complete, gridlock, max_time) and
+``run.json`` says complete with a final status (complete, gridlock, stalled, max_time) and
 whose resolved config matches is kept when the study is run again; all others are
 (re)run. A failing run is recorded (its ``run.json`` and a row of
 ``STUDY_DIR/study.parquet``) and never stops the others.
@@ -57,10 +57,16 @@ from .config import (
     load_toml,
     scenario_from_dict,
 )
-from .outputs import atomic_write_parquet, atomic_write_text, read_marker, write_marker
+from .outputs import (
+    FINAL_STATUSES,
+    atomic_write_parquet,
+    atomic_write_text,
+    read_marker,
+    write_marker,
+)
 
 STUDY_KINDS = ("comparison", "calibration")
-OK_STATUSES = ("complete", "gridlock", "max_time")  # a finished run, kept on resume
+OK_STATUSES = FINAL_STATUSES  # a finished run, kept on resume
 STUDY_TABLE = "study.parquet"
 STUDY_RESOLVED = "study.resolved.toml"
 STUDY_INFO = "study.json"

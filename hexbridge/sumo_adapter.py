@@ -178,8 +178,14 @@ class SumoAdapter:
     def route_index(self, veh: str) -> int:
         return int(self.vehicle.getRouteIndex(veh))
 
-    def set_effort(self, veh: str, edge: str, effort: float) -> None:
-        self.vehicle.setEffort(veh, edge, effort)
+    def set_effort(self, veh: str, edge: str, effort: float,
+                   begin_s: float | None = None, end_s: float | None = None) -> None:
+        """The vehicle's own effort of ``edge``: for the whole run, or for the times
+        (seconds) in [begin_s, end_s) at which its route would enter the edge."""
+        if begin_s is None:
+            self.vehicle.setEffort(veh, edge, effort)
+        else:
+            self.vehicle.setEffort(veh, edge, effort, begin_s, end_s)
 
     def reroute_effort(self, veh: str) -> tuple[str, ...]:
         self.vehicle.rerouteEffort(veh)
