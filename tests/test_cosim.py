@@ -9,7 +9,8 @@ decision). The constructed cases use the 7-cell (rings = 1) and 19-cell
 * head-on through the centre: a hold and a hold-timeout replan;
 * a corridor with closed cells whose detour makes a U-turn optimal;
 * two aircraft at one origin: the entry queue;
-* two aircraft whose destination cell is each other's cell: gridlock.
+* two aircraft whose destination cell is each other's cell, under the whole-plan
+  hold-timeout scope: gridlock (tests/test_hold_rules.py has the next-cell case).
 
 Expected lengths and times are computed here from SPEC formulas, not from
 hexbridge's own geometry.
@@ -146,9 +147,11 @@ QUEUE = {
                                                 (0, (-1, 0, 3), (0, 1, 1)))},
 }
 
-# each aircraft's destination cell is the other's origin cell, and they face each other
+# each aircraft's destination cell is the other's origin cell, and they face each other;
+# with the exclusions of a hold timeout removed from the whole plan neither can plan
 GRIDLOCK = {
     "name": "gridlock", "grid": {"rings": 1}, "end": {"gridlock_s": 300.0},
+    "holding": {"exclude_scope": "whole-plan"},
     "traffic": {"kind": "pairs", "pairs": pairs((0, (1, 0, 1), (1, -1, 4)),
                                                 (0, (1, -1, 4), (1, 0, 1)))},
 }
@@ -373,8 +376,10 @@ def test_sumo_router_equals_hexbridge_router_without_ties(runs):
 
 def test_sumo_router_ties_on_the_paper_grid(runs):
     """Default settings (tie-rich): the runs agree decision by decision until the first
-    exit-edge difference, which is a tie (same state, same optimal cost). check_tables
-    has replayed every decision of both runs against the model's router."""
+    exit-edge difference, which is a tie (same state, same optimal cost, more than one
+    tied exit): the hexbridge router draws among the tied exits, SUMO's own choice
+    stands. check_tables has replayed every decision of both runs against the model's
+    router and found each exit among the tied ones."""
     out = {}
     for router in ("hexbridge", "sumo"):
         sc = load_scenario(REPO / "scenarios" / "paper.toml",
@@ -383,11 +388,17 @@ def test_sumo_router_ties_on_the_paper_grid(runs):
     a, b = out["hexbridge"], out["sumo"]
     n = min(len(a), len(b))
     k = next((k for k in range(n) if a["exit_edge"].iat[k] != b["exit_edge"].iat[k]), n)
-    assert k >= 10, f"only {k} decisions agree before the first difference"
+    # every decision before the first real tie (more than one tied exit) agrees
+    first_tie = int((a["n_tied"] >= 2).to_numpy().argmax())
+    assert k >= first_tie, (k, first_tie)
+    assert a["n_tied"].iat[k] >= 2 and b["n_tied"].iat[k] >= 2
     same = ["aircraft_id", "t_s", "q", "r", "entry_edge", "reason", "map_records"]
     pd.testing.assert_frame_equal(a[DECISION_KEYS].iloc[:k], b[DECISION_KEYS].iloc[:k])
     assert np.allclose(a["path_cost"].iloc[:k], b["path_cost"].iloc[:k], rtol=1e-6, atol=0)
     assert k < n, "expected a tie broken differently by SUMO"
+    # SUMO's own choice stands, and it is always one of the model's tied exits
+    assert all(int(j) in {int(e) for e in ts} for j, ts in zip(b["exit_edge"], b["tied_exits"],
+                                                                strict=True))
     for c in same:
         assert a[c].iat[k] == b[c].iat[k], c
     assert a["path_cost"].iat[k] == pytest.approx(b["path_cost"].iat[k], rel=1e-6)

@@ -220,3 +220,61 @@ def test_fast_paths_leave_inputs_alone_and_checked_path_still_validates():
         cell_costs(U, T, 1.0, closed=np.zeros(7))
     with pytest.raises(ValueError, match="held"):
         hold_first_arc_costs(U[0], T[0], 1.0, 0, 6)
+
+
+# -- the share T / max(sum(T), 1) (SPEC section 3, "Share under the decayed view") -----
+
+
+def test_decayed_cell_with_one_old_record_returns_to_traffic_term_one(grid7):
+    """One traversal (entry 1, exit 4) at t = 0 in cell 0, decayed view tau = 500 s: its
+    weight w = exp(-age / tau) is the cell's whole total, so the share is w / max(w, 1)
+    = w and the pair costs U + 1 - k w: the full pull at age 0, then fading to the
+    traffic term 1 (before the change the share stayed w / w = 1 forever)."""
+    from hexbridge.patternmap import PatternMap
+
+    tau, k, floor = 500.0, 3.0, 0.01
+    pm = PatternMap(grid7.n_cells)
+    pm.record(0, 1, 4, 0.0)
+    U = scaled_u(grid7)
+    seen = []
+    for age in (0.0, 250.0, 1000.0, 5000.0):
+        view = pm.decayed(age, tau)
+        w = math.exp(-age / tau)
+        assert view[0, 1, 4] == pytest.approx(w, rel=1e-12) and view[0].sum() == view[0, 1, 4]
+        C = cell_costs(U, view, k, floor)
+        assert C[0, 1, 4] == pytest.approx(max(U[0, 1, 4] + 1.0 - k * w, floor), rel=1e-12)
+        other = np.ones((6, 6), bool)
+        other[1, 4] = False
+        assert np.array_equal(C[0][other], U[0][other] + 1.0)  # the other pairs: term 1
+        assert np.array_equal(C[1:], U[1:] + 1.0)  # empty cells: term 1
+        # the hold-timeout first arc uses the same share
+        first = hold_first_arc_costs(U[0], view[0], k, 1, 3, floor)
+        assert first[4] == pytest.approx(max(U[0, 3, 4] + 1.0 - k * w, floor), rel=1e-12)
+        seen.append(C[0, 1, 4] - U[0, 1, 4])
+    assert seen[0] == pytest.approx(1.0 - k)  # full pull while the record is fresh
+    assert seen == sorted(seen)  # the pull fades ...
+    assert seen[-1] == pytest.approx(1.0, abs=1e-3)  # ... back to the traffic term 1
+
+
+def test_decayed_total_above_one_is_the_plain_ratio():
+    """A decayed total of at least one traversal keeps T / sum(T)."""
+    T = np.zeros((6, 6))
+    T[0, 3], T[2, 5] = 1.5, 0.5  # total 2.0
+    assert traffic_term(T, 2.0)[0, 3] == pytest.approx(1.0 - 2.0 * 1.5 / 2.0)
+    T2 = T * 0.25  # total 0.5: the share is T / 1
+    assert traffic_term(T2, 2.0)[0, 3] == pytest.approx(1.0 - 2.0 * 0.375)
+
+
+@settings(max_examples=100, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), kt=st.floats(0.0, 6.5))
+def test_count_views_keep_the_old_share_bit_for_bit(seed, kt):
+    """For whole-number counts max(sum, 1) is the sum (or 1 for an empty cell): the cost
+    arrays equal the old formula T / (sum if sum > 0 else 1) to the bit."""
+    grid = HexGrid(rings=3, edge_miles=S)
+    rng = np.random.default_rng(seed)
+    T = random_view(rng, grid.n_cells, "counts")
+    U = scaled_u(grid)
+    total = T.sum(axis=(-2, -1), keepdims=True)
+    old = np.maximum(U + (1.0 - kt * T / np.where(total > 0, total, 1.0)), 0.01)
+    assert same_bits(cell_costs(U, T, kt, 0.01), old)
+    assert same_bits(cell_costs(U, T, kt, 0.01, check=False), old)

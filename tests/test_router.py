@@ -128,7 +128,7 @@ def test_destination_in_current_cell():
     costs = np.full((7, 6, 6), 1.0)
     dc, de = (int(v) for v in grid.boundary[3])
     p = router.plan(costs, dc, (de + 1) % 6, 3)
-    assert p == Plan(exit_edge=de, cost=1.0, crossings=((dc, (de + 1) % 6, de),))
+    assert p == Plan(exit_edge=de, cost=1.0, crossings=((dc, (de + 1) % 6, de),), tied=(de,))
 
 
 def test_unreachable_returns_none():
@@ -299,3 +299,88 @@ def test_fast_plan_does_not_leak_exclusions_between_calls():
     router.plan(costs, centre, 0, 3, excluded=tuple(nbs[:4]), check=False)
     assert same_plan(free, router.plan(costs, centre, 0, 3, check=False))
     assert same_plan(free, router._plan_reference(costs, centre, 0, 3))
+
+
+# -- equal-cost first exits (SPEC section 4) ------------------------------------------
+
+
+def _tied_by_brute_force(grid, costs, cell, entry, dest, first=None):
+    """Every first exit's best total (networkx, one query per exit) and the exits within
+    a relative 1e-9 of the least."""
+    fac = costs[cell, entry] if first is None else first
+    dc, de = (int(v) for v in grid.boundary[dest])
+    totals = []
+    for j in range(6):
+        if (cell, j) == (dc, de):
+            totals.append(float(fac[j]))
+            continue
+        nb = int(grid.neighbours[cell, j])
+        rest = None if nb < 0 else reference_plan(grid, costs, nb, (j + 3) % 6, dest)
+        totals.append(math.inf if rest is None or not np.isfinite(fac[j])
+                      else float(fac[j]) + rest)
+    best = min(totals)
+    return tuple(j for j in range(6) if totals[j] <= best + 1e-9 * best)
+
+
+@pytest.mark.parametrize("search", ["compiled", "scipy"])
+def test_tied_first_exits_and_the_two_rules(search):
+    """On a grid without traffic (every arc U + 1) ties are everywhere. The tied set is
+    exactly the exits whose best path is within 1e-9 of the optimum; the lowest-edge
+    rule takes the lowest, a draw u takes tied[floor(u * len(tied))]."""
+    grid = GRIDS[2]
+    router = Router(grid, search)
+    costs = np.broadcast_to(grid.U, (grid.n_cells, 6, 6)) + 1.0
+    n_multi = 0
+    for cell in range(grid.n_cells):
+        for dest in range(0, grid.n_boundary, 3):
+            entry = int(cell % 6)
+            want = _tied_by_brute_force(grid, costs, cell, entry, dest)
+            low = router.plan(costs, cell, entry, dest)
+            assert low.tied == want and low.exit_edge == want[0]
+            for u in (0.0, 0.2, 0.5, 0.7, 0.999999):
+                p = router.plan(costs, cell, entry, dest, tie_draw=u)
+                assert p.tied == want
+                assert p.exit_edge == want[int(u * len(want))]
+                assert p.crossings[0] == (cell, entry, p.exit_edge)
+                assert p.cost == pytest.approx(low.cost, rel=1e-9)
+            n_multi += len(want) > 1
+    assert n_multi >= 10  # the grid really is tie-rich
+
+
+def test_compiled_and_scipy_agree_on_ties_and_draws():
+    grid = GRIDS[2]
+    a, b = Router(grid, "compiled"), Router(grid, "scipy")
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        costs = np.broadcast_to(grid.U, (grid.n_cells, 6, 6)) + rng.choice(
+            [1.0, 0.5], size=(grid.n_cells, 6, 6), p=[0.9, 0.1])
+        cell, entry = int(rng.integers(grid.n_cells)), int(rng.integers(6))
+        dest, u = int(rng.integers(grid.n_boundary)), float(rng.random())
+        excl = [int(x) for x in rng.choice(grid.n_cells, 2) if x != cell]
+        assert a.plan(costs, cell, entry, dest, excl, tie_draw=u) == \
+            b.plan(costs, cell, entry, dest, excl, tie_draw=u)
+
+
+def test_random_ties_are_uniform_over_the_tied_exits():
+    """Uniform draws give each tied exit its share (seeded: the same counts every time)."""
+    grid = GRIDS[2]
+    router = ROUTERS[2]
+    costs = np.broadcast_to(grid.U, (grid.n_cells, 6, 6)) + 1.0
+    case = next((c, e, d) for c in range(grid.n_cells) for e in range(6)
+                for d in range(grid.n_boundary)
+                if len(router.plan(costs, c, e, d).tied) >= 2)
+    tied = router.plan(costs, *case).tied
+    rng = np.random.default_rng(2026)
+    n = 6000
+    counts = {j: 0 for j in tied}
+    for u in rng.random(n):
+        counts[router.plan(costs, *case, tie_draw=float(u)).exit_edge] += 1
+    for j in tied:
+        assert abs(counts[j] / n - 1 / len(tied)) < 0.03, counts
+
+
+@pytest.mark.parametrize("bad", [1.0, -0.1, math.nan, True, "0.5"])
+def test_bad_tie_draw_is_refused(bad):
+    grid, router = GRIDS[1], ROUTERS[1]
+    with pytest.raises(ValueError, match="tie_draw"):
+        router.plan(np.ones((7, 6, 6)), 0, 0, 0, tie_draw=bad)

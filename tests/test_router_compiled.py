@@ -168,7 +168,7 @@ def test_bad_search_choice_and_bad_arrays_are_refused():
     with pytest.raises(TypeError):
         graph.search(C, [0], *ok[2:])  # excluded must be a tuple
     with pytest.raises(ValueError, match="plan: cell, entry, goal or destination out of range"):
-        graph.plan(C, None, g.n_cells, 0, r.n_states, 0, 0, (), 1e-9)
+        graph.plan(C, None, g.n_cells, 0, r.n_states, 0, 0, (), 1e-9, -1.0)
     indptr, indices = r._graph.indptr, r._graph.indices
     with pytest.raises(ValueError, match="indices or order out of range"):
         StateGraph(indptr, indices, r._order, 10, NO_GRID, NO_GRID)
@@ -278,13 +278,13 @@ def test_costs_dijkstra_cannot_use_are_refused_not_searched(bad):
     poisoned = C.copy()
     poisoned[3, 2, 4] = bad
     with pytest.raises(ValueError, match=r"costs must be >= 0 \(\+inf allowed\), no NaN"):
-        graph.plan(poisoned, None, 0, 0, goal, 0, 0, (), 1e-9)
+        graph.plan(poisoned, None, 0, 0, goal, 0, 0, (), 1e-9, -1.0)
     with pytest.raises(ValueError, match=r"costs must be >= 0 \(\+inf allowed\), no NaN"):
         graph.search(poisoned, (), goal, None, dist, pred)
     with pytest.raises(ValueError, match=r"first must be >= 0 \(\+inf allowed\), no NaN"):
-        graph.plan(C, np.full(6, bad), 0, 0, goal, 0, 0, (), 1e-9)
+        graph.plan(C, np.full(6, bad), 0, 0, goal, 0, 0, (), 1e-9, -1.0)
     with pytest.raises(ValueError, match="tie_rtol must be a finite number >= 0"):
-        graph.plan(C, None, 0, 0, goal, 0, 0, (), bad)
+        graph.plan(C, None, 0, 0, goal, 0, 0, (), bad, -1.0)
     inf_ok = C.copy()
     inf_ok[3] = np.inf  # an unusable cell is fine
-    assert graph.plan(inf_ok, None, 0, 0, goal, 0, 0, (), 1e-9) is not None
+    assert graph.plan(inf_ok, None, 0, 0, goal, 0, 0, (), 1e-9, -1.0) is not None

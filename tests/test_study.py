@@ -59,7 +59,7 @@ def _mtimes(run_dir: Path) -> dict[str, int]:
 
 # -- study files (no SUMO) ---------------------------------------------------------
 
-@pytest.mark.parametrize("path", sorted(STUDIES.glob("*.toml")), ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", sorted(STUDIES.rglob("*.toml")), ids=lambda p: p.stem)
 def test_shipped_study_files_validate(path):
     st = load_study(path)
     assert st.name == path.stem
