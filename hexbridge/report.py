@@ -468,7 +468,41 @@ def fig_travel(summaries: Sequence[tuple[str, pd.DataFrame]], colours: Mapping[s
         proxies = [Line2D([], [], color="0.3", marker="o", ls="", label="pooled aircraft"),
                    Line2D([], [], color="0.3", marker="s", mfc="white", ls="",
                           label="per-seed means")]
-        ax.legend(handles=proxies, fontsize=7, loc="upper right")
+        # beside the axes: inside, it covered the error bars of the last configuration
+        ax.legend(handles=proxies, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return _save(fig, path)
+
+
+RUN_OUTCOMES = (("complete", "#4c9a2a"), ("gridlock", "#c0392b"), ("stalled", "#e67e22"),
+                ("max_time", "#8e44ad"), ("failed", "#7f8c8d"))
+
+
+def fig_statuses(data: StudyData, path: Path) -> Path:
+    """How the runs of each configuration ended: complete, gridlock, stalled, max_time
+    (finished runs) and failed (error, interrupted, not run), stacked per configuration."""
+    cfgs = data.configs
+    fig = _new_figure(7.0, 1.2 + 0.45 * max(1, len(cfgs)))
+    ax = fig.add_subplot()
+    runs = data.runs
+    left = np.zeros(len(cfgs))
+    for name, colour in RUN_OUTCOMES:
+        counts = []
+        for cfg in cfgs:
+            r = runs[runs["config"] == cfg]
+            counts.append(int((~r["ok"]).sum()) if name == "failed"
+                          else int((r["ok"] & (r["status"] == name)).sum()))
+        counts_a = np.array(counts, dtype=float)
+        ax.barh(range(len(cfgs)), counts_a, left=left, color=colour, label=name, height=0.6)
+        for y, (x0, w) in enumerate(zip(left, counts_a, strict=True)):
+            if w:
+                ax.text(x0 + w / 2, y, str(int(w)), ha="center", va="center", fontsize=7,
+                        color="white")
+        left += counts_a
+    ax.set_yticks(range(len(cfgs)), cfgs, fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("runs")
+    ax.set_title("How the runs ended", fontsize=10)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     return _save(fig, path)
 
 
@@ -670,6 +704,7 @@ def write_report(study_dirs: Sequence[str | Path], out: str | Path | None = None
         tt.insert(0, "study", d.label)
         tests.append(tt)
         f: dict[str, Any] = {
+            "statuses": fig_statuses(d, figd / f"{d.label}-statuses.png"),
             "traffic": fig_traffic(d, colours, figd / f"{d.label}-traffic.png"),
             "entropy": fig_entropy(d, colours, figd / f"{d.label}-entropy.png"),
             "kt": fig_kt(d, colours, figd / f"{d.label}-kt.png"),
@@ -689,7 +724,8 @@ def write_report(study_dirs: Sequence[str | Path], out: str | Path | None = None
                 grid, pattern_counts(trav),
                 f"{d.label} / {cfg}, seed {seed}: traffic pattern map",
                 figd / f"{d.label}-pattern-{cfg}.png", closed)
-        figures += [f["traffic"], f["entropy"], f["kt"], *f["pattern"].values()]
+        figures += [f["statuses"], f["traffic"], f["entropy"], f["kt"],
+                    *f["pattern"].values()]
         per_study_figs.append(f)
     travel_png = fig_travel([(d.label, s) for d, s in zip(datas, summaries, strict=True)],
                             colours, figd / "travel.png")
@@ -888,6 +924,8 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
                          f"</figcaption></figure>")
         parts.append("</div>")
 
+    row("statuses", "How the runs ended (complete, gridlock, stalled, max_time; failed runs "
+                    "are left out of every statistic)")
     row("traffic", "Aircraft in the airspace over time (mean over the finished runs; after a "
                    "complete run ends it counts 0, a gridlocked, stalled or timed-out run keeps its "
                    "last value); dashed: aircraft waiting to enter")

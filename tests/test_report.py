@@ -275,8 +275,8 @@ def test_report_of_one_study(two_studies):
     rep = write_report([plain])
     assert rep.out == plain / "report" and rep.html.is_file()
     names = {p.name for p in rep.figures}
-    assert {"travel.png", "tiny-traffic.png", "tiny-entropy.png", "tiny-kt.png",
-            "tiny-pattern-windowed.png", "tiny-pattern-fixed3.png"} <= names
+    assert {"travel.png", "tiny-statuses.png", "tiny-traffic.png", "tiny-entropy.png",
+            "tiny-kt.png", "tiny-pattern-windowed.png", "tiny-pattern-fixed3.png"} <= names
     for p in rep.figures:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     summ = pd.read_csv(plain / "report" / "summary.csv")
