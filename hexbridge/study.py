@@ -686,6 +686,26 @@ def _client(workers: int, scheduler: str | None):
         raise
 
 
+def _quiet_worker_shutdown(client: Any) -> None:
+    """Before a local cluster closes, its workers log only critical errors: a worker whose
+    heartbeat meets the closing scheduler logs "Failed to communicate with scheduler
+    during heartbeat" with a traceback (an ERROR of distributed's), which is shutdown
+    noise after every run has been collected, not a failure (seen in the fault drills
+    on a loaded machine, 1 time in 40)."""
+    import logging
+
+    try:
+        client.run(_set_distributed_log_level, logging.CRITICAL)
+    except Exception:  # noqa: BLE001 - a worker that is gone already logs nothing more
+        pass
+
+
+def _set_distributed_log_level(level: int) -> None:
+    import logging
+
+    logging.getLogger("distributed").setLevel(level)
+
+
 def _ignore_sigint_plugin():
     """A worker plugin (built here so that importing hexbridge.study stays light)."""
     from distributed.diagnostics.plugin import WorkerPlugin
@@ -760,6 +780,8 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
             write_table()
     finally:
         if client is not None:
+            if cluster is not None:
+                _quiet_worker_shutdown(client)
             client.close()
         if cluster is not None:
             cluster.close()
