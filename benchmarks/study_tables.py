@@ -64,7 +64,7 @@ def summary_rows(summary: pd.DataFrame) -> list[str]:
 
 
 def test_rows(tests: pd.DataFrame, study_col: bool = True) -> list[str]:
-    out = [("| study " if study_col else "|") + "| b against a | b/a - 1 pooled | Welch p (Holm) | "
+    out = [("| study " if study_col else "") + "| b against a | b/a - 1 pooled | Welch p (Holm) | "
            "b/a - 1 per seed | paired t p (Holm) | Wilcoxon p | seeds |",
            ("|---" if study_col else "") + "|---|---|---|---|---|---|---|"]
     for r in tests.itertuples(index=False):
