@@ -1,6 +1,6 @@
 """Build hook for the one compiled module; all metadata lives in pyproject.toml.
 
-hexbridge._speedups holds the model core's two hot kernels in C: the router's
+hexbridge.model._speedups holds the model core's two hot kernels in C: the router's
 Dijkstra (scipy's settle order, stopping once the needed nodes are settled) and
 the cost array. It is optional: without a C compiler the install still succeeds
 and the model core uses scipy and numpy, which give the same results, slower.
@@ -12,8 +12,8 @@ from setuptools import Extension, setup
 setup(
     ext_modules=[
         Extension(
-            "hexbridge._speedups",
-            sources=["hexbridge/_speedups.c"],
+            "hexbridge.model._speedups",
+            sources=["hexbridge/model/_speedups.c"],
             extra_compile_args=["-O2", "-ffp-contract=off"],
             optional=True,
         )

@@ -22,11 +22,11 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from hexbridge import costs, entropy, kt, patternmap
-from hexbridge.geometry import HexGrid
-from hexbridge.kt import KtCurve, densities_in_range
-from hexbridge.patternmap import PatternMap
-from hexbridge.router import Router
+from hexbridge.model import costs, entropy, kt, patternmap
+from hexbridge.model.geometry import HexGrid
+from hexbridge.model.kt import KtCurve, densities_in_range
+from hexbridge.model.patternmap import PatternMap
+from hexbridge.model.router import Router
 
 WINDOW_S = 500.0
 TAU_S = 500.0

@@ -16,7 +16,8 @@ are byte-identical after SUMO's header comment (which holds the date and the out
 paths). Exit status 1 when any run differs.
 
 The old tree needs its compiled kernels: ``--build-old`` compiles its
-``hexbridge/_speedups.c`` in place with the flags of setup.py.
+``hexbridge/model/_speedups.c`` (``hexbridge/_speedups.c`` in older trees) in place
+with the flags of setup.py.
 """
 
 from __future__ import annotations
@@ -51,8 +52,12 @@ REFERENCE_RUNS = [
 
 CHILD = r"""
 import json, sys, time
-from hexbridge.config import load_scenario, parse_override
-from hexbridge.simulation import run_scenario
+try:
+    from hexbridge.model.config import load_scenario, parse_override
+    from hexbridge.sim.run import run_scenario
+except ImportError:  # a tree from before the layered layout
+    from hexbridge.config import load_scenario, parse_override
+    from hexbridge.simulation import run_scenario
 sc = load_scenario(sys.argv[1], dict(parse_override(s) for s in json.loads(sys.argv[3])))
 t0 = time.perf_counter()
 res, out = run_scenario(sc, sys.argv[2])
@@ -61,12 +66,14 @@ print(json.dumps({"status": res.status, "end_s": res.end_s, "wall_s": time.perf_
 
 
 def build(tree: Path) -> None:
-    """Compile ``tree``'s C kernels in place (setup.py's flags)."""
-    src = tree / "hexbridge" / "_speedups.c"
+    """Compile ``tree``'s C kernels in place (setup.py's flags): ``hexbridge/model/``
+    holds them, or ``hexbridge/`` in a tree from before the layered layout."""
+    src = next(p for p in (tree / "hexbridge" / "model" / "_speedups.c",
+                           tree / "hexbridge" / "_speedups.c") if p.is_file())
     ext = sysconfig.get_config_var("EXT_SUFFIX")
     cmd = ["gcc", "-O2", "-ffp-contract=off", "-shared", "-fPIC",
            f"-I{sysconfig.get_paths()['include']}", str(src), "-o",
-           str(tree / "hexbridge" / f"_speedups{ext}")]
+           str(src.parent / f"_speedups{ext}")]
     subprocess.run(cmd, check=True)
 
 

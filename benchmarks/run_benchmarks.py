@@ -29,14 +29,21 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.toml"
 
-# Both children import libsumo before their clock starts: the replay does, and the
-# run's adapter would otherwise import it inside run_scenario (0.3 to 0.5 s that
-# the run/replay ratio charged to the controller until 2026-12-13).
+# Both children import libsumo before their clock starts (an adapter made and dropped
+# imports it): the replay does, and the run's adapter would otherwise import it inside
+# run_scenario (0.3 to 0.5 s that the run/replay ratio charged to the controller until
+# 2026-12-13).
 CHILD_RUN = r"""
 import json, sys, time
-import libsumo
-from hexbridge.config import load_scenario, parse_override
-from hexbridge.simulation import run_scenario
+try:
+    from hexbridge.model.config import load_scenario, parse_override
+    from hexbridge.sim.run import run_scenario
+    from hexbridge.sumo.adapter import SumoAdapter
+except ImportError:  # a baseline tree from before the layered layout
+    from hexbridge.config import load_scenario, parse_override
+    from hexbridge.simulation import run_scenario
+    from hexbridge.sumo_adapter import SumoAdapter
+SumoAdapter()
 sc = load_scenario(sys.argv[1], dict(parse_override(s) for s in json.loads(sys.argv[3])))
 t0, c0 = time.perf_counter(), time.process_time()
 res, out = run_scenario(sc, sys.argv[2], stepping=sys.argv[4])
@@ -54,10 +61,8 @@ print(json.dumps({"wall_s": wall, "cpu_s": cpu, "loop_s": res.wall_s, "status": 
 # SUMOs do the same work and the ratio is the controller's share alone.
 CHILD_REPLAY = r"""
 import json, os, sys, time
-import sumo
-os.environ.setdefault("SUMO_HOME", sumo.SUMO_HOME)
-import libsumo
-from hexbridge.sumo_adapter import sumo_options
+from hexbridge.sumo.adapter import SumoAdapter, sumo_options
+sumo = SumoAdapter()
 run_dir, end_s = sys.argv[1], float(sys.argv[2])
 opts = ["--no-step-log", "true", "--duration-log.disable", "true"]
 if sys.argv[3:] == ["outputs"]:  # the run's options (they include the two above)
@@ -68,12 +73,11 @@ if sys.argv[3:] == ["outputs"]:  # the run's options (they include the two above
         "statistic-output": os.path.join(out, "statistics.xml"),
         "vehroute-output": os.path.join(out, "vehroutes.xml")}, seed=1)
 t0, c0 = time.perf_counter(), time.process_time()
-libsumo.start(["sumo", "-c", os.path.join(run_dir, "run.sumocfg"), "--no-warnings", "true",
-               *opts])
+sumo.start(["-c", os.path.join(run_dir, "run.sumocfg"), "--no-warnings", "true", *opts])
 t1 = time.perf_counter()
-libsumo.simulation.step(end_s)
+sumo.step_to(end_s)
 t2 = time.perf_counter()
-libsumo.close()
+sumo.close()
 print(json.dumps({"load_s": t1 - t0, "step_s": t2 - t1, "wall_s": time.perf_counter() - t0,
                   "cpu_s": time.process_time() - c0}))
 """
@@ -174,8 +178,8 @@ def modes(tmp: Path, repeats: int, sets: list[str]) -> None:
 
 def scaled_scenario(rings: int, tmp: Path) -> Path:
     """The paper profile with batch sizes scaled by the cell count (91 cells = 1x)."""
-    from hexbridge.config import PAPER_BATCH_SIZES, dump_toml, load_toml
-    from hexbridge.geometry import cell_count
+    from hexbridge.model.config import PAPER_BATCH_SIZES, dump_toml, load_toml
+    from hexbridge.model.geometry import cell_count
 
     data = load_toml(PAPER)
     f = cell_count(rings) / cell_count(5)
@@ -192,14 +196,14 @@ def scale(rings_list: list[int], tmp: Path) -> None:
     for rings in rings_list:
         sc = scaled_scenario(rings, tmp)
         # the network is generated (or found in the cache) outside the timing
-        child("import sys\nfrom hexbridge.config import load_scenario\n"
-              "from hexbridge.simulation import network_for\n"
+        child("import sys\nfrom hexbridge.model.config import load_scenario\n"
+              "from hexbridge.sim.run import network_for\n"
               "network_for(load_scenario(sys.argv[1]))\nprint('{}')", str(sc))
         t0 = time.perf_counter()
         r = run_once(sc, tmp / f"scale{rings}", [])
         r["total_s"] = time.perf_counter() - t0
         per_replan = r["routing_s"] / max(1, r["replans"])
-        from hexbridge.geometry import cell_count
+        from hexbridge.model.geometry import cell_count
 
         rows.append((rings, cell_count(rings), r, per_replan))
         print(f"  rings {rings:>2} ({cell_count(rings):>5} cells, {r['aircraft']} aircraft): "

@@ -7,7 +7,7 @@
   returns that folder (holding ``hex.net.xml``, ``edges.parquet``, ...).
 * ``hex_net_r5``: the default network (R = 5, s = 2.5 mi), generated once.
 * ``HEXBRIDGE_CHECK_INVARIANTS=1`` is set for the whole session: every run
-  checks its invariants (see ``hexbridge.invariants``).
+  checks its invariants (see ``hexbridge.verify.invariants``).
 * ``hexbridge_cache``: points ``HEXBRIDGE_CACHE`` (where ``run_scenario`` and
   ``hexbridge run`` cache networks) at a session temp folder; returns it.
 
@@ -37,7 +37,7 @@ def sumo_home() -> str:
 
 @pytest.fixture(scope="session")
 def hex_net(tmp_path_factory, sumo_home):
-    from hexbridge.netgen import generate_network
+    from hexbridge.sumo.netgen import generate_network
 
     cache: dict[tuple[int, float], Path] = {}
 

@@ -14,7 +14,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hexbridge.config import (
+from hexbridge.model.config import (
     SECTIONS,
     ConfigError,
     apply_overrides,

@@ -1,7 +1,7 @@
 """Co-simulation tests: real SUMO (libsumo) driven by the hexbridge controller.
 
 Every run goes through ``run_scenario`` and its run folder is checked with
-``hexbridge.invariants.check_tables`` (capacity, continuity, conservation,
+``hexbridge.verify.invariants.check_tables`` (capacity, continuity, conservation,
 holding rules, flight times, pattern map, k_t and optimality of every routing
 decision). The constructed cases use the 7-cell (rings = 1) and 19-cell
 (rings = 2) airspaces with explicit origin/destination pairs:
@@ -28,10 +28,10 @@ import pandas as pd
 import pytest
 import sumolib
 
-from hexbridge.config import load_scenario, load_toml, scenario_from_dict
-from hexbridge.invariants import check_tables, load_tables
-from hexbridge.runner import InvariantError
-from hexbridge.simulation import run_scenario
+from hexbridge.errors import InvariantError
+from hexbridge.model.config import load_scenario, load_toml, scenario_from_dict
+from hexbridge.sim.run import run_scenario
+from hexbridge.verify import check_tables, load_tables
 
 pytestmark = pytest.mark.sumo
 

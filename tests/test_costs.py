@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hexbridge.costs import cell_costs, hold_first_arc_costs, scaled_u, traffic_term
-from hexbridge.geometry import HexGrid
+from hexbridge.model.costs import cell_costs, hold_first_arc_costs, scaled_u, traffic_term
+from hexbridge.model.geometry import HexGrid
 
 S = 2.5
 SQ3 = math.sqrt(3.0)
@@ -230,7 +230,7 @@ def test_decayed_cell_with_one_old_record_returns_to_traffic_term_one(grid7):
     weight w = exp(-age / tau) is the cell's whole total, so the share is w / max(w, 1)
     = w and the pair costs U + 1 - k w: the full pull at age 0, then fading to the
     traffic term 1 (before the change the share stayed w / w = 1 forever)."""
-    from hexbridge.patternmap import PatternMap
+    from hexbridge.model.patternmap import PatternMap
 
     tau, k, floor = 500.0, 3.0, 0.01
     pm = PatternMap(grid7.n_cells)

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hexbridge import entropy as entropy_mod
-from hexbridge.entropy import airspace_entropy, cell_entropy, weighted_entropy
-from hexbridge.patternmap import PatternMap
+from hexbridge.model import entropy as entropy_mod
+from hexbridge.model.entropy import airspace_entropy, cell_entropy, weighted_entropy
+from hexbridge.model.patternmap import PatternMap
 
 
 def test_by_hand():
@@ -141,7 +141,7 @@ def test_check_errors_as_before():
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.sampled_from([2.0, math.e]))
 def test_tracker_equals_the_full_computation_bit_for_bit(seed, base):
-    from hexbridge.entropy import EntropyTracker
+    from hexbridge.model.entropy import EntropyTracker
 
     rng = np.random.default_rng(seed)
     n = 91
@@ -160,7 +160,7 @@ def test_tracker_equals_the_full_computation_bit_for_bit(seed, base):
 
 
 def test_tracker_rejects_bad_maps_and_keeps_its_state():
-    from hexbridge.entropy import EntropyTracker
+    from hexbridge.model.entropy import EntropyTracker
 
     tr = EntropyTracker(3)
     T = np.zeros((3, 6, 6))

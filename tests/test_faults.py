@@ -13,9 +13,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from hexbridge.config import load_scenario
-from hexbridge.invariants import check_tables, load_tables
+from hexbridge.model.config import load_scenario
 from hexbridge.outputs import atomic_path, atomic_write_parquet, is_complete
+from hexbridge.verify import check_tables, load_tables
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -65,9 +65,9 @@ def test_atomic_write_leaves_nothing_half_written(tmp_path):
 def test_corrupt_network_gives_sumo_own_message(tmp_path, hex_net):
     import shutil
 
-    from hexbridge.config import scenario_from_dict
-    from hexbridge.simulation import run_scenario
-    from hexbridge.sumo_adapter import SumoError
+    from hexbridge.model.config import scenario_from_dict
+    from hexbridge.sim.run import run_scenario
+    from hexbridge.sumo.adapter import SumoError
 
     net = tmp_path / "net"
     shutil.copytree(hex_net(1, 2.5), net)

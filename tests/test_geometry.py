@@ -2,7 +2,7 @@
 
 Expected values are recomputed here from the SPEC formulas (axial
 coordinates, flat-top centres, normals at 30 + 60 e degrees, DIRS), not read
-back from hexbridge.geometry.
+back from hexbridge.model.geometry.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hexbridge.geometry import DIRS, HexGrid, cell_count, unimpeded_cost_matrix
+from hexbridge.model.geometry import DIRS, HexGrid, cell_count, unimpeded_cost_matrix
 
 SQRT3 = math.sqrt(3.0)
 SPEC_DIRS = [(1, 0), (0, 1), (-1, 1), (-1, 0), (0, -1), (1, -1)]

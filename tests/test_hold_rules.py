@@ -25,11 +25,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from hexbridge.config import load_scenario, load_toml, scenario_from_dict
-from hexbridge.invariants import check_tables, load_tables
+from hexbridge.errors import InvariantError
+from hexbridge.model.config import load_scenario, load_toml, scenario_from_dict
 from hexbridge.outputs import FINAL_STATUSES
-from hexbridge.runner import InvariantError
-from hexbridge.simulation import run_scenario
+from hexbridge.sim.run import run_scenario
+from hexbridge.verify import check_tables, load_tables
 
 pytestmark = pytest.mark.sumo
 

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hexbridge import kt as kt_mod
-from hexbridge.geometry import HexGrid
-from hexbridge.kt import KtCurve, adaptive_kt, densities_in_range, density_in_range
+from hexbridge.model import kt as kt_mod
+from hexbridge.model.geometry import HexGrid
+from hexbridge.model.kt import KtCurve, adaptive_kt, densities_in_range, density_in_range
 
 
 @pytest.fixture(scope="module")
@@ -203,7 +203,7 @@ def test_densities_fast_paths_bit_identical(grid, range_miles):
 
 @pytest.mark.parametrize(("rings", "r"), [(5, 50.0), (5, 47.8), (2, 22.0), (1, 14.0)])
 def test_whole_airspace_density_is_count_over_centre_area(rings, r):
-    from hexbridge.kt import centre_area, range_covers_airspace
+    from hexbridge.model.kt import centre_area, range_covers_airspace
 
     g = HexGrid(rings, 2.5)
     assert range_covers_airspace(g, r, 0.01)
@@ -222,6 +222,6 @@ def test_whole_airspace_density_is_count_over_centre_area(rings, r):
 
 @pytest.mark.parametrize(("rings", "r"), [(5, 47.7), (5, 35.0), (2, 21.8), (3, 30.0)])
 def test_ranges_that_miss_part_of_the_airspace_are_not_whole(rings, r):
-    from hexbridge.kt import range_covers_airspace
+    from hexbridge.model.kt import range_covers_airspace
 
     assert not range_covers_airspace(HexGrid(rings, 2.5), r, 0.01)

@@ -2,7 +2,7 @@
 
 Everything runs the real netconvert / sumo / libsumo. The expected network
 (edge ids, lengths, node positions, legal successions) is recomputed here
-straight from the SPEC formulas; hexbridge.netgen's own NetworkSpec is never
+straight from the SPEC formulas; hexbridge.sumo.netgen's own NetworkSpec is never
 used as the reference.
 """
 
@@ -22,9 +22,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import hexbridge.netgen as netgen
+import hexbridge.sumo.netgen as netgen
 from hexbridge import cli
-from hexbridge.netgen import NetgenError, generate_network
+from hexbridge.sumo.netgen import NetgenError, generate_network
 
 MILE_M = 1609.344
 SQRT3 = math.sqrt(3.0)

@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hexbridge import patternmap
-from hexbridge.patternmap import PatternMap
+from hexbridge.model import patternmap
+from hexbridge.model.patternmap import PatternMap
 
 
 def brute_windowed(pm: PatternMap, now: float, window: float) -> np.ndarray:

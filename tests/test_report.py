@@ -12,8 +12,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from hexbridge.calibrate import fit_sigmoid, sigmoid
-from hexbridge.config import dump_toml
+from hexbridge.model.config import dump_toml
 from hexbridge.outputs import write_marker
 from hexbridge.report import (
     ReportError,
@@ -28,6 +27,7 @@ from hexbridge.report import (
     welch_test,
     write_report,
 )
+from hexbridge.report.calibrate import fit_sigmoid, sigmoid
 from hexbridge.study import STUDY_RESOLVED, dump_study, run_study, study_from_dict, study_table
 
 RNG = np.random.default_rng(20250101)

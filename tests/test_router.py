@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hexbridge.geometry import HexGrid
-from hexbridge.router import Plan, Router, reference_plan
+from hexbridge.model.geometry import HexGrid
+from hexbridge.model.router import Plan, Router, reference_plan
 
 GRIDS = {rings: HexGrid(rings=rings) for rings in (1, 2, 5)}
 ROUTERS = {rings: Router(g) for rings, g in GRIDS.items()}

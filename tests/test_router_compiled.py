@@ -1,4 +1,4 @@
-"""The compiled kernels (hexbridge._speedups) return what scipy and numpy return.
+"""The compiled kernels (hexbridge.model._speedups) return what scipy and numpy return.
 
 Which of two equal-cost paths a search returns depends on the order in which it
 settles nodes of equal distance, and results for a seed depend on that. The
@@ -14,10 +14,10 @@ import pytest
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
-import hexbridge.costs as costs_mod
-import hexbridge.router as router_mod
-from hexbridge.geometry import HexGrid
-from hexbridge.router import Router
+import hexbridge.model.costs as costs_mod
+import hexbridge.model.router as router_mod
+from hexbridge.model.geometry import HexGrid
+from hexbridge.model.router import Router
 
 StateGraph = router_mod._StateGraph
 N_EDGES_CELLS = 6
@@ -26,7 +26,8 @@ N_EDGES_CELLS = 6
 def test_the_compiled_kernels_were_built():
     # setup.py builds them when a C compiler is present (this machine has gcc);
     # without them the router uses scipy and the costs numpy: same results, slower
-    assert StateGraph is not None, "hexbridge._speedups was not built: pip install -e . with gcc"
+    assert StateGraph is not None, \
+        "hexbridge.model._speedups was not built: pip install -e . with gcc"
     assert costs_mod._cell_costs_counts is not None
     assert costs_mod._hold_costs_counts is not None
     assert router_mod.DEFAULT_DIJKSTRA == "compiled"

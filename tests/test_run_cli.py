@@ -25,14 +25,9 @@ import pytest
 import sumolib
 
 import hexbridge
-from hexbridge.config import SECTIONS, Scenario, load_scenario, scenario_from_dict
-from hexbridge.invariants import check_tables, load_tables
-from hexbridge.simulation import (
-    AIRCRAFT_COLUMNS,
-    DECISION_COLUMNS,
-    TIMESERIES_COLUMNS,
-    TRAVERSAL_COLUMNS,
-)
+from hexbridge.model.config import SECTIONS, Scenario, load_scenario, scenario_from_dict
+from hexbridge.outputs import TABLE_COLUMNS
+from hexbridge.verify import check_tables, load_tables
 
 pytestmark = pytest.mark.sumo
 
@@ -107,8 +102,8 @@ def test_resolved_config_has_versions_and_every_section(demo_run):
 
 def test_tables_have_the_required_columns(demo_run, hexbridge_cache):
     _proc, out = demo_run
-    for name, cols in (("aircraft", AIRCRAFT_COLUMNS), ("traversals", TRAVERSAL_COLUMNS),
-                       ("decisions", DECISION_COLUMNS), ("timeseries", TIMESERIES_COLUMNS)):
+    for name in ("aircraft", "traversals", "decisions", "timeseries"):
+        cols = list(TABLE_COLUMNS[name])
         df = pd.read_parquet(out / f"{name}.parquet")
         assert list(df.columns[:len(cols)]) == cols, name
         assert len(df) > 0, name

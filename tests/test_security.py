@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pytest
 
-from hexbridge.config import (
+from hexbridge.model.config import (
     SECTIONS,
     ConfigError,
     parse_override,
@@ -171,8 +171,9 @@ def test_external_programs_run_with_argument_lists_only():
         for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
             if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and \
                     isinstance(node.func.value, ast.Name) and node.func.value.id == "subprocess":
-                calls.append((p.name, node.func.attr, ast.unparse(node.args[0])))
-    assert {c[0] for c in calls} <= {"netgen.py", "sumo_adapter.py"}, calls
+                calls.append((p.relative_to(PKG).as_posix(), node.func.attr,
+                              ast.unparse(node.args[0])))
+    assert {c[0] for c in calls} <= {"sumo/netgen.py", "sumo/adapter.py"}, calls
     assert all(a.startswith("[") or a.startswith("netconvert_command(") for _, _, a in calls), \
         calls
 
@@ -222,9 +223,9 @@ def test_code_in_the_scenario_name_stays_a_plain_string(tmp_path, monkeypatch):
 
 
 def _toml(s: str) -> str:
-    from hexbridge.config import _toml_value
+    from hexbridge.model.config import toml_value
 
-    return _toml_value(s)
+    return toml_value(s)
 
 
 STUDY_KEYS = ["name", "kind", "reference", "seeds", "base", "configs-name",

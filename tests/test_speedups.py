@@ -18,13 +18,13 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-import hexbridge.costs as costs_mod
-import hexbridge.router as router_mod
-import hexbridge.runner as runner_mod
-from hexbridge.config import load_scenario
-from hexbridge.geometry import HexGrid
-from hexbridge.runner import Controller
-from hexbridge.simulation import run_scenario
+import hexbridge.model.costs as costs_mod
+import hexbridge.model.router as router_mod
+import hexbridge.sim.controller as runner_mod
+from hexbridge.model.config import load_scenario
+from hexbridge.model.geometry import HexGrid
+from hexbridge.sim.controller import Controller
+from hexbridge.sim.run import run_scenario
 
 pytestmark = pytest.mark.sumo
 

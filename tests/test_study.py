@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from hexbridge.config import ConfigError, scenario_from_dict
+from hexbridge.model.config import ConfigError, scenario_from_dict
 from hexbridge.outputs import read_marker, write_marker
 from hexbridge.study import (
     ConfigSpec,
@@ -292,7 +292,7 @@ def test_reuse_needs_a_final_status_and_the_same_config(tiny_study):
 
 @pytest.mark.sumo
 def test_failing_configurations_are_recorded(tmp_path, sumo_home):
-    from hexbridge.netgen import generate_network
+    from hexbridge.sumo.netgen import generate_network
 
     base = study_from_dict({"base": TINY_BASE, "configs": {"ok": {}}}).base
     st = Study(name="fails", base=base, seeds=(1, 2), configs=(
@@ -330,7 +330,7 @@ def test_failing_configurations_are_recorded(tmp_path, sumo_home):
 
 @pytest.mark.sumo
 def test_tiny_calibration(tmp_path, sumo_home):
-    from hexbridge.calibrate import write_calibration
+    from hexbridge.report.calibrate import write_calibration
 
     st = study_from_dict({
         "kind": "calibration", "name": "cal", "seeds": 1, "base": {"grid": {"rings": 1}},
@@ -373,20 +373,23 @@ def test_study_on_a_scheduler_address(tmp_path, sumo_home):
 
 
 def test_the_code_fingerprint_covers_the_c_kernels(tmp_path, monkeypatch):
-    import hexbridge.study as study_mod
+    import hexbridge.study.execute as study_mod
 
     def fingerprint() -> str:
         study_mod.code_fingerprint.cache_clear()  # it is cached per process
         return study_mod.code_fingerprint()
 
-    (tmp_path / "router.py").write_text("x = 1\n")
-    (tmp_path / "_speedups.c").write_text("int x;\n")
-    monkeypatch.setattr(study_mod, "__file__", str(tmp_path / "study.py"))
+    (tmp_path / "model").mkdir()
+    (tmp_path / "model" / "router.py").write_text("x = 1\n")
+    (tmp_path / "model" / "_speedups.c").write_text("int x;\n")
+    (tmp_path / "report").mkdir()
+    monkeypatch.setattr(study_mod, "SOURCE_ROOT", tmp_path)
     try:
         before = fingerprint()
-        (tmp_path / "_speedups.c").write_text("int y;\n")
+        (tmp_path / "model" / "_speedups.c").write_text("int y;\n")
         after_c = fingerprint()
-        (tmp_path / "notes.txt").write_text("not a source\n")
+        (tmp_path / "model" / "notes.txt").write_text("not a source\n")
+        (tmp_path / "report" / "report.py").write_text("not the simulation\n")
         assert after_c != before
         assert fingerprint() == after_c
     finally:

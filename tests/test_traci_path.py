@@ -7,9 +7,9 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-import hexbridge.sumo_adapter as sumo_adapter
-from hexbridge.config import scenario_from_dict
-from hexbridge.simulation import run_scenario
+import hexbridge.sumo.adapter as sumo_adapter
+from hexbridge.model.config import scenario_from_dict
+from hexbridge.sim.run import run_scenario
 
 SCENARIO = {"grid": {"rings": 2}, "traffic": {"batch_sizes": [6, 6], "batch_times_s": [0, 300]},
             "end": {"max_time_s": 4000.0, "gridlock_s": 1200.0}}

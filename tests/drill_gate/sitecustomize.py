@@ -30,7 +30,7 @@ if _GATE:
     import uuid
     from pathlib import Path
 
-    import hexbridge.simulation as _sim
+    import hexbridge.sim.run as _sim
 
     _run_scenario = _sim.run_scenario
 

@@ -1,7 +1,7 @@
 """The study commands of the CLI: ``study``, ``report`` and ``calibrate``.
 
 Progress bars and summaries are printed here only; the library modules
-(:mod:`hexbridge.study`, :mod:`hexbridge.report`, :mod:`hexbridge.calibrate`) report
+(:mod:`hexbridge.study`, :mod:`hexbridge.report`) report
 through callbacks and return values.
 """
 
@@ -11,15 +11,19 @@ import os
 import sys
 from pathlib import Path
 
+from ..errors import CalibrationError, ConfigError, ReportError, StudyError
+from ..outputs import STUDY_TABLE
+from .common import CliError, positive_int
 
-def add_commands(sub, CliError, positive_int) -> None:
+
+def add_commands(sub) -> None:
     st = sub.add_parser(
         "study", help="run a study (configurations x seeds) on Dask; resumes unfinished runs")
     st.add_argument("study", help="study TOML file (e.g. scenarios/studies/discounting.toml)")
-    _run_args(st, positive_int)
+    _run_args(st)
     st.add_argument("--report", action="store_true",
                     help="write the report (STUDY_DIR/report) when the runs are done")
-    st.set_defaults(func=lambda a: _cmd_study(a, CliError))
+    st.set_defaults(func=_cmd_study)
 
     rp = sub.add_parser("report", help="tables, tests, figures and an HTML report of one study "
                                        "folder, or of two side by side")
@@ -29,19 +33,19 @@ def add_commands(sub, CliError, positive_int) -> None:
     rp.add_argument("--reference", default=None,
                     help="test every configuration against this one (default: the study's "
                          "reference, else every pair)")
-    rp.set_defaults(func=lambda a: _cmd_report(a, CliError))
+    rp.set_defaults(func=_cmd_report)
 
     cal = sub.add_parser("calibrate", help="fixed-k_t sweeps at constant traffic volumes and "
                                            "the sigmoid fit of the best k_t")
     cal.add_argument("study", help="calibration study file (kind = \"calibration\"), or its "
                                    "study folder with --fit-only")
-    _run_args(cal, positive_int)
+    _run_args(cal)
     cal.add_argument("--fit-only", action="store_true",
                      help="do not run anything: fit the runs already in the study folder")
-    cal.set_defaults(func=lambda a: _cmd_calibrate(a, CliError))
+    cal.set_defaults(func=_cmd_calibrate)
 
 
-def _run_args(p, positive_int) -> None:
+def _run_args(p) -> None:
     p.add_argument("--seeds", type=positive_int("--seeds"), default=None,
                    help="number of seeds (the study's first N; default: all of them)")
     p.add_argument("--workers", type=positive_int("--workers"), default=None,
@@ -54,9 +58,8 @@ def _run_args(p, positive_int) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _load(args, CliError):
-    from .config import ConfigError
-    from .study import check_scheduler_address, load_study
+def _load(args):
+    from ..study import check_scheduler_address, load_study
 
     if args.scheduler is not None:  # --scheduler "" is an error, not the local cluster
         try:
@@ -72,8 +75,8 @@ def _load(args, CliError):
     return st
 
 
-def _run(st, args, CliError):
-    from .study import StudyError, default_study_dir, run_study
+def _run(st, args):
+    from ..study import default_study_dir, run_study
 
     out = Path(args.out) if args.out else default_study_dir(st)
     workers = args.workers or os.cpu_count() or 1
@@ -97,7 +100,7 @@ def _run(st, args, CliError):
     if not args.no_progress:
         from tqdm import tqdm
 
-        from .study import reusable_row
+        from ..study import reusable_row
 
         reused = sum(reusable_row(st, out, c.name, s) is not None
                      for c in st.configs for s in st.seeds) if out.is_dir() else 0
@@ -117,26 +120,25 @@ def _run(st, args, CliError):
     for row in failed.head(5).itertuples():
         print(f"  failed: {row.config} seed {row.seed}: {row.error}")
     if len(failed) > 5:
-        print(f"  ... {len(failed) - 5} more failed runs: see {res.study_dir / 'study.parquet'}")
+        print(f"  ... {len(failed) - 5} more failed runs: see {res.study_dir / STUDY_TABLE}")
     print(f"  results  {res.study_dir}")
     return res
 
 
-def _cmd_study(args, CliError) -> int:
-    st = _load(args, CliError)
-    res = _run(st, args, CliError)
+def _cmd_study(args) -> int:
+    st = _load(args)
+    res = _run(st, args)
     if st.kind == "calibration":
-        _fit(res.study_dir, CliError)
+        _fit(res.study_dir)
     elif args.report:
-        _report([res.study_dir], None, None, CliError)
+        _report([res.study_dir], None, None)
     else:
         print(f"  report   hexbridge report {res.study_dir}")
     return 1 if (res.table["status"] == "error").any() else 0
 
 
-def _report(dirs, out, reference, CliError) -> None:
-    from .config import ConfigError
-    from .report import ReportError, write_report
+def _report(dirs, out, reference) -> None:
+    from ..report import write_report
 
     try:
         rep = write_report(dirs, out, reference=reference)
@@ -148,16 +150,15 @@ def _report(dirs, out, reference, CliError) -> None:
     print(f"  figures {len(rep.figures)} in {rep.out / 'figures'}")
 
 
-def _cmd_report(args, CliError) -> int:
+def _cmd_report(args) -> int:
     if len(args.study_dirs) > 2:
         raise CliError(f"at most two study folders, got {len(args.study_dirs)}")
-    _report([Path(d) for d in args.study_dirs], args.out, args.reference, CliError)
+    _report([Path(d) for d in args.study_dirs], args.out, args.reference)
     return 0
 
 
-def _fit(study_dir: Path, CliError) -> None:
-    from .calibrate import CalibrationError, write_calibration
-    from .config import ConfigError
+def _fit(study_dir: Path) -> None:
+    from ..report import write_calibration
 
     try:
         cal = write_calibration(study_dir)
@@ -176,24 +177,23 @@ def _fit(study_dir: Path, CliError) -> None:
     print(f"  report               {cal.files['html']}")
 
 
-def _cmd_calibrate(args, CliError) -> int:
+def _cmd_calibrate(args) -> int:
     if args.fit_only:
         d = Path(args.study)
         if d.is_file():
-            from .config import ConfigError
-            from .study import default_study_dir, load_study
+            from ..study import default_study_dir, load_study
 
             try:
                 st = load_study(d)
             except ConfigError as exc:
                 raise CliError(str(exc)) from None
             d = Path(args.out) if args.out else default_study_dir(st)
-        _fit(d, CliError)
+        _fit(d)
         return 0
-    st = _load(args, CliError)
+    st = _load(args)
     if st.kind != "calibration":
         raise CliError(f"{args.study}: not a calibration study (kind = \"calibration\"); "
                        f"use hexbridge study")
-    res = _run(st, args, CliError)
-    _fit(res.study_dir, CliError)
+    res = _run(st, args)
+    _fit(res.study_dir)
     return 1 if (res.table["status"] == "error").any() else 0

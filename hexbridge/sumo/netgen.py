@@ -44,10 +44,18 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 import pandas as pd
 
-from .geometry import MILE_M, N_EDGES, HexGrid, opposite
+from ..errors import NetgenError  # noqa: F401 - raised here, re-exported
+from ..model.geometry import MILE_M, N_EDGES, HexGrid, opposite
+from .edges import (
+    AIRCRAFT_VCLASS,
+    HOLD_VCLASS,
+    entry_stub_id,
+    exit_stub_id,
+    hold_edge_id,
+    pair_edge_id,
+    uturn_edge_ids,
+)
 
-AIRCRAFT_VCLASS = "aircraft"
-HOLD_VCLASS = "custom1"
 EDGE_SPEED_MS = 1000.0  # edges never limit the aircraft (SUMO_NOTES: speed >= aircraft speed)
 STUB_M = 200.0  # length of entry and exit stubs outside the airspace
 L_LINK = 1.0  # the U-turn's middle link between its two via nodes, metres
@@ -56,9 +64,6 @@ EDGE_TABLE = "edges.parquet"
 META_FILE = "netgen.json"
 NETGEN_FORMAT = 1  # bump when the generated structure changes (invalidates caches)
 
-
-class NetgenError(RuntimeError):
-    """Network generation failed; the message is one line meant for the user."""
 
 
 @dataclass(frozen=True)
@@ -73,29 +78,6 @@ class EdgeSpec:
     exit: int  # exit edge of the pair (new exit for hold, boundary edge for stubs)
     allow: str
     shape: tuple[tuple[float, float], ...] | None = None
-
-
-def pair_edge_id(q: int, r: int, i: int, j: int) -> str:
-    """SUMO id of the pair edge (i -> j) of cell (q, r); for i == j the first U-turn half."""
-    return f"c{q}_{r}_{i}{j}" + ("a" if i == j else "")
-
-
-def uturn_edge_ids(q: int, r: int, i: int) -> tuple[str, str, str]:
-    """The three SUMO edges of the U-turn pair (i, i) of cell (q, r), in driving order."""
-    base = f"c{q}_{r}_{i}{i}"
-    return base + "a", base + "m", base + "b"
-
-
-def hold_edge_id(q: int, r: int, j: int, k: int) -> str:
-    return f"h{q}_{r}_{j}{k}"
-
-
-def entry_stub_id(q: int, r: int, e: int) -> str:
-    return f"in{q}_{r}_{e}"
-
-
-def exit_stub_id(q: int, r: int, e: int) -> str:
-    return f"out{q}_{r}_{e}"
 
 
 def junction_id(grid: HexGrid, cell: int, e: int) -> str:

@@ -34,14 +34,19 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import __version__
-from .config import KtConfig, load_toml, scenario_from_dict
-from .outputs import atomic_write_text, read_marker
-from .study import OK_STATUSES, STUDY_TABLE, Study, read_study_dir
-
-
-class CalibrationError(RuntimeError):
-    """A calibration cannot be made; the message is one line."""
+from .. import __version__
+from ..errors import CalibrationError
+from ..model.config import KtConfig, load_toml, scenario_from_dict
+from ..model.kt import KtCurve
+from ..outputs import (
+    RESOLVED_CONFIG,
+    STUDY_TABLE,
+    atomic_write_text,
+    is_finished,
+    read_marker,
+    study_run_dir,
+)
+from ..study.spec import Study, read_study_dir
 
 
 @dataclass(frozen=True)
@@ -76,9 +81,9 @@ class CalibrationResult:
 
 
 def sigmoid(rho: Any, k: float, a: float, b: float) -> Any:
-    """``k / (1 + exp(-(rho / a - b)))``; overflow-safe."""
-    z = np.clip(-(np.asarray(rho, float) / a - b), -700.0, 700.0)
-    return k / (1.0 + np.exp(z))
+    """``k / (1 + exp(-(rho / a - b)))``: the k_t curve of the model
+    (:class:`hexbridge.model.kt.KtCurve`) with k_max ``k``, slope ``a``, intercept ``b``."""
+    return KtCurve(float(k), float(a), float(b))(np.asarray(rho, float))
 
 
 def _config_values(st: Study, name: str) -> tuple[int, float]:
@@ -96,16 +101,15 @@ def run_measures(st: Study, study_dir: Path) -> pd.DataFrame:
     rows = []
     for r in table.itertuples(index=False):
         vol, kt = _config_values(st, r.config)
-        rd = study_dir / "runs" / f"{r.config}-s{r.seed}"
-        m = read_marker(rd) or {}
-        ok = bool(m.get("complete")) and m.get("status") in OK_STATUSES
+        rd = study_run_dir(study_dir, r.config, r.seed)
+        ok = is_finished(read_marker(rd))
         row: dict[str, Any] = {"config": r.config, "volume": vol, "kt": kt, "seed": int(r.seed),
                                "status": r.status, "ok": ok, "aircraft": 0, "arrived": 0,
                                "travel_mean_s": math.nan, "time_mean_s": math.nan}
         if ok:
             try:
                 ac = pd.read_parquet(rd / "aircraft.parquet")
-                cfg = load_toml(rd / "config.resolved.toml")
+                cfg = load_toml(rd / RESOLVED_CONFIG)
             except (OSError, ValueError) as exc:
                 row.update(ok=False, status=f"unreadable: {exc}")
                 rows.append(row)
@@ -124,7 +128,7 @@ def run_measures(st: Study, study_dir: Path) -> pd.DataFrame:
 
 def sweep_table(runs: pd.DataFrame) -> pd.DataFrame:
     """Per (volume, k_t): run counts and the means over seeds of the per-run measures."""
-    from .report import t_interval
+    from .study_report import t_interval
 
     rows = []
     for (vol, kt), g in runs.groupby(["volume", "kt"], sort=True):
@@ -227,9 +231,9 @@ def _figure(sweep: pd.DataFrame, best: pd.DataFrame, fit: Fit | None, area: floa
             path: Path) -> Path:
     from matplotlib import colormaps
 
-    from .report import _new_figure, _save
+    from .study_report import new_figure, save_figure
 
-    fig = _new_figure(11.0, 4.4)
+    fig = new_figure(11.0, 4.4)
     ax1, ax2 = fig.subplots(1, 2)
     vols = sorted(sweep["volume"].unique())
     cmap = colormaps["viridis"]
@@ -266,12 +270,12 @@ def _figure(sweep: pd.DataFrame, best: pd.DataFrame, fit: Fit | None, area: floa
     ax2.set_title("Best fixed k_t per density and the fitted sigmoid", fontsize=9)
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=7)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def write_calibration(study_dir: str | Path, out: str | Path | None = None) -> CalibrationResult:
     """Measure, choose, fit and write the calibration outputs of a calibration study folder."""
-    from .report import _img, _table
+    from .study_report import html_img, html_table
 
     d = Path(study_dir)
     if not (d / STUDY_TABLE).is_file():
@@ -310,9 +314,9 @@ def write_calibration(study_dir: str | Path, out: str | Path | None = None) -> C
         f"{len(st.seeds)} seeds; {int(runs['ok'].sum())} of {len(runs)} runs finished. Counted "
         f"aircraft: those that entered between traffic.warmup_s and traffic.duration_s; k_t is "
         f"chosen by their mean time in the airspace (non-arrived ones up to the run end).</p>",
-        "<h2>Fit</h2>", fit_html, _img(files["figure"], "calibration"),
-        "<h2>Best k_t per volume</h2>", _table(best),
-        "<h2>Sweep</h2>", _table(sweep), "</body></html>"])
+        "<h2>Fit</h2>", fit_html, html_img(files["figure"], "calibration"),
+        "<h2>Best k_t per volume</h2>", html_table(best),
+        "<h2>Sweep</h2>", html_table(sweep), "</body></html>"])
     files["html"] = outd / "report.html"
     atomic_write_text(files["html"], page)
     return CalibrationResult(runs, sweep, best, fit, msg, files)

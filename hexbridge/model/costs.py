@@ -20,12 +20,13 @@ fades alike and the decay would discount nothing). Every arc cost is floored at
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 
 import numpy as np
 
 from .geometry import N_EDGES, HexGrid, check_edge
 
-try:  # the same floats in C, for views of whole-number counts (see hexbridge/_speedups.c)
+try:  # the same floats in C, for views of whole-number counts (see hexbridge/model/_speedups.c)
     from ._speedups import cell_costs_counts as _cell_costs_counts
     from ._speedups import hold_costs_counts as _hold_costs_counts
 except ImportError:  # built without a C compiler
@@ -36,7 +37,7 @@ DEFAULT_MIN_ARC_COST = 0.01
 
 def cost_kernels() -> str:
     """Which cost kernels :func:`cell_costs` and :func:`hold_first_arc_costs` use on
-    count views: ``"compiled"`` (hexbridge._speedups) or ``"numpy"``; same floats."""
+    count views: ``"compiled"`` (hexbridge.model._speedups) or ``"numpy"``; same floats."""
     return "compiled" if _cell_costs_counts is not None else "numpy"
 
 
@@ -113,6 +114,20 @@ def scaled_u(grid: HexGrid, u_scale: np.ndarray | None = None) -> np.ndarray:
     return grid.U[None, :, :] * sc[:, None, None]
 
 
+def cost_model(grid: HexGrid, u_scale: Iterable[tuple[int, int, float]] = (),
+               closed: Iterable[tuple[int, int]] = ()) -> tuple[np.ndarray, np.ndarray]:
+    """The fixed part of a scenario's costs: the (n, 6, 6) unimpeded costs scaled per
+    cell by ``u_scale`` (``(q, r, factor)`` triples, the scenario's ``grid.u_scale``) and
+    the (n,) mask of the ``closed`` cells (``(q, r)``, ``grid.closed``)."""
+    scale = np.ones(grid.n_cells)
+    for q, r, f in u_scale:
+        scale[grid.index[(q, r)]] = f
+    mask = np.zeros(grid.n_cells, dtype=bool)
+    for q, r in closed:
+        mask[grid.index[(q, r)]] = True
+    return scaled_u(grid, scale), mask
+
+
 def _traffic_into(arr: np.ndarray, k: float) -> np.ndarray:
     """``1 - k * arr / max(sum, 1)`` as :func:`traffic_term` (same operations, same
     order, so the same floats), in one new array. No validation."""
@@ -145,7 +160,7 @@ def cell_costs(
     ``min_arc_cost`` Python or numpy numbers, ``closed`` a bool array); the
     result is bit-identical to the checked call on valid inputs. For a view of
     whole-number counts (the windowed and cumulative views) in C-ordered arrays,
-    and no closed cell, it is computed in C when :mod:`hexbridge._speedups` was
+    and no closed cell, it is computed in C when :mod:`hexbridge.model._speedups` was
     built: the same operations in the same order, so the same floats.
     """
     if not check:

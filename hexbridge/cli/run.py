@@ -1,5 +1,5 @@
-"""The simulation commands of the CLI: run (and, from the studies module, study,
-report, calibrate). Progress bars and summaries are printed here only."""
+"""The ``run`` command of the CLI: one scenario in SUMO, with a progress bar and a
+summary (printed here only)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,11 @@ import sys
 import time
 from pathlib import Path
 
+from ..errors import NetgenError, RunError, SumoError
+from .common import CliError
 
-def add_commands(sub, CliError, positive_int) -> None:
+
+def add_commands(sub) -> None:
     r = sub.add_parser("run", help="run one scenario in SUMO with the hexbridge controller")
     r.add_argument("scenario", help="scenario TOML file (e.g. scenarios/paper.toml)")
     r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
@@ -26,16 +29,11 @@ def add_commands(sub, CliError, positive_int) -> None:
     r.add_argument("--stepping", choices=("event", "every"), default="event",
                    help=argparse.SUPPRESS)
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
-    r.set_defaults(func=lambda a: _cmd_run(a, CliError))
-    try:
-        from . import cli_study
-    except ImportError:
-        return
-    cli_study.add_commands(sub, CliError, positive_int)
+    r.set_defaults(func=_cmd_run)
 
 
-def load_cli_scenario(path: str, sets: list[str], seed: int | None, CliError):
-    from .config import ConfigError, load_scenario, parse_override
+def load_cli_scenario(path: str, sets: list[str], seed: int | None):
+    from ..model.config import ConfigError, load_scenario, parse_override
 
     try:
         overrides = dict(parse_override(s) for s in sets)
@@ -46,14 +44,11 @@ def load_cli_scenario(path: str, sets: list[str], seed: int | None, CliError):
         raise CliError(str(exc)) from None
 
 
-def _cmd_run(args, CliError) -> int:
-    from .netgen import NetgenError
-    from .outputs import FINAL_STATUSES
-    from .runner import RunError
-    from .simulation import default_run_dir, run_scenario
-    from .sumo_adapter import SumoError
+def _cmd_run(args) -> int:
+    from ..outputs import FINAL_STATUSES
+    from ..sim.run import default_run_dir, run_scenario
 
-    sc = load_cli_scenario(args.scenario, args.set, args.seed, CliError)
+    sc = load_cli_scenario(args.scenario, args.set, args.seed)
     out = Path(args.out) if args.out else default_run_dir(sc)
     bar = None
     if not args.no_progress:

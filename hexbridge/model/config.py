@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from ..errors import ConfigError
 from .geometry import MILE_M, N_EDGES, SQRT3, HexGrid
 
 PAPER_BATCH_SIZES = (4, 5, 4, 5, 40, 20, 10, 4, 5, 6, 4, 3, 10, 40, 20, 10, 5, 10, 30, 20, 10, 6,
@@ -25,9 +26,6 @@ PAPER_BATCH_INTERVAL_S = 500.0
 MAX_RINGS = 50  # 7,651 cells; bigger grids exhaust memory in netconvert long before
 MAX_STEPS = 10**8  # end.max_time_s / flight.step_s
 
-
-class ConfigError(ValueError):
-    """A scenario or study file is invalid; the message names the key."""
 
 
 @dataclass(frozen=True)
@@ -515,16 +513,16 @@ def dump_toml(data: Mapping[str, Any]) -> str:
     scalars = {k: v for k, v in data.items() if not isinstance(v, Mapping)}
     tables = {k: v for k, v in data.items() if isinstance(v, Mapping)}
     for k, v in scalars.items():
-        lines.append(f"{k} = {_toml_value(v)}")
+        lines.append(f"{k} = {toml_value(v)}")
     for name, tbl in tables.items():
         sub_scalars = {k: v for k, v in tbl.items() if not isinstance(v, Mapping)}
         lines.append("")
         lines.append(f"[{name}]")
         for k, v in sub_scalars.items():
-            lines.append(f"{k} = {_toml_value(v)}")
+            lines.append(f"{k} = {toml_value(v)}")
         for k, v in tbl.items():
             if isinstance(v, Mapping):
-                lines.append(f"{k} = {_toml_value(v)}")
+                lines.append(f"{k} = {toml_value(v)}")
     return "\n".join(lines) + "\n"
 
 
@@ -534,7 +532,7 @@ _TOML_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n"
                  "\f": "\\f", "\r": "\\r"}
 
 
-def _toml_value(v: Any) -> str:
+def toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int):
@@ -549,9 +547,9 @@ def _toml_value(v: Any) -> str:
         return '"' + "".join(_TOML_ESCAPES.get(c) or (
             f"\\u{ord(c):04x}" if ord(c) < 32 or c == "\x7f" else c) for c in v) + '"'
     if isinstance(v, Mapping):
-        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
+        return "{ " + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + " }"
     if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
     if v is None:
         return '""'
     raise TypeError(f"cannot write {type(v).__name__} to TOML")

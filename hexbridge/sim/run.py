@@ -17,30 +17,21 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
-import pandas as pd
 import scipy
 
-from . import __version__
-from . import costs as costs_mod
-from . import router as router_mod
-from .config import Scenario, dump_toml
-from .netgen import NET_FILE, STUB_M, generate_network, network_matches
-from .outputs import atomic_write_parquet, atomic_write_text, write_marker
-from .runner import Controller, InvariantError, RunError, RunResult
-from .sumo_adapter import VTYPE, SumoAdapter, SumoError, sumo_options, sumo_version
-
-AIRCRAFT_COLUMNS = ["aircraft_id", "origin_q", "origin_r", "origin_edge", "dest_q", "dest_r",
-                    "dest_edge", "release_s", "entry_s", "exit_s", "travel_s", "entry_delay_s",
-                    "path_miles", "cells", "holds", "hold_s", "status"]
-TRAVERSAL_COLUMNS = ["aircraft_id", "q", "r", "entry_edge", "exit_edge", "enter_s", "exit_s"]
-DECISION_COLUMNS = ["aircraft_id", "t_s", "q", "r", "entry_edge", "exit_edge", "k_t",
-                    "path_cost", "reason", "held_edge"]
-TIMESERIES_COLUMNS = ["t_s", "in_airspace", "waiting", "mean_kt", "entropy", "entropy_weighted",
-                      "entropy_windowed"]
-
+from .. import __version__
+from ..errors import InvariantError, RunError, SumoError
+from ..model import costs as costs_mod
+from ..model import router as router_mod
+from ..model.config import Scenario, dump_toml
+from ..outputs import RESOLVED_CONFIG, atomic_write_text, write_marker
+from ..sumo.adapter import SumoAdapter, sumo_options, sumo_version
+from ..sumo.netgen import NET_FILE, generate_network, network_matches
+from ..sumo.replay import write_routes, write_sumocfg
+from .controller import Controller, RunResult
+from .tables import write_tables
 
 COPY_NET_MAX_BYTES = 32 * 2**20  # the 5-ring network is 7 MB, the 20-ring one 119 MB
 
@@ -53,106 +44,23 @@ def cache_root() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "hexbridge"
 
 
+def network_in(folder: str | os.PathLike[str], rings: int, edge_miles: float) -> Path:
+    """``folder`` holding the network of the grid (rings, edge_miles): generated there
+    unless the one it holds was made for that grid. Raises NetgenError."""
+    d = Path(folder)
+    if not network_matches(d, rings, edge_miles):
+        generate_network(rings, edge_miles, d)
+    return d
+
+
 def network_for(sc: Scenario) -> Path:
     """The cached network folder for the scenario's grid, generated on first use."""
     d = cache_root() / "nets" / f"r{sc.grid.rings}_s{sc.grid.edge_miles:g}"
-    if not network_matches(d, sc.grid.rings, sc.grid.edge_miles):
-        generate_network(sc.grid.rings, sc.grid.edge_miles, d)
-    return d
+    return network_in(d, sc.grid.rings, sc.grid.edge_miles)
 
 
 def default_run_dir(sc: Scenario) -> Path:
     return Path("runs") / f"{sc.name}-s{sc.seed}"
-
-
-def _frame(rows: list[dict[str, Any]], columns: list[str]) -> pd.DataFrame:
-    if not rows:
-        return pd.DataFrame({c: pd.Series(dtype="float64") for c in columns})
-    df = pd.DataFrame(rows)
-    rest = [c for c in df.columns if c not in columns]
-    return df[[*columns, *rest]]
-
-
-def write_tables(res: RunResult, out: Path) -> dict[str, pd.DataFrame]:
-    tables = {
-        "aircraft": _frame(res.aircraft, AIRCRAFT_COLUMNS),
-        "traversals": _frame(res.traversals, TRAVERSAL_COLUMNS),
-        "decisions": _frame(res.decisions, DECISION_COLUMNS),
-        "timeseries": _frame(res.timeseries, TIMESERIES_COLUMNS),
-        "kt": _frame(res.kt_history, ["aircraft_id", "t_s", "k_t", "rho"]),
-        "holds": _frame(res.holds, ["aircraft_id", "q", "r", "held_edge", "start_s", "end_s"]),
-    }
-    if "held_edge" in tables["decisions"]:
-        tables["decisions"]["held_edge"] = tables["decisions"]["held_edge"].astype("Int64")
-    for name, df in tables.items():
-        atomic_write_parquet(out / f"{name}.parquet", df)
-    return tables
-
-
-def write_routes(vehroute: Path, out: Path, speed_ms: float, end_s: float) -> int:
-    """``routes.rou.xml``: every vehicle's realised route and its executed holds as
-    stops, read from SUMO's own vehroute output. It opens in sumo-gui and is what
-    SUMO alone replays (the benchmark's bare replay). Returns the vehicle count."""
-    vt = (f'length="1" minGap="0" accel="1000" decel="1000" emergencyDecel="1000" '
-          f'apparentDecel="1000" sigma="0" tau="0.1" maxSpeed="{speed_ms:.4f}" '
-          f'speedFactor="1" speedDev="0"')
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<routes>",
-             f'    <vType id="{VTYPE}" vClass="aircraft" {vt}/>',
-             f'    <vType id="{VTYPE}_hold" vClass="custom1" {vt}/>']
-    vehicles = []
-    if vehroute.is_file():
-        # ElementTree, one vehicle at a time: sumolib's parser builds classes per
-        # element and took 2 s on a paper run's output
-        for _ev, v in ET.iterparse(vehroute):
-            if v.tag != "vehicle":
-                continue
-            routes = v.findall("route") or v.findall("routeDistribution/route")
-            if not routes:
-                v.clear()
-                continue
-            stops = []
-            for st in v.findall("stop"):
-                ended = float(st.get("ended") or -1)
-                if ended >= 0:
-                    stops.append((st.get("lane"), float(st.get("endPos")), ended))
-                elif float(st.get("started") or -1) >= 0:
-                    stops.append((st.get("lane"), float(st.get("endPos")), float(end_s)))
-            vehicles.append((float(v.get("depart")), v.get("id"), routes[-1].get("edges"),
-                             stops))
-            v.clear()
-    vehicles.sort()
-    for depart, vid, edges, stops in vehicles:
-        vtype = VTYPE + ("_hold" if any(e.startswith("h") for e in edges.split()) else "")
-        lines.append(f'    <vehicle id={quoteattr(vid)} type="{vtype}" depart="{depart:.2f}" '
-                     f'departPos="{STUB_M:.2f}" departSpeed="max" arrivalPos="0">')
-        lines.append(f"        <route edges={quoteattr(edges)}/>")
-        for lane, end_pos, ended in stops:
-            lines.append(f'        <stop lane="{lane}" endPos="{end_pos:.2f}" '
-                         f'until="{ended:.2f}"/>')
-        lines.append("    </vehicle>")
-    lines.append("</routes>")
-    atomic_write_text(out / "routes.rou.xml", "\n".join(lines) + "\n")
-    return len(vehicles)
-
-
-def write_sumocfg(out: Path, net_rel: str, step_s: float) -> None:
-    text = f"""<?xml version="1.0" encoding="UTF-8"?>
-<!-- Opens this hexbridge run in sumo-gui: sumo-gui -c run.sumocfg -->
-<configuration>
-    <input>
-        <net-file value="{net_rel}"/>
-        <route-files value="routes.rou.xml"/>
-    </input>
-    <time>
-        <step-length value="{step_s:g}"/>
-    </time>
-    <processing>
-        <time-to-teleport value="-1"/>
-        <collision.action value="none"/>
-    </processing>
-</configuration>
-"""
-    atomic_write_text(out / "run.sumocfg", text)
 
 
 def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
@@ -196,13 +104,13 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     resolved["versions"] = {
         "hexbridge": __version__, "sumo": sumo_version(), "numpy": np.__version__,
         "scipy": scipy.__version__,
-        # the model core's kernels: C (hexbridge/_speedups.c) or numpy and scipy, the
+        # the model core's kernels: C (hexbridge/model/_speedups.c) or numpy and scipy, the
         # same results either way (tests/test_router_compiled.py)
         "router_search": router_mod.DEFAULT_DIJKSTRA,
         "cost_kernels": costs_mod.cost_kernels(),
     }
     resolved["network"] = {"path": str(net.resolve())}
-    atomic_write_text(out / "config.resolved.toml", dump_toml(resolved))
+    atomic_write_text(out / RESOLVED_CONFIG, dump_toml(resolved))
     outputs = {
         "tripinfo-output": str(out / "tripinfo.xml"),
         "statistic-output": str(out / "statistics.xml"),
@@ -241,7 +149,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.end_s)
     write_sumocfg(out, net_rel, sc.flight.step_s)
     if check_invariants:
-        from .invariants import check_tables
+        from ..verify.invariants import check_tables
 
         try:
             _check_no_teleports(out / "statistics.xml")
@@ -276,6 +184,6 @@ def _check_no_teleports(statistics: Path) -> None:
 def _drain(adapter: SumoAdapter, step_s: float) -> None:
     """Let the last aircraft finish their exit stubs so SUMO records their arrival."""
     for _ in range(100):
-        if adapter.simulation.getMinExpectedNumber() == 0:
+        if adapter.expected_vehicles() == 0:
             return
         adapter.step_to(adapter.time() + step_s)

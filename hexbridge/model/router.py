@@ -27,7 +27,7 @@ settles equal-distance states.
 
 The rest of the path, after the first arc, follows the search's predecessors:
 Two searches give the same result (same paths, same floating-point costs):
-``"compiled"``, the C code of :mod:`hexbridge._speedups` (``StateGraph.plan``:
+``"compiled"``, the C code of :mod:`hexbridge.model._speedups` (``StateGraph.plan``:
 the search reads the weights from the cost array and stops once the current
 cell's neighbour states are settled, then the first arc and the path as below);
 and ``"scipy"``, ``scipy.sparse.csgraph.dijkstra`` over the whole graph and the
@@ -148,7 +148,7 @@ class Router:
             raise ValueError(f"dijkstra must be one of {', '.join(DIJKSTRA_SEARCHES)}, "
                              f"got {dijkstra!r}")
         if dijkstra == "compiled" and _StateGraph is None:
-            raise ValueError("dijkstra 'compiled' needs hexbridge._speedups, which was not "
+            raise ValueError("dijkstra 'compiled' needs hexbridge.model._speedups, which was not "
                              "built (no C compiler at install); use 'scipy'")
         self.dijkstra = dijkstra
         self.grid = grid

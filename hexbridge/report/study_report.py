@@ -30,17 +30,24 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import __version__
-from .config import ConfigError, load_toml, scenario_from_dict
-from .geometry import HexGrid
-from .outputs import atomic_write_bytes, atomic_write_text, read_marker
-from .study import OK_STATUSES, STUDY_TABLE, Study, read_study_dir
+from .. import __version__
+from ..errors import ReportError
+from ..model.config import ConfigError, load_toml, scenario_from_dict
+from ..model.geometry import HexGrid
+from ..outputs import (
+    FINAL_STATUSES,
+    RESOLVED_CONFIG,
+    STUDY_TABLE,
+    atomic_write_bytes,
+    atomic_write_text,
+    is_finished,
+    read_marker,
+    study_run_dir,
+)
+from ..study.spec import Study, read_study_dir
 
 CI_LEVEL = 0.95
 
-
-class ReportError(RuntimeError):
-    """A report cannot be made (not a study folder, unreadable tables); one line."""
 
 
 # -- statistics -------------------------------------------------------------------
@@ -171,10 +178,9 @@ def load_study_data(study_dir: str | Path, label: str | None = None) -> StudyDat
     oks, notes, ac_parts = [], [], []
     ts: dict[tuple[str, int], pd.DataFrame] = {}
     for row in runs.itertuples(index=False):
-        rd = d / "runs" / f"{row.config}-s{row.seed}"
+        rd = study_run_dir(d, row.config, row.seed)
         m = read_marker(rd) or {}
-        ok = bool(m.get("complete")) and m.get("status") in OK_STATUSES \
-            and row.status in OK_STATUSES
+        ok = is_finished(m) and row.status in FINAL_STATUSES
         note = ""
         if ok:
             try:
@@ -379,7 +385,7 @@ def mean_series(data: StudyData, config: str, column: str,
 
 # -- figures ----------------------------------------------------------------------
 
-def _new_figure(w: float, h: float):
+def new_figure(w: float, h: float):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -388,7 +394,7 @@ def _new_figure(w: float, h: float):
     return fig
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path) -> Path:
     import io
 
     buf = io.BytesIO()
@@ -410,7 +416,7 @@ def _hours(t: np.ndarray) -> np.ndarray:
 
 def fig_traffic(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path:
     """Aircraft in the airspace (solid) and waiting to enter (dashed) over time."""
-    fig = _new_figure(7.5, 4.2)
+    fig = new_figure(7.5, 4.2)
     ax = fig.add_subplot()
     for cfg in data.configs:
         n = len(data.ok_runs(cfg))
@@ -429,14 +435,14 @@ def fig_traffic(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path
     ax.grid(alpha=0.3)
     if ax.lines:
         ax.legend(fontsize=7, ncol=2)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig_travel(summaries: Sequence[tuple[str, pd.DataFrame]], colours: Mapping[str, Any],
                path: Path) -> Path:
     """Mean travel time of arrived aircraft per configuration with 95% CIs (pooled over
     aircraft, and over per-seed means)."""
-    fig = _new_figure(max(5.0, 1.1 * sum(len(s) for _, s in summaries) + 2.0), 4.2)
+    fig = new_figure(max(5.0, 1.1 * sum(len(s) for _, s in summaries) + 2.0), 4.2)
     ax = fig.add_subplot()
     x = 0.0
     ticks, labels = [], []
@@ -470,7 +476,7 @@ def fig_travel(summaries: Sequence[tuple[str, pd.DataFrame]], colours: Mapping[s
                           label="per-seed means")]
         # beside the axes: inside, it covered the error bars of the last configuration
         ax.legend(handles=proxies, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 RUN_OUTCOMES = (("complete", "#4c9a2a"), ("gridlock", "#c0392b"), ("stalled", "#e67e22"),
@@ -481,7 +487,7 @@ def fig_statuses(data: StudyData, path: Path) -> Path:
     """How the runs of each configuration ended: complete, gridlock, stalled, max_time
     (finished runs) and failed (error, interrupted, not run), stacked per configuration."""
     cfgs = data.configs
-    fig = _new_figure(7.0, 1.2 + 0.45 * max(1, len(cfgs)))
+    fig = new_figure(7.0, 1.2 + 0.45 * max(1, len(cfgs)))
     ax = fig.add_subplot()
     runs = data.runs
     left = np.zeros(len(cfgs))
@@ -503,7 +509,7 @@ def fig_statuses(data: StudyData, path: Path) -> Path:
     ax.set_xlabel("runs")
     ax.set_title("How the runs ended", fontsize=10)
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 ENTROPY_VARIANTS = (("entropy", "cumulative map"), ("entropy_weighted", "count-weighted"),
@@ -512,7 +518,7 @@ ENTROPY_VARIANTS = (("entropy", "cumulative map"), ("entropy_weighted", "count-w
 
 def fig_entropy(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path:
     """Airspace entropy over time (three variants, SPEC section 8), mean over seeds."""
-    fig = _new_figure(11.0, 3.6)
+    fig = new_figure(11.0, 3.6)
     axes = fig.subplots(1, 3)
     for ax, (col, name) in zip(axes, ENTROPY_VARIANTS, strict=True):
         for cfg in data.configs:
@@ -527,7 +533,7 @@ def fig_entropy(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path
         axes[0].legend(fontsize=7)
     fig.suptitle(f"{data.label}: airspace entropy over time (mean over seeds; a finished "
                  f"run holds its last value)", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig_kt(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path:
@@ -536,7 +542,7 @@ def fig_kt(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path:
     cfgs = data.configs
     ncol = min(3, len(cfgs))
     nrow = math.ceil(len(cfgs) / ncol)
-    fig = _new_figure(4.0 * ncol, 3.0 * nrow)
+    fig = new_figure(4.0 * ncol, 3.0 * nrow)
     axes = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
     for ax, cfg in zip(axes, cfgs, strict=False):
         tr = mean_series(data, cfg, "in_airspace", "traffic")
@@ -558,7 +564,7 @@ def fig_kt(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path:
         ax.set_visible(False)
     fig.suptitle(f"{data.label}: k_t over time beside the traffic (means over seeds)",
                  fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def pattern_counts(traversals: pd.DataFrame) -> pd.DataFrame:
@@ -595,7 +601,7 @@ def fig_pattern(grid: HexGrid, counts: pd.DataFrame, title: str, path: Path,
     from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.colors import Normalize
 
-    fig = _new_figure(7.0, 6.4)
+    fig = new_figure(7.0, 6.4)
     ax = fig.add_subplot()
     closed_set = {tuple(c) for c in closed}
     faces = ["0.8" if tuple(map(int, grid.cells[k])) in closed_set else "white"
@@ -630,12 +636,12 @@ def fig_pattern(grid: HexGrid, counts: pd.DataFrame, title: str, path: Path,
     ax.set_xlabel("x (mi)")
     ax.set_ylabel("y (mi)")
     ax.set_title(title, fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _run_grid(run_dir: Path) -> tuple[HexGrid, tuple[tuple[int, int], ...]]:
     try:
-        data = load_toml(run_dir / "config.resolved.toml")
+        data = load_toml(run_dir / RESOLVED_CONFIG)
         data.pop("versions", None)
         data.pop("network", None)
         sc = scenario_from_dict(data)
@@ -714,7 +720,7 @@ def write_report(study_dirs: Sequence[str | Path], out: str | Path | None = None
             seed = pattern_run(d, cfg)
             if seed is None:
                 continue
-            rd = d.dir / "runs" / f"{cfg}-s{seed}"
+            rd = study_run_dir(d.dir, cfg, seed)
             try:
                 trav = pd.read_parquet(rd / "traversals.parquet")
             except (OSError, ValueError):
@@ -790,7 +796,7 @@ def _fmt(v: Any, col: str) -> str:
     return html.escape(str(v))
 
 
-def _table(df: pd.DataFrame, cols: Sequence[str] | None = None,
+def html_table(df: pd.DataFrame, cols: Sequence[str] | None = None,
            headers: Mapping[str, str] | None = None) -> str:
     cols = list(cols or df.columns)
     headers = dict(headers or {})
@@ -814,7 +820,7 @@ def _ci(lo: float, hi: float) -> str:
     return f"<span>{lo:,.1f} &ndash; {hi:,.1f}</span>"
 
 
-def _img(path: Path, alt: str) -> str:
+def html_img(path: Path, alt: str) -> str:
     data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
     return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
 
@@ -885,10 +891,10 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
              "time_in_airspace_mean_s": "time in airspace (s)",
              "entropy_final": "entropy (bits)", "entropy_weighted_final": "weighted entropy",
              "entropy_windowed_final": "windowed entropy"}
-    parts += ["<h2>Summary per configuration</h2>", _table(s, cols, heads), "<dl>"]
+    parts += ["<h2>Summary per configuration</h2>", html_table(s, cols, heads), "<dl>"]
     parts += [f"<dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd>" for k, v in SUMMARY_LEGEND]
     parts.append("</dl>")
-    parts.append(f"<figure>{_img(travel_png, 'mean travel time')}<figcaption>Mean travel time "
+    parts.append(f"<figure>{html_img(travel_png, 'mean travel time')}<figcaption>Mean travel time "
                  f"of the arrived aircraft of the finished runs with 95% t-intervals; the "
                  f"labels give arrived/all aircraft (never-arrived aircraft have no travel "
                  f"time).</figcaption></figure>")
@@ -910,17 +916,17 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
         parts.append(f"<h3>{html.escape(d.label)}"
                      + (f" (against {html.escape(ref)})" if ref and len(t)
                         and (t["a"] == ref).all() else " (every pair)") + "</h3>")
-        parts.append(_table(t, tcols, theads) if len(t) else "<p>no pair to test</p>")
+        parts.append(html_table(t, tcols, theads) if len(t) else "<p>no pair to test</p>")
     if cross is not None and len(cross):
         parts.append(f"<h3>{html.escape(datas[1].label)} against {html.escape(datas[0].label)}"
                      f" (same configuration, same seeds)</h3>")
-        parts.append(_table(cross, tcols, theads))
+        parts.append(html_table(cross, tcols, theads))
     parts.append("<h2>Figures</h2>")
 
     def row(key: str, caption: str) -> None:
         parts.append(f"<h3>{html.escape(caption)}</h3><div class='cols' style='--n:{n}'>")
         for d, f in zip(datas, figs, strict=True):
-            parts.append(f"<figure>{_img(f[key], key)}<figcaption>{html.escape(d.label)}"
+            parts.append(f"<figure>{html_img(f[key], key)}<figcaption>{html.escape(d.label)}"
                          f"</figcaption></figure>")
         parts.append("</div>")
 
@@ -940,7 +946,7 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
         parts.append(f"<div class='cols' style='--n:{n}'>")
         for d, f in zip(datas, figs, strict=True):
             p = f["pattern"].get(cfg)
-            parts.append(f"<figure>{_img(p, cfg)}<figcaption>{html.escape(d.label)} / "
+            parts.append(f"<figure>{html_img(p, cfg)}<figcaption>{html.escape(d.label)} / "
                          f"{html.escape(cfg)}</figcaption></figure>" if p is not None
                          else "<figure><figcaption>no finished run</figcaption></figure>")
         parts.append("</div>")
@@ -950,6 +956,6 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
         rcols.remove("study")
     rcols = [c for c in rcols if c in runs]
     parts.append("<h2>Runs</h2><details><summary>every run of the study table "
-                 f"({len(runs)})</summary>{_table(runs, rcols)}</details>")
+                 f"({len(runs)})</summary>{html_table(runs, rcols)}</details>")
     parts.append("</body></html>")
     return "\n".join(parts)

@@ -2,7 +2,7 @@
 
 :func:`check_tables` re-derives, from the Parquet tables of a run folder and the
 scenario, that the run obeyed the model of SPEC.md; the first broken invariant
-raises :class:`hexbridge.runner.InvariantError` with one line naming the
+raises :class:`hexbridge.errors.InvariantError` with one line naming the
 invariant, the aircraft, the cell ``(q, r)`` and the time. Checked:
 
 * conservation (SPEC 9): every aircraft of the release schedule is in
@@ -47,59 +47,27 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from . import costs as costs_mod
-from . import entropy as entropy_mod
-from .config import Scenario
-from .geometry import N_EDGES, HexGrid, opposite
-from .kt import KtCurve
-from .patternmap import PatternMap
-from .router import Router
-from .runner import InvariantError
+from ..errors import InvariantError
+from ..model import costs as costs_mod
+from ..model import entropy as entropy_mod
+from ..model.config import Scenario
+from ..model.geometry import MILE_M, N_EDGES, HexGrid, opposite
+from ..model.kt import KtCurve
+from ..model.patternmap import PatternMap
+from ..model.router import Router
+from ..outputs import REQUIRED_TABLES, TABLE_COLUMNS, TABLES, empty_table
 
-TABLES = ("aircraft", "traversals", "decisions", "timeseries", "kt", "holds")
-REQUIRED = ("aircraft", "traversals", "decisions", "timeseries")
 STATUSES = ("arrived", "in_airspace", "gridlock", "waiting")  # of aircraft
 COST_RTOL = 1e-6  # relative tolerance of path costs
 LEN_TOL_M = 0.01  # per SUMO edge: netconvert writes lengths with 2 decimals
-MILE_M = 1609.344
-
-_COLUMNS = {
-    "aircraft": ("aircraft_id", "origin_q", "origin_r", "origin_edge", "dest_q", "dest_r",
-                 "dest_edge", "release_s", "entry_s", "exit_s", "travel_s", "entry_delay_s",
-                 "path_miles", "cells", "holds", "hold_s", "status"),
-    "traversals": ("aircraft_id", "q", "r", "entry_edge", "exit_edge", "enter_s", "exit_s"),
-    "decisions": ("aircraft_id", "t_s", "q", "r", "entry_edge", "exit_edge", "k_t",
-                  "path_cost", "reason", "held_edge", "map_records", "excluded_cells"),
-    "timeseries": ("t_s", "in_airspace", "waiting", "entropy", "entropy_weighted",
-                   "entropy_windowed"),
-    "kt": ("aircraft_id", "t_s", "k_t", "rho"),
-    "holds": ("aircraft_id", "q", "r", "held_edge", "start_s", "end_s"),
-}
-
-
-def load_tables(run_dir: str | Path) -> dict[str, pd.DataFrame]:
-    """The Parquet tables of a run folder by name (``aircraft``, ``traversals``, ...).
-
-    Raises FileNotFoundError if one of aircraft, traversals, decisions or
-    timeseries is missing; kt and holds are empty tables when absent.
-    """
-    d = Path(run_dir)
-    out: dict[str, pd.DataFrame] = {}
-    for name in TABLES:
-        p = d / f"{name}.parquet"
-        if p.is_file():
-            out[name] = pd.read_parquet(p)
-        elif name in REQUIRED:
-            raise FileNotFoundError(f"{p}: missing (not a complete run folder?)")
-        else:
-            out[name] = pd.DataFrame({c: pd.Series(dtype="float64") for c in _COLUMNS[name]})
-    return out
+# the columns the checks read: each table's schema, and two more of the decisions
+_COLUMNS = {**TABLE_COLUMNS,
+            "decisions": (*TABLE_COLUMNS["decisions"], "map_records", "excluded_cells")}
 
 
 # -- helpers -------------------------------------------------------------------------
@@ -186,9 +154,9 @@ class _Checker:
         for name in TABLES:
             df = tables.get(name)
             if df is None:
-                if name in REQUIRED:
+                if name in REQUIRED_TABLES:
                     raise self.fail("tables", None, None, None, f"table {name!r} is missing")
-                df = pd.DataFrame({c: pd.Series(dtype="float64") for c in _COLUMNS[name]})
+                df = empty_table(name)
             if len(df):
                 miss = [c for c in _COLUMNS[name] if c not in df.columns]
                 if miss:
@@ -964,13 +932,7 @@ class _Checker:
             return
         g, sc = self.g, self.sc
         ro = sc.routing
-        scale = np.ones(g.n_cells)
-        for q, r, f in sc.grid.u_scale:
-            scale[g.index[(q, r)]] = f
-        U_cells = costs_mod.scaled_u(g, scale)
-        closed = np.zeros(g.n_cells, dtype=bool)
-        for q, r in sc.grid.closed:
-            closed[g.index[(q, r)]] = True
+        U_cells, closed = costs_mod.cost_model(g, sc.grid.u_scale, sc.grid.closed)
         router = Router(g)
         pm = PatternMap(g.n_cells)
         order = self.tv_seq_order

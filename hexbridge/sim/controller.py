@@ -42,24 +42,30 @@ from typing import Any
 
 import numpy as np
 
-from . import costs as costs_mod
-from . import entropy as entropy_mod
-from .config import Scenario
-from .geometry import MILE_M, N_EDGES, HexGrid, opposite
-from .kt import KtCurve, centre_area, densities_in_range, range_covers_airspace
-from .netgen import (
+from ..errors import InvariantError, RunError  # noqa: F401 - raised here, re-exported
+from ..model import costs as costs_mod
+from ..model import entropy as entropy_mod
+from ..model.config import Scenario
+from ..model.geometry import MILE_M, N_EDGES, HexGrid, opposite
+from ..model.kt import KtCurve, centre_area, densities_in_range, range_covers_airspace
+from ..model.patternmap import PatternMap
+from ..model.router import Plan, Router
+from ..model.traffic import OdSampler, Release, initial_releases
+from ..sumo.edges import (
     AIRCRAFT_VCLASS,
+    ENTRY_STUB,
+    EXIT_STUB,
+    HOLD,
     HOLD_VCLASS,
-    STUB_M,
+    edge_kind,
     entry_stub_id,
     exit_stub_id,
+    hold_edge_exit,
     hold_edge_id,
     pair_edge_id,
     uturn_edge_ids,
 )
-from .patternmap import PatternMap
-from .router import Plan, Router
-from .traffic import OdSampler, Release, initial_releases
+from ..sumo.netgen import STUB_M
 
 EPS_T = 1e-6
 TIE_STREAM = 0x71E  # the tie draws' own random stream: [seed, TIE_STREAM]
@@ -90,12 +96,6 @@ def _install_sigint(ctl: Controller) -> Callable[[], None]:
     return lambda: signal.signal(signal.SIGINT, previous)
 
 
-class RunError(RuntimeError):
-    """The run could not go on (SUMO disagreed with the controller, or failed)."""
-
-
-class InvariantError(RunError):
-    """A model invariant broke while running (only with check_invariants)."""
 
 
 @dataclass
@@ -169,13 +169,7 @@ class Controller:
         self.v = sc.speed_ms
         self.router = Router(g)
         self.pmap = PatternMap(g.n_cells)
-        scale = np.ones(g.n_cells)
-        for q, r, f in sc.grid.u_scale:
-            scale[g.index[(q, r)]] = f
-        self.U_cells = costs_mod.scaled_u(g, scale)
-        self.closed = np.zeros(g.n_cells, dtype=bool)
-        for q, r in sc.grid.closed:
-            self.closed[g.index[(q, r)]] = True
+        self.U_cells, self.closed = costs_mod.cost_model(g, sc.grid.u_scale, sc.grid.closed)
         self._closed_or_none = self.closed if self.closed.any() else None
         self._shortest_crossing_m = float(g.U[0, 1]) * MILE_M  # neighbouring edges' midpoints
         self._route_by_model = True  # the last decision's route is the model's (not SUMO's)
@@ -517,17 +511,18 @@ class Controller:
         pos = 0
         if first is not None:
             hid = rest[0]
-            if not hid.startswith("h"):
+            if edge_kind(hid) != HOLD:
                 return None
-            kk = int(hid[-1])
+            kk = hold_edge_exit(hid)
             crossings.append((a.cell, a.entry, kk))
             cost += float(first[kk])
             pos = 1
         while pos < len(rest):
             e = rest[pos]
-            if e.startswith("out"):
+            kind = edge_kind(e)
+            if kind == EXIT_STUB:
                 break
-            if e.startswith("in"):
+            if kind == ENTRY_STUB:
                 pos += 1
                 continue
             c, i, j = self._edge_pair[e]
@@ -655,7 +650,7 @@ class Controller:
     def _holder_state(self, a: Aircraft, T: float) -> tuple[str, bool]:
         """SUMO's edge of holder ``a`` and whether it stands at its stop (read only when
         the controller acts on it)."""
-        return self._sumo_road(a, T), bool(self.sumo.vehicle.getStopState(a.id) & 1)
+        return self._sumo_road(a, T), self.sumo.is_stopped(a.id)
 
     def _try_release(self, a: Aircraft, k: int) -> None:
         T = k * self.dt
@@ -1076,7 +1071,7 @@ class Controller:
         if self._pos_cache is None:
             self._pos_cache = {}
         cache = self._pos_cache
-        veh = self.sumo.vehicle
+        position = self.sumo.position
         out = {}
         aircraft = self.aircraft
         T = self._step_T
@@ -1088,7 +1083,7 @@ class Controller:
                 if p is None or self.check:
                     p = cache.get(idx)
                     if p is None:
-                        x, y = veh.getPosition(a.id)
+                        x, y = position(a.id)
                         p = cache[idx] = (x / MILE_M, y / MILE_M)
                     if a.still_pos is not None and a.still_pos != p:
                         raise InvariantError(f"{a.id} holding since t={a.hold_start:.2f} moved "
@@ -1100,7 +1095,6 @@ class Controller:
 
     def _step(self, k: int) -> None:
         T = k * self.dt
-        veh = self.sumo.vehicle
         every = self.stepping == "every"
         self._changed_prev = self._changed_now if self.changed_step == k - 1 else set()
         self._changed_now = set()
@@ -1133,7 +1127,7 @@ class Controller:
             if idx not in self.airborne:
                 continue
             before = len(self._changed_now)
-            self._move(a, k, T, veh, every)
+            self._move(a, k, T, every)
             if not every and len(self._changed_now) != before:
                 for h in self._holders_next_to(self._changed_now):
                     if h > idx and h not in queued:
@@ -1152,7 +1146,7 @@ class Controller:
                     out.add(o)
         return out
 
-    def _move(self, a: Aircraft, k: int, T: float, veh: Any, every: bool) -> None:
+    def _move(self, a: Aircraft, k: int, T: float, every: bool) -> None:
         if a.phase == "hold":
             # a holder's outcome depends only on its neighbours' occupancy and its
             # timeout, so it is looked at when those change (every step if asked)
@@ -1164,7 +1158,7 @@ class Controller:
         if a.due_step > k:
             return
         road = self._sumo_road(a, T)
-        rem = self._segment_remaining(a, road, veh.getLanePosition(a.id))
+        rem = self._segment_remaining(a, road, self.sumo.lane_position(a.id))
         if rem > self.v * self.dt + 1e-6:
             self._schedule(a, k, rem)
             return
@@ -1173,7 +1167,7 @@ class Controller:
 
     def _sumo_road(self, a: Aircraft, T: float) -> str:
         try:
-            return self.sumo.vehicle.getRoadID(a.id)
+            return self.sumo.road(a.id)
         except self.sumo.exc:
             raise RunError(f"{a.id}: in the airspace for the controller but not in SUMO "
                            f"at t={T:g}") from None

@@ -1,9 +1,9 @@
 /*
- * hexbridge._speedups: the model core's two hot kernels, compiled. Plain numeric
+ * hexbridge.model._speedups: the model core's two hot kernels, compiled. Plain numeric
  * code like the rest of the model core: nothing here knows of SUMO.
  *
  * StateGraph: the router's state graph (a CSR graph, built once per grid by
- * hexbridge.router.Router) with Dijkstra on it.
+ * hexbridge.model.router.Router) with Dijkstra on it.
  *   search()  Dijkstra from one node, stopping once the requested nodes are settled;
  *   plan()    Router.plan's query: the search from the destination's goal node,
  *             the choice of the first arc and the walk along the predecessors.
@@ -612,7 +612,7 @@ PyDoc_STRVAR(graph_doc,
 
 static PyTypeObject StateGraphType = {
     PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "hexbridge._speedups.StateGraph",
+    .tp_name = "hexbridge.model._speedups.StateGraph",
     .tp_basicsize = sizeof(StateGraph),
     .tp_dealloc = (destructor)graph_dealloc,
     .tp_flags = Py_TPFLAGS_DEFAULT,
@@ -674,7 +674,7 @@ PyDoc_STRVAR(cell_costs_doc,
 "\n"
 "out = max(U + (1 - (k * T) / s), floor) per cell, s = max(sum(T) of the cell, 1)\n"
 "(SPEC section 3; for counts the sum, or 1 when it is 0) (float64 arrays of n * 36 values; the operations of\n"
-"hexbridge.costs.cell_costs in its order). Only for whole-number counts below\n"
+"hexbridge.model.costs.cell_costs in its order). Only for whole-number counts below\n"
 "2**53, whose sum is exact in any order: returns False, with `out` undefined,\n"
 "if T holds anything else.");
 
@@ -713,7 +713,7 @@ PyDoc_STRVAR(hold_costs_doc,
 "\n"
 "The first arc after a hold timeout: out[j] = max(U_row[j] + (1 - (k * T_cell[entry,\n"
 "j]) / s), floor), s = max(sum(T_cell), 1), and out[held] = +inf\n"
-"(hexbridge.costs.hold_first_arc_costs, same operations). U_row and out hold 6\n"
+"(hexbridge.model.costs.hold_first_arc_costs, same operations). U_row and out hold 6\n"
 "float64, T_cell 36. Returns False, `out` undefined, unless T_cell holds\n"
 "whole-number counts below 2**53.");
 

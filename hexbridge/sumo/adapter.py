@@ -1,6 +1,10 @@
-"""The one module that talks to SUMO (libsumo for batch runs, traci for sumo-gui).
+"""The vehicle-kernel facade: the one class that talks to SUMO (libsumo for batch
+runs, traci for sumo-gui).
 
-Everything else in hexbridge is engine-free. libsumo is imported lazily, so
+Everything above :mod:`hexbridge.sumo` calls SUMO through :class:`SumoAdapter`
+only, never ``libsumo`` or ``traci`` (``sumo.vehicle.*``) directly; a test double of
+this class is enough to drive the controller without SUMO
+(tests/test_controller_rules.py). libsumo is imported lazily, so
 ``import hexbridge`` works without SUMO, and a missing SUMO gives one clear
 sentence. libsumo allows one simulation per process; this adapter is used for
 one run at a time and closes it on exit.
@@ -13,14 +17,17 @@ import os
 from collections.abc import Sequence
 from typing import Any
 
-from .netgen import AIRCRAFT_VCLASS
+from ..errors import SumoError
+from .edges import (
+    AIRCRAFT_VCLASS,
+    VTYPE,
+    VTYPE_ATTRIBUTES,
+    VTYPE_SPEED_DEV,
+    VTYPE_SPEED_FACTOR,
+)
 
-VTYPE = "hexbridge_aircraft"
 STOP_FOREVER_S = 1.0e7  # a pre-emptive stop lasts until the controller releases it
 
-
-class SumoError(RuntimeError):
-    """SUMO could not start or failed while running; the message carries SUMO's own words."""
 
 
 def _ensure_sumo_home() -> None:
@@ -108,21 +115,19 @@ class SumoAdapter:
 
     # -- network and types --------------------------------------------------------
     def define_vehicle_type(self, speed_ms: float) -> None:
-        """The kinematic aircraft type of SUMO_NOTES.md (constant speed, instant accel)."""
+        """The kinematic aircraft type (:data:`hexbridge.sumo.edges.VTYPE_ATTRIBUTES`)."""
         vt = self.api.vehicletype
         vt.copy("DEFAULT_VEHTYPE", VTYPE)
         vt.setVehicleClass(VTYPE, AIRCRAFT_VCLASS)
-        vt.setLength(VTYPE, 1.0)
-        vt.setMinGap(VTYPE, 0.0)
-        vt.setAccel(VTYPE, 1000.0)
-        vt.setDecel(VTYPE, 1000.0)
-        vt.setEmergencyDecel(VTYPE, 1000.0)
-        vt.setApparentDecel(VTYPE, 1000.0)
-        vt.setImperfection(VTYPE, 0.0)
-        vt.setTau(VTYPE, 0.1)
+        setters = {"length": vt.setLength, "minGap": vt.setMinGap, "accel": vt.setAccel,
+                   "decel": vt.setDecel, "emergencyDecel": vt.setEmergencyDecel,
+                   "apparentDecel": vt.setApparentDecel, "sigma": vt.setImperfection,
+                   "tau": vt.setTau}
+        for name, value in VTYPE_ATTRIBUTES:
+            setters[name](VTYPE, value)
         vt.setMaxSpeed(VTYPE, speed_ms)
-        vt.setSpeedFactor(VTYPE, 1.0)
-        vt.setSpeedDeviation(VTYPE, 0.0)
+        vt.setSpeedFactor(VTYPE, VTYPE_SPEED_FACTOR)
+        vt.setSpeedDeviation(VTYPE, VTYPE_SPEED_DEV)
 
     def lane_length(self, edge: str) -> float:
         n = self._lane_len.get(edge)
@@ -191,6 +196,27 @@ class SumoAdapter:
         self.vehicle.rerouteEffort(veh)
         return tuple(self.vehicle.getRoute(veh))
 
+    def road(self, veh: str) -> str:
+        """The edge ``veh`` is on; raises :attr:`exc` if SUMO does not know it."""
+        return self.vehicle.getRoadID(veh)
+
+    def lane_position(self, veh: str) -> float:
+        """Distance (m) of ``veh`` from the start of its current lane."""
+        return self.vehicle.getLanePosition(veh)
+
+    def position(self, veh: str) -> tuple[float, float]:
+        """Network coordinates (m) of ``veh``."""
+        x, y = self.vehicle.getPosition(veh)
+        return x, y
+
+    def is_stopped(self, veh: str) -> bool:
+        """Whether ``veh`` stands at a stop now."""
+        return bool(self.vehicle.getStopState(veh) & 1)
+
+    def expected_vehicles(self) -> int:
+        """Vehicles in the simulation or still to be inserted."""
+        return int(self.simulation.getMinExpectedNumber())
+
     def set_vclass(self, veh: str, vclass: str) -> None:
         self.vehicle.setVehicleClass(veh, vclass)
 
@@ -207,8 +233,6 @@ class SumoAdapter:
         else:
             self.vehicle.setStop(veh, edge, pos=self.lane_length(edge), laneIndex=0,
                                  duration=0)
-
-
 
 
 def _ask_sumo_binary(binary: str, args: Sequence[str]) -> str:

@@ -1,0 +1,48 @@
+"""Command line interface: ``hexbridge netgen | run | study | report | calibrate``.
+
+The CLI is the only place that prints; library code reports through return
+values, exceptions and callbacks. Each command module registers its commands
+here, side by side (:mod:`.netgen`, :mod:`.run`, :mod:`.study`); their heavy
+imports happen when a command runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from .. import __version__
+from . import netgen as _netgen_cmd
+from . import run as _run_cmd
+from . import study as _study_cmd
+from .common import CliError, positive_int
+
+COMMAND_MODULES = (_netgen_cmd, _run_cmd, _study_cmd)
+
+__all__ = ["CliError", "build_parser", "main", "positive_int"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="hexbridge",
+        description="SUMO co-simulation of self-organising air traffic on a hex airspace",
+    )
+    p.add_argument("--version", action="version", version=f"hexbridge {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+    for mod in COMMAND_MODULES:
+        mod.add_commands(sub)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except CliError as exc:
+        print(f"hexbridge {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"hexbridge {args.command}: interrupted", file=sys.stderr)
+        return 130

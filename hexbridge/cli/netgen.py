@@ -1,0 +1,32 @@
+"""The ``netgen`` command of the CLI: the SUMO network of a hex airspace."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from ..errors import NetgenError
+from .common import CliError
+
+
+def add_commands(sub) -> None:
+    ng = sub.add_parser("netgen", help="generate the SUMO network of a hex airspace")
+    ng.add_argument("--rings", type=int, default=5, help="rings around the centre cell (>= 1)")
+    ng.add_argument("--edge-miles", type=float, default=2.5, help="hexagon edge length, miles")
+    ng.add_argument("--out", default="sumo_net", help="output folder (default sumo_net)")
+    ng.set_defaults(func=_cmd_netgen)
+
+
+def _cmd_netgen(args: argparse.Namespace) -> int:
+    from ..sumo.netgen import generate_network
+
+    if args.rings < 1:
+        raise CliError(f"--rings must be >= 1, got {args.rings}")
+    if not (math.isfinite(args.edge_miles) and args.edge_miles > 0):
+        raise CliError(f"--edge-miles must be a finite number > 0, got {args.edge_miles}")
+    try:
+        path = generate_network(args.rings, args.edge_miles, args.out)
+    except NetgenError as exc:
+        raise CliError(str(exc)) from None
+    print(f"wrote {path} ({args.rings} rings, {args.edge_miles} mi edges)")
+    return 0

@@ -1,0 +1,32 @@
+"""Reports of finished studies: summary tables with 95% intervals, tests, figures, one
+HTML page (:mod:`.study_report`), and the k_t calibration (:mod:`.calibrate`).
+
+This layer reads tables and the study folder layout only (:mod:`hexbridge.outputs`,
+:mod:`hexbridge.study.spec`): no Dask, no SUMO, no simulation.
+"""
+
+from ..errors import CalibrationError, ReportError
+from .calibrate import CalibrationResult, Fit, fit_sigmoid, sigmoid, write_calibration
+from .study_report import (
+    Interval,
+    Report,
+    StudyData,
+    comparison_table,
+    cross_comparison_table,
+    holm,
+    load_study_data,
+    mean_series,
+    paired_tests,
+    pattern_counts,
+    summary_table,
+    t_interval,
+    welch_test,
+    write_report,
+)
+
+__all__ = [
+    "CalibrationError", "CalibrationResult", "Fit", "Interval", "Report", "ReportError",
+    "StudyData", "comparison_table", "cross_comparison_table", "fit_sigmoid", "holm",
+    "load_study_data", "mean_series", "paired_tests", "pattern_counts", "sigmoid",
+    "summary_table", "t_interval", "welch_test", "write_calibration", "write_report",
+]

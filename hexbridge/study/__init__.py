@@ -1,0 +1,44 @@
+"""Comparison and calibration studies: a study file (:mod:`.spec`) and its runs on
+Dask (:mod:`.execute`), one task per (configuration, seed), resumable.
+
+Importing this package stays light: Dask and the simulation are imported when a
+study runs.
+"""
+
+from ..errors import StudyError
+from ..outputs import FINAL_STATUSES, STUDY_INFO, STUDY_RESOLVED, STUDY_TABLE
+from .execute import (
+    STUDY_COLUMNS,
+    RunTask,
+    StudyResult,
+    code_fingerprint,
+    default_study_dir,
+    prepare_networks,
+    reusable_row,
+    run_dir_for,
+    run_study,
+    run_task,
+    study_table,
+)
+from .spec import (
+    CalibrationSpec,
+    ConfigSpec,
+    Study,
+    calibration_config_name,
+    calibration_configs,
+    check_scheduler_address,
+    dump_study,
+    flatten_overrides,
+    load_study,
+    read_study_dir,
+    study_from_dict,
+)
+
+__all__ = [
+    "FINAL_STATUSES", "STUDY_COLUMNS", "STUDY_INFO", "STUDY_RESOLVED", "STUDY_TABLE",
+    "CalibrationSpec", "ConfigSpec", "RunTask", "Study", "StudyError", "StudyResult",
+    "calibration_config_name", "calibration_configs", "check_scheduler_address",
+    "code_fingerprint", "default_study_dir", "dump_study", "flatten_overrides", "load_study",
+    "prepare_networks", "read_study_dir", "reusable_row", "run_dir_for", "run_study",
+    "run_task", "study_from_dict", "study_table",
+]

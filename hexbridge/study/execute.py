@@ -1,0 +1,466 @@
+"""Running a study on Dask: one task per (configuration, seed), resumable.
+
+Every task builds and validates its scenario and calls
+:func:`hexbridge.sim.run.run_scenario` (looked up when the task runs) into
+``STUDY_DIR/runs/<config>-s<seed>`` with the study's one shared network; see
+:mod:`hexbridge.study.spec` for the study file and the rules of a resumed study.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import math
+import threading
+import time
+import uuid
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from .. import __version__
+from ..errors import ConfigError, NetgenError, StudyError
+from ..model.config import Scenario, apply_overrides, load_toml, scenario_from_dict
+from ..outputs import (
+    NET_DIR,
+    RESOLVED_CONFIG,
+    RUNS_DIR,
+    STUDY_INFO,
+    STUDY_RESOLVED,
+    STUDY_TABLE,
+    atomic_write_parquet,
+    atomic_write_text,
+    is_finished,
+    read_marker,
+    study_run_dir,
+    write_marker,
+)
+from .spec import Study, check_scheduler_address, dump_study
+
+STUDY_COLUMNS = ["config", "seed", "status", "error", "wall_s", "aircraft", "arrived", "end_s",
+                 "message", "reused", "code", "run_dir"]
+WORKER_RETRIES = 1  # a task whose worker process dies (SUMO crash) is tried once more
+
+
+# -- one run (executed in a worker process) -------------------------------------------
+
+@dataclass(frozen=True)
+class RunTask:
+    """Everything a worker needs for one run; paths are absolute."""
+
+    study: str
+    config: str
+    seed: int
+    base: dict[str, Any] = field(hash=False)
+    overrides: dict[str, Any] = field(hash=False)
+    run_dir: str
+    net_dir: str
+
+    def scenario(self) -> Scenario:
+        """Build and validate the run's scenario (ConfigError names the key)."""
+        data = apply_overrides(self.base, self.overrides)
+        data["name"] = f"{self.study}-{self.config}"
+        data["seed"] = int(self.seed)
+        return scenario_from_dict(data)
+
+
+# libsumo holds one simulation per process: a worker with several threads must still
+# run one task at a time. (Not run state: a lock for the process's one libsumo.)
+_SUMO_LOCK = threading.Lock()
+
+
+# the sources of what a run computes: the packages of the model, the SUMO coupling, the
+# run loop and the checker, and the package's top-level modules (errors, folder layout)
+# but the Python API (studies, reports and the command line do not change a run)
+SOURCE_ROOT = Path(__file__).resolve().parent.parent
+SIMULATION_PACKAGES = ("model", "sumo", "sim", "verify")
+_NOT_SIMULATION = {"api.py"}
+
+
+@functools.lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """Short hash of the hexbridge simulation sources this process runs (model, run loop,
+    SUMO coupling, checker, the C kernels' source): runs made by different code show up
+    in the study table (and the report) instead of mixing silently."""
+    h = hashlib.sha256(__version__.encode())
+    files = [p for p in sorted(SOURCE_ROOT.glob("*.py")) if p.name not in _NOT_SIMULATION]
+    for pkg in SIMULATION_PACKAGES:
+        d = SOURCE_ROOT / pkg
+        files += sorted([*d.rglob("*.py"), *d.rglob("*.c")])
+    for p in files:
+        h.update(p.relative_to(SOURCE_ROOT).as_posix().encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def _row(task: RunTask, **kw: Any) -> dict[str, Any]:
+    row: dict[str, Any] = {"config": task.config, "seed": task.seed, "status": "error",
+                           "error": "", "wall_s": math.nan, "aircraft": 0, "arrived": 0,
+                           "end_s": math.nan, "message": "", "reused": False,
+                           "code": "", "run_dir": task.run_dir}
+    row.update(kw)
+    return row
+
+
+def _record_failure(task: RunTask, error: str, wall_s: float, **kw: Any) -> dict[str, Any]:
+    out = Path(task.run_dir)
+    info = read_marker(out) or {}
+    if info.get("status") != "error":
+        info = {"complete": False, "scenario": f"{task.study}-{task.config}", "seed": task.seed,
+                "status": "error", "error": error}
+    info["wall_s"] = wall_s
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        write_marker(out, info)
+    except OSError:
+        pass
+    return _row(task, error=str(info.get("error", error)), wall_s=wall_s, **kw)
+
+
+def run_task(task: RunTask) -> dict[str, Any]:
+    """Run one (configuration, seed) and return its row of the study table. Never raises
+    for a failing run: the error is recorded in the run's ``run.json`` and in the row."""
+    with _SUMO_LOCK:
+        t0 = time.perf_counter()
+        code = code_fingerprint()
+        try:
+            sc = task.scenario()
+        except ConfigError as exc:
+            return _record_failure(task, f"invalid configuration: {exc}",
+                                   time.perf_counter() - t0, code=code)
+        from ..sim.run import run_scenario
+
+        try:
+            res, _out = run_scenario(sc, task.run_dir, net_dir=task.net_dir, copy_net=False)
+        except Exception as exc:  # noqa: BLE001 - any failure is this run's result
+            return _record_failure(task, f"{type(exc).__name__}: {exc}",
+                                   time.perf_counter() - t0, code=code)
+        info = read_marker(Path(task.run_dir)) or {}
+        if not info.get("complete"):  # e.g. interrupted: tables written, not finished
+            return _row(task, status=res.status, error=res.message or res.status,
+                        wall_s=time.perf_counter() - t0, code=code)
+        return _row(task, status=res.status, error="", wall_s=time.perf_counter() - t0,
+                    aircraft=int(info.get("aircraft", len(res.aircraft))),
+                    arrived=int(info.get("arrived", 0)), end_s=float(res.end_s),
+                    message=res.message, code=code)
+
+
+# -- the study runner -----------------------------------------------------------------
+
+def run_dir_for(study_dir: Path, config: str, seed: int) -> Path:
+    return study_run_dir(study_dir, config, seed)
+
+
+def _grid_key(st: Study, config: str, seed: int) -> tuple[int, float] | None:
+    try:
+        sc = scenario_from_dict(st.scenario_data(config, seed))
+    except ConfigError:
+        return None  # the run records the error
+    return sc.grid.rings, sc.grid.edge_miles
+
+
+def prepare_networks(st: Study, study_dir: Path) -> dict[tuple[int, float], Path]:
+    """Generate the study's shared network(s) once: ``STUDY_DIR/net`` for the base grid,
+    ``STUDY_DIR/net-r<R>_s<s>`` for configurations that change the grid."""
+    from ..sim.run import network_in
+
+    base_key = (int(st.base["grid"]["rings"]), float(st.base["grid"]["edge_miles"]))
+    keys = {base_key}
+    for c in st.configs:
+        k = _grid_key(st, c.name, st.seeds[0])
+        if k is not None:
+            keys.add(k)
+    nets = {}
+    for k in sorted(keys):
+        d = study_dir / (NET_DIR if k == base_key else f"{NET_DIR}-r{k[0]}_s{k[1]:g}")
+        try:
+            network_in(d, k[0], k[1])
+        except NetgenError as exc:
+            raise StudyError(str(exc)) from None
+        nets[k] = d.resolve()
+    return nets
+
+
+def _same_config(run_dir: Path, data: Mapping[str, Any]) -> bool:
+    """True if the run folder's resolved config is the scenario the study asks for."""
+    try:
+        have = load_toml(run_dir / RESOLVED_CONFIG)
+        have.pop("versions", None)
+        have.pop("network", None)
+        return scenario_from_dict(have).to_dict() == scenario_from_dict(data).to_dict()
+    except (ConfigError, TypeError, ValueError):
+        return False
+
+
+def reusable_row(st: Study, study_dir: Path, config: str, seed: int) -> dict[str, Any] | None:
+    """The study-table row of a finished run that can be kept, else None."""
+    d = run_dir_for(study_dir, config, seed)
+    m = read_marker(d)
+    if not is_finished(m):
+        return None
+    try:
+        data = st.scenario_data(config, seed)
+    except ConfigError:
+        return None
+    if not _same_config(d, data):
+        return None
+    return {"config": config, "seed": seed, "status": m["status"], "error": "",
+            "wall_s": float(m.get("wall_s", math.nan)), "aircraft": int(m.get("aircraft", 0)),
+            "arrived": int(m.get("arrived", 0)), "end_s": float(m.get("end_s", math.nan)),
+            "message": str(m.get("message", "")), "reused": True, "code": "",
+            "run_dir": str(d.resolve())}
+
+
+def _previous_rows(study_dir: Path) -> dict[tuple[str, int], dict[str, Any]]:
+    """Task wall time and code fingerprint of the runs in an existing study table."""
+    try:
+        old = pd.read_parquet(study_dir / STUDY_TABLE)
+    except (OSError, ValueError):
+        return {}
+    out = {}
+    for r in old.to_dict("records"):
+        keep = {}
+        if math.isfinite(float(r.get("wall_s", math.nan))):
+            keep["wall_s"] = float(r["wall_s"])
+        if r.get("code"):
+            keep["code"] = str(r["code"])
+        out[(str(r["config"]), int(r["seed"]))] = keep
+    return out
+
+
+def study_table(rows: Iterable[dict[str, Any]]) -> pd.DataFrame:
+    df = pd.DataFrame(list(rows), columns=STUDY_COLUMNS)
+    return df.astype({"config": "str", "seed": "int64", "status": "str", "error": "str",
+                      "wall_s": "float64", "aircraft": "int64", "arrived": "int64",
+                      "end_s": "float64", "message": "str", "reused": "bool", "code": "str",
+                      "run_dir": "str"})
+
+
+def _slots(client: Any) -> int:
+    """Worker threads of the cluster now (at least 1: tasks wait for workers to join)."""
+    try:
+        return max(1, sum(client.nthreads().values()))
+    except Exception:  # noqa: BLE001 - scheduler busy or gone: keep one in flight
+        return 1
+
+
+def _task_error(exc: BaseException) -> str:
+    """One line for a task that did not return (its worker process died, e.g. a SUMO crash)."""
+    text = " ".join(str(exc).split())
+    if type(exc).__name__ == "KilledWorker":
+        return (f"the worker process died while running it (SUMO crashed?), "
+                f"{WORKER_RETRIES + 1} attempts; KilledWorker: {text[:300]}")
+    return f"{type(exc).__name__}: {text[:500]}"
+
+
+@dataclass
+class StudyResult:
+    study: Study
+    study_dir: Path
+    table: pd.DataFrame
+    wall_s: float
+    ran: int
+    reused: int
+
+    def counts(self) -> dict[str, int]:
+        return {str(k): int(v) for k, v in self.table["status"].value_counts().items()}
+
+
+ProgressFn = Callable[[int, int, dict[str, Any]], None]
+
+
+def _client(workers: int, scheduler: str | None):
+    """A Dask client: a LocalCluster of ``workers`` single-threaded processes, or the
+    scheduler at ``scheduler``. Returns (client, cluster-or-None)."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:  # "" is a bad address, not the local cluster
+        check_scheduler_address(scheduler)
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise StudyError(f"cannot connect to the Dask scheduler at {scheduler}: "
+                             f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
+    import dask
+
+    # ':0': a free port for the dashboard (the default 8787 clashes with other clusters)
+    with dask.config.set({"distributed.scheduler.allowed-failures": WORKER_RETRIES}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", silence_logs=logging.ERROR)
+    try:
+        client = Client(cluster)
+        client.register_plugin(_ignore_sigint_plugin(), name="hexbridge-ignore-sigint")
+        return client, cluster
+    except BaseException:
+        cluster.close()
+        raise
+
+
+def _ignore_sigint_plugin():
+    """A worker plugin (built here so that importing hexbridge.study stays light)."""
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class IgnoreSigint(WorkerPlugin):
+        """Ctrl-C reaches the whole process group: local workers leave it to the client,
+        which closes the cluster (unfinished runs stay incomplete and rerun on resume)."""
+
+        def setup(self, worker) -> None:
+            import signal
+
+            try:
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+            except ValueError:  # not the worker's main thread: keep the default
+                pass
+
+    return IgnoreSigint()
+
+
+def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
+              scheduler: str | None = None, progress: ProgressFn | None = None) -> StudyResult:
+    """Run every (configuration, seed) of ``st`` not finished yet in ``study_dir``.
+
+    ``workers`` local single-threaded worker processes, or the Dask scheduler at
+    ``scheduler`` (connected to first: a wrong address leaves nothing behind).
+    ``progress(done, total, row)`` is called once per run finished in this call (``done``
+    counts kept runs too). Writes ``study.resolved.toml``, the shared network, the run
+    folders, ``study.parquet`` (after every run) and ``study.json``. Wall times in seconds.
+    """
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    t_start = time.time()
+    t0 = time.perf_counter()
+    client = cluster = None
+    if scheduler is not None:
+        client, cluster = _client(workers, scheduler)
+    try:
+        sdir = _prepare_folder(st, Path(study_dir))
+        nets = prepare_networks(st, sdir)
+        rows, tasks = _plan(st, sdir, nets)
+        order = [(c.name, s) for c in st.configs for s in st.seeds]
+        total = len(order)
+        n_reused = total - len(tasks)
+
+        def write_table() -> pd.DataFrame:
+            df = study_table(rows[k] for k in order)
+            atomic_write_parquet(sdir / STUDY_TABLE, df)
+            return df
+
+        write_table()
+        info: dict[str, Any] = {"name": st.name, "kind": st.kind, "source": st.source,
+                                "hexbridge": __version__, "code": code_fingerprint(),
+                                "started": t_start, "complete": False,
+                                "configs": st.config_names, "seeds": list(st.seeds),
+                                "reference": st.reference, "workers": workers,
+                                "scheduler": scheduler, "runs": total, "reused": n_reused}
+        atomic_write_text(sdir / STUDY_INFO, json.dumps(info, indent=1) + "\n")
+        done = n_reused
+        try:
+            if tasks and client is None:
+                client, cluster = _client(workers, scheduler)
+            for row in _execute(client, tasks) if tasks else ():
+                rows[(row["config"], row["seed"])] = row
+                done += 1
+                write_table()
+                if progress is not None:
+                    progress(done, total, row)
+        finally:
+            for k, r in rows.items():
+                if r["status"] == "pending":
+                    rows[k] = {**r, "status": "not_run", "error": "the study was stopped"}
+            write_table()
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    df = write_table()
+    wall = time.perf_counter() - t0
+    info.update({"complete": True, "finished": time.time(), "wall_s": wall,
+                 "ran": len(tasks),
+                 "counts": {str(k): int(v) for k, v in df["status"].value_counts().items()}})
+    atomic_write_text(sdir / STUDY_INFO, json.dumps(info, indent=1) + "\n")
+    return StudyResult(st, sdir, df, wall, len(tasks), n_reused)
+
+
+def _prepare_folder(st: Study, sdir: Path) -> Path:
+    try:
+        (sdir / RUNS_DIR).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise StudyError(f"--out {sdir}: cannot create the study folder ({exc.strerror})") \
+            from None
+    sdir = sdir.resolve()
+    atomic_write_text(sdir / STUDY_RESOLVED, dump_study(st))
+    return sdir
+
+
+def _plan(st: Study, sdir: Path, nets: dict[tuple[int, float], Path]
+          ) -> tuple[dict[tuple[str, int], dict[str, Any]], list[RunTask]]:
+    """Rows of the runs kept from before, and the tasks of the others (seed-major order,
+    so that the configurations of one seed finish close together)."""
+    base_net = nets[(int(st.base["grid"]["rings"]), float(st.base["grid"]["edge_miles"]))]
+    rows: dict[tuple[str, int], dict[str, Any]] = {}
+    tasks: list[RunTask] = []
+    before = _previous_rows(sdir)
+    for seed in st.seeds:
+        for c in st.configs:
+            kept = reusable_row(st, sdir, c.name, seed)
+            if kept is not None:
+                # the task's wall time as measured when it ran (run.json has the loop's)
+                kept.update(before.get((c.name, seed), {}))
+                rows[(c.name, seed)] = kept
+                continue
+            key = _grid_key(st, c.name, seed)
+            net = nets.get(key, base_net) if key else base_net
+            t = RunTask(st.name, c.name, seed, st.base, c.override_dict,
+                        str(run_dir_for(sdir, c.name, seed)), str(net))
+            tasks.append(t)
+            rows[(c.name, seed)] = _row(t, status="pending")
+    return rows, tasks
+
+
+def _execute(client: Any, tasks: list[RunTask]) -> Iterator[dict[str, Any]]:
+    """Yield the row of every task as it finishes. At most one task per worker thread is
+    handed out: a worker then holds only the run it executes, so a worker that dies (a
+    SUMO crash) loses no other run."""
+    from distributed import as_completed
+
+    token = uuid.uuid4().hex[:8]
+    queue = list(reversed(tasks))
+    futs: dict[Any, RunTask] = {}
+
+    def submit() -> Any:
+        t = queue.pop()
+        f = client.submit(run_task, t, key=f"hexbridge-{t.config}-s{t.seed}-{token}",
+                          pure=False)
+        futs[f] = t
+        return f
+
+    ac = as_completed([submit() for _ in range(min(len(queue), _slots(client)))])
+    try:
+        for fut in ac:
+            t = futs.pop(fut)
+            try:
+                row = fut.result()
+            except Exception as exc:  # noqa: BLE001 - worker died, task lost, ...
+                row = _record_failure(t, _task_error(exc), math.nan)
+            # Let go of the result now: a result the client still holds lives only in the
+            # worker that computed it, and if that worker dies (while running its next
+            # run) Dask runs the finished task again, rewriting a finished run folder.
+            fut.release()
+            del fut
+            while queue and len(futs) < _slots(client):
+                ac.add(submit())
+            yield row
+    finally:
+        for f in futs:
+            f.cancel()
+
+
+def default_study_dir(st: Study) -> Path:
+    return Path("runs") / "studies" / st.name

@@ -1,0 +1,68 @@
+"""SUMO ids of the hex network's edges, the two vehicle classes and the aircraft type.
+
+The one place that knows how an edge id is spelt (``hexbridge.sumo.netgen`` writes
+the network with these names, see its docstring) and how to read its kind back
+from the id; and the one definition of the kinematic aircraft vehicle type, used
+both for the live run (:meth:`SumoAdapter.define_vehicle_type`) and in the replay
+file (``routes.rou.xml``).
+"""
+
+from __future__ import annotations
+
+AIRCRAFT_VCLASS = "aircraft"
+HOLD_VCLASS = "custom1"
+
+VTYPE = "hexbridge_aircraft"
+VTYPE_HOLD = VTYPE + "_hold"  # the replay's type of vehicles that flew a hold edge
+
+# the kinematic aircraft type of SUMO_NOTES.md (constant speed, instant accel), as
+# (SUMO XML attribute, value) in the order the replay file writes them; maxSpeed is
+# the scenario's speed
+VTYPE_ATTRIBUTES = (("length", 1.0), ("minGap", 0.0), ("accel", 1000.0), ("decel", 1000.0),
+                    ("emergencyDecel", 1000.0), ("apparentDecel", 1000.0), ("sigma", 0.0),
+                    ("tau", 0.1))
+VTYPE_SPEED_FACTOR = 1.0
+VTYPE_SPEED_DEV = 0.0
+
+
+def pair_edge_id(q: int, r: int, i: int, j: int) -> str:
+    """SUMO id of the pair edge (i -> j) of cell (q, r); for i == j the first U-turn half."""
+    return f"c{q}_{r}_{i}{j}" + ("a" if i == j else "")
+
+
+def uturn_edge_ids(q: int, r: int, i: int) -> tuple[str, str, str]:
+    """The three SUMO edges of the U-turn pair (i, i) of cell (q, r), in driving order."""
+    base = f"c{q}_{r}_{i}{i}"
+    return base + "a", base + "m", base + "b"
+
+
+def hold_edge_id(q: int, r: int, j: int, k: int) -> str:
+    return f"h{q}_{r}_{j}{k}"
+
+
+def entry_stub_id(q: int, r: int, e: int) -> str:
+    return f"in{q}_{r}_{e}"
+
+
+def exit_stub_id(q: int, r: int, e: int) -> str:
+    return f"out{q}_{r}_{e}"
+
+
+# edge kinds by id prefix (the ids above): cell pairs and U-turn parts start with "c"
+PAIR, HOLD, ENTRY_STUB, EXIT_STUB = "pair", "hold", "in", "out"
+
+
+def edge_kind(edge: str) -> str:
+    """``pair`` (a cell pair or a U-turn part), ``hold``, ``in`` or ``out`` of an edge id."""
+    if edge.startswith("h"):
+        return HOLD
+    if edge.startswith("in"):
+        return ENTRY_STUB
+    if edge.startswith("out"):
+        return EXIT_STUB
+    return PAIR
+
+
+def hold_edge_exit(edge: str) -> int:
+    """The new exit ``k`` of the hold edge ``h{q}_{r}_{j}{k}``."""
+    return int(edge[-1])
