@@ -389,19 +389,16 @@ def _validate(sc: Scenario) -> Scenario:
 
 def _check_connected(grid: HexGrid, closed: set[tuple[int, int]],
                      pairs: list[PairConfig]) -> None:
-    """Closed cells must leave every origin connected to every destination it may get."""
-    import numpy as np
+    """Closed cells must leave every origin connected to every destination it may get.
 
-    from .router import Router
-
+    In an open cell every entry may be followed by every exit, so a destination is
+    reachable exactly when its cell is open and joined to the origin's open cell by
+    open neighbours: one breadth-first search labels the open cells' components."""
     closed_idx = {grid.index[c] for c in closed}
-    costs = np.ones((grid.n_cells, N_EDGES, N_EDGES))
-    for c in closed_idx:
-        costs[c] = np.inf
-    router = Router(grid)
     open_b = [b for b in range(grid.n_boundary) if int(grid.boundary[b, 0]) not in closed_idx]
     if not open_b:
         raise ConfigError("grid.closed: every boundary cell is closed; no origin is left")
+    component = _open_components(grid, closed_idx)
     if pairs:
         wanted = [(grid.boundary_index(grid.index[p.origin[:2]], p.origin[2]),
                    grid.boundary_index(grid.index[p.dest[:2]], p.dest[2])) for p in pairs]
@@ -410,12 +407,32 @@ def _check_connected(grid: HexGrid, closed: set[tuple[int, int]],
         wanted = [(o, d) for o in open_b for d in open_b if allowed[o, d]]
     for o, d in wanted:
         oc, oe = (int(x) for x in grid.boundary[o])
-        if router.plan(costs, oc, oe, d) is None:
-            dc, de = (int(x) for x in grid.boundary[d])
+        dc, de = (int(x) for x in grid.boundary[d])
+        if component[oc] < 0 or component[oc] != component[dc]:
             raise ConfigError(
                 f"grid.closed: the closed cells disconnect origin {grid.coord(oc) + (oe,)} "
                 f"from destination {grid.coord(dc) + (de,)}"
             )
+
+
+def _open_components(grid: HexGrid, closed_idx: set[int]) -> list[int]:
+    """The component number of every open cell (neighbours joined), -1 for closed ones."""
+    component = [-1] * grid.n_cells
+    nb = grid.neighbours.tolist()
+    n = 0
+    for start in range(grid.n_cells):
+        if start in closed_idx or component[start] >= 0:
+            continue
+        component[start] = n
+        todo = [start]
+        while todo:
+            c = todo.pop()
+            for x in nb[c]:
+                if x >= 0 and x not in closed_idx and component[x] < 0:
+                    component[x] = n
+                    todo.append(x)
+        n += 1
+    return component
 
 
 def _seq(key: str, v: Any) -> tuple[Any, ...]:
