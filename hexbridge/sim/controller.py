@@ -772,6 +772,10 @@ class Controller:
 
     def _enter(self, a: Aircraft, k: int, t_enter: float) -> None:
         g = self.grid
+        if self.check and self.occupant[a.origin_cell] >= 0:
+            raise InvariantError(f"capacity: {a.id} enters its origin cell "
+                                 f"{g.coord(a.origin_cell)} at t={t_enter:.2f} while occupied "
+                                 f"by {self.aircraft[self.occupant[a.origin_cell]].id}")
         self.occupant[a.origin_cell] = a.idx
         self._changed_now.add(a.origin_cell)
         self._entries_may_change = True
@@ -784,9 +788,6 @@ class Controller:
         self.last_change_s = t_enter
         self.last_progress_s = t_enter
         self.changed_step = k
-        if self.check and self.occupant[a.origin_cell] != a.idx:
-            raise InvariantError(f"capacity: {a.id} enters its origin cell "
-                                 f"{g.coord(a.origin_cell)} at t={t_enter:.2f} while occupied")
         mid = g.midpoints[a.origin_cell, a.origin_edge]
         self._step_entrants[a.idx] = (float(mid[0]), float(mid[1]))
         self._update_kt([a], t_enter)
