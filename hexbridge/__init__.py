@@ -11,7 +11,24 @@ Layers (each a package; tests/test_layers.py checks the arrows):
 * :mod:`hexbridge.study`, :mod:`hexbridge.report` (calibration included) and
   :mod:`hexbridge.cli`;
 * beside them :mod:`hexbridge.errors` (the user-facing errors) and
-  :mod:`hexbridge.outputs` (the run and study folder layout).
+  :mod:`hexbridge.outputs` (the run and study folder layout), and the Python API
+  (:mod:`hexbridge.api`): ``hexbridge.run``, ``hexbridge.load_run``,
+  ``hexbridge.run_study``, ``hexbridge.netgen``.
 """
 
 __version__ = "0.1.0"
+
+# the Python API (hexbridge.api, docs/api.md), imported on first use so that
+# ``import hexbridge`` stays light
+__all__ = ["Run", "__version__", "load_run", "netgen", "run", "run_study", "scenario"]
+
+
+def __getattr__(name: str):
+    if name in __all__:
+        from . import api
+
+        exports = {"Run": api.Run, "load_run": api.load_run, "netgen": api.netgen,
+                   "run": api.run, "run_study": api.run_study, "scenario": api.scenario}
+        if name in exports:
+            return exports[name]
+    raise AttributeError(f"module 'hexbridge' has no attribute {name!r}")

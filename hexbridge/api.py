@@ -1,0 +1,151 @@
+"""The Python API: drive hexbridge from Python as the command line does from a shell.
+
+``hexbridge.run``, ``hexbridge.load_run``, ``hexbridge.run_study`` and
+``hexbridge.netgen`` (exposed by the package, imported on first use); see
+docs/api.md. Errors are those of :mod:`hexbridge.errors`, each one line (for bad
+input, naming the field).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from .errors import ConfigError, RunError
+from .model.config import (
+    Scenario,
+    apply_overrides,
+    load_scenario,
+    load_toml,
+    scenario_from_dict,
+)
+from .outputs import RESOLVED_CONFIG, TABLES, load_tables, read_marker
+
+PathLike = str | os.PathLike[str]
+ScenarioLike = Scenario | Mapping[str, Any] | PathLike
+
+
+@dataclass
+class Run:
+    """A finished (or interrupted) run: its folder, its ``run.json`` and its tables.
+
+    ``tables`` maps ``aircraft``, ``traversals``, ``decisions``, ``timeseries``,
+    ``kt`` and ``holds`` to DataFrames (the Parquet tables of the folder); each is
+    also an attribute (``run.aircraft``). ``result`` is the controller's
+    :class:`hexbridge.sim.controller.RunResult` for a run made in this process
+    (None for one read with :func:`load_run`).
+    """
+
+    dir: Path
+    scenario: Scenario
+    marker: dict[str, Any]
+    tables: dict[str, pd.DataFrame]
+    result: Any = field(default=None, repr=False)
+
+    @property
+    def status(self) -> str:
+        """complete, gridlock, stalled, max_time, interrupted or error."""
+        return str(self.marker.get("status", "unknown"))
+
+    @property
+    def end_s(self) -> float:
+        return float(self.marker.get("end_s", float("nan")))
+
+    @property
+    def message(self) -> str:
+        return str(self.marker.get("message", ""))
+
+    def __getattr__(self, name: str) -> pd.DataFrame:
+        if name in TABLES:
+            return self.tables[name]
+        raise AttributeError(name)
+
+
+def scenario(scenario_or_path: ScenarioLike, seed: int | None = None,
+             overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """A validated scenario from a TOML file, a dict of its sections, or a Scenario,
+    with dotted-key ``overrides`` (``{"kt.mode": "fixed"}``) and ``seed`` applied.
+    Raises ConfigError naming the key."""
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise ConfigError(f"seed: must be an integer >= 0, got {seed!r}")
+    if isinstance(scenario_or_path, (str, os.PathLike)):
+        return load_scenario(scenario_or_path, overrides, seed=seed)
+    if isinstance(scenario_or_path, Scenario):
+        data = scenario_or_path.to_dict()
+    elif isinstance(scenario_or_path, Mapping):
+        data = dict(scenario_or_path)
+    else:
+        raise ConfigError(f"scenario: a Scenario, a dict or a TOML path, got "
+                          f"{type(scenario_or_path).__name__}")
+    data = apply_overrides(data, dict(overrides or {}))
+    if seed is not None:
+        data["seed"] = seed
+    return scenario_from_dict(data)
+
+
+def run(scenario_or_path: ScenarioLike, seed: int | None = None,
+        overrides: Mapping[str, Any] | None = None, *, out: PathLike | None = None,
+        check_invariants: bool = False, net_dir: PathLike | None = None,
+        gui: bool = False,
+        progress: Callable[[float, int, int], None] | None = None) -> Run:
+    """Run one scenario in SUMO and return it with its tables as DataFrames.
+
+    ``out`` is the run folder (default ``runs/<name>-s<seed>``, as ``hexbridge run``);
+    ``progress(t_s, arrived, total)`` is called after every controller step. Raises
+    ConfigError (bad scenario), SumoError or RunError (the folder is marked as failed).
+    """
+    from .sim.run import default_run_dir, run_scenario
+
+    sc = scenario(scenario_or_path, seed, overrides)
+    res, folder = run_scenario(sc, out if out is not None else default_run_dir(sc), gui=gui,
+                               check_invariants=check_invariants, progress=progress,
+                               net_dir=net_dir)
+    return Run(folder, sc, read_marker(folder) or {}, load_tables(folder), res)
+
+
+def load_run(run_dir: PathLike) -> Run:
+    """A run folder written by :func:`run` or ``hexbridge run``, read back: its
+    scenario (``config.resolved.toml``), ``run.json`` and tables. Raises RunError when
+    the folder holds no run."""
+    d = Path(run_dir)
+    marker = read_marker(d)
+    if marker is None or not (d / RESOLVED_CONFIG).is_file():
+        raise RunError(f"{d}: not a run folder (no run.json or {RESOLVED_CONFIG})")
+    data = load_toml(d / RESOLVED_CONFIG)
+    data.pop("versions", None)
+    data.pop("network", None)
+    try:
+        tables = load_tables(d)
+    except FileNotFoundError as exc:
+        raise RunError(str(exc)) from None
+    return Run(d, scenario_from_dict(data), marker, tables)
+
+
+def run_study(study_or_path: Any, out: PathLike | None = None, *, seeds: int | None = None,
+              workers: int = 2, scheduler: str | None = None,
+              progress: Callable[[int, int, dict[str, Any]], None] | None = None) -> Any:
+    """Run a study file (or a :class:`hexbridge.study.Study`) on Dask, resuming what a
+    previous call left unfinished; returns its :class:`hexbridge.study.StudyResult`
+    (``.table``: one row per run, ``.study_dir``). ``seeds``: the study's first N seeds;
+    ``out``: the study folder (default ``runs/studies/<name>``)."""
+    from .study import Study, default_study_dir, load_study
+    from .study import run_study as _run_study
+
+    st = study_or_path if isinstance(study_or_path, Study) else load_study(study_or_path)
+    if seeds is not None:
+        st = st.with_seeds(seeds)
+    folder = Path(out) if out is not None else default_study_dir(st)
+    return _run_study(st, folder, workers=workers, scheduler=scheduler, progress=progress)
+
+
+def netgen(rings: int = 5, edge_miles: float = 2.5, out: PathLike = "sumo_net") -> Path:
+    """Write the SUMO network of the grid into ``out`` (``hex.net.xml``, its plain XML,
+    ``edges.parquet``); returns the network file. Raises NetgenError."""
+    from .sumo.netgen import generate_network
+
+    return Path(generate_network(rings, edge_miles, out))
