@@ -20,7 +20,7 @@ import pytest
 
 import hexbridge.model.costs as costs_mod
 import hexbridge.model.router as router_mod
-import hexbridge.sim.controller as runner_mod
+import hexbridge.sim.kt_schedule as kt_schedule_mod
 from hexbridge.model.config import load_scenario
 from hexbridge.model.geometry import HexGrid
 from hexbridge.sim.controller import Controller
@@ -62,14 +62,14 @@ def test_whole_airspace_density_is_used_only_where_every_disc_covers_it(
         rings, range_miles, whole):
     sc = load_scenario(DEMO, {"grid.rings": rings, "kt.range_miles": range_miles})
     ctl = Controller(sc, sumo=None, grid=HexGrid(rings, 2.5))
-    assert ctl._kt_whole_airspace is whole
+    assert ctl.kt.whole_airspace is whole
 
 
 def test_whole_airspace_density_equals_the_one_from_positions(tmp_path, hexbridge_cache,
                                                                monkeypatch):
     sc = demo()  # 19 cells, R_s = 50 mi: the shortcut applies
     fast, _ = run_scenario(sc, tmp_path / "fast", check_invariants=False)
-    monkeypatch.setattr(runner_mod, "POS_MARGIN_MI", 1.0e6)  # no shortcut: positions
+    monkeypatch.setattr(kt_schedule_mod, "POS_MARGIN_MI", 1.0e6)  # no shortcut: positions
     slow, _ = run_scenario(sc, tmp_path / "slow", check_invariants=False)
     assert len(fast.kt_history) > 50
     assert_same_run(tmp_path / "fast", tmp_path / "slow")

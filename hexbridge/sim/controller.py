@@ -37,17 +37,14 @@ import math
 import time as _time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..errors import InvariantError, RunError  # noqa: F401 - raised here, re-exported
 from ..model import costs as costs_mod
-from ..model import entropy as entropy_mod
 from ..model.config import Scenario
 from ..model.geometry import MILE_M, N_EDGES, HexGrid, opposite
-from ..model.kt import KtCurve, centre_area, densities_in_range, range_covers_airspace
 from ..model.patternmap import PatternMap
 from ..model.router import Plan, Router
 from ..model.traffic import OdSampler, Release, initial_releases
@@ -66,13 +63,12 @@ from ..sumo.edges import (
     uturn_edge_ids,
 )
 from ..sumo.netgen import STUB_M
+from .fleet import EPS_T, Aircraft, RunResult
+from .kt_schedule import KtSchedule
+from .recorder import Recorder
 
-EPS_T = 1e-6
 TIE_STREAM = 0x71E  # the tie draws' own random stream: [seed, TIE_STREAM]
 TIE_BATCH = 4096  # tie draws taken from the stream at a time (the same sequence)
-# positions lie on lanes inside the cells; lanes sit up to half a lane width (1.6 m)
-# off the cell chords, so the cells' vertex radius plus this bounds every position
-POS_MARGIN_MI = 0.01
 BIG_EFFORT = 1.0e9  # effort of edges a route must not use (closed, excluded, hold edges)
 TINY_EFFORT = 1.0e-9  # positive baseline of edges outside the cost model (stubs, U-turn links)
 
@@ -96,58 +92,6 @@ def _install_sigint(ctl: Controller) -> Callable[[], None]:
     return lambda: signal.signal(signal.SIGINT, previous)
 
 
-
-
-@dataclass
-class Aircraft:
-    idx: int
-    id: str
-    release_s: float
-    origin: int  # boundary index
-    dest: int  # boundary index
-    origin_cell: int
-    origin_edge: int
-    dest_cell: int
-    dest_edge: int
-    status: str = "pending"  # pending | waiting | airborne | arrived
-    entry_s: float = math.nan
-    exit_s: float = math.nan
-    cell: int = -1
-    entry: int = -1
-    exit: int = -1  # the exit edge it is flying to
-    cell_enter_s: float = math.nan
-    phase: str = ""  # fly | hold | holdmove
-    seg: list[str] = field(default_factory=list)  # SUMO edges of the current segment
-    due_step: int = 0
-    hold_start: float = math.nan
-    held_edge: int = -1
-    holds: int = 0
-    hold_s: float = 0.0
-    kt: float = 0.0
-    next_kt_s: float = math.inf
-    path_m: float = 0.0
-    cells: int = 0
-    wake_step: int = -1
-    failed_exclusion: tuple[int, ...] | None = None
-    route_after: list[str] = field(default_factory=list)  # SUMO route after the segment
-    still_pos: tuple[float, float] | None = None  # position (miles) while stopped holding
-    hold_class: bool = False  # switched to the hold vehicle class (for good)
-    efforts: np.ndarray | None = None  # per-vehicle SUMO efforts currently set (sumo router)
-
-
-@dataclass
-class RunResult:
-    status: str  # complete | gridlock | stalled | max_time | interrupted
-    end_s: float
-    aircraft: list[dict[str, Any]]
-    traversals: list[dict[str, Any]]
-    decisions: list[dict[str, Any]]
-    timeseries: list[dict[str, Any]]
-    kt_history: list[dict[str, Any]]
-    wall_s: float
-    timings: dict[str, float]
-    holds: list[dict[str, Any]]
-    message: str = ""
 
 
 class Controller:
@@ -182,7 +126,6 @@ class Controller:
         # SPEC section 5: hold-timeout exclusions apply to the next cell only, or to
         # the whole planning graph
         self._next_cell_scope = sc.holding.exclude_scope == "next-cell"
-        self.curve = KtCurve(sc.kt.k_max, sc.kt.slope, sc.kt.intercept)
         self.sampler = OdSampler(g, sc.seed, {int(c) for c in np.flatnonzero(self.closed)})
         self.aircraft: list[Aircraft] = []
         for rel in initial_releases(sc, g, self.sampler):
@@ -197,11 +140,7 @@ class Controller:
         self.pending = sorted(range(len(self.aircraft)),
                               key=lambda k: (self.aircraft[k].release_s, k))
         self.pending_pos = 0
-        self.traversals: list[dict[str, Any]] = []
-        self.decisions: list[dict[str, Any]] = []
-        self.timeseries: list[dict[str, Any]] = []
-        self.kt_rows: list[dict[str, Any]] = []
-        self.hold_rows: list[dict[str, Any]] = []
+        self.rec = Recorder(g, self.pmap, sc.routing.window_s)
         self.last_change_s = 0.0
         self.last_progress_s = 0.0  # last entry into or exit from the airspace
         self._pos_cache: dict[int, tuple[float, float]] | None = None
@@ -230,23 +169,8 @@ class Controller:
                 for j in range(N_EDGES):
                     for e in self._pair_ids[c][i][j]:
                         self._edge_pair[e] = (c, i, j)
-        # k_t: when every range disc covers the whole airspace from anywhere in it, the
-        # density is (aircraft in the airspace) / (the same clipped area) for every
-        # ownship, and no position is needed (the same floats as with positions)
-        self._kt_whole_airspace = (sc.kt.mode == "adaptive" and range_covers_airspace(
-            g, sc.kt.range_miles, POS_MARGIN_MI))
-        self._kt_area = centre_area(g, sc.kt.range_miles) if self._kt_whole_airspace else 0.0
-        # samples, and k_t updates that need no position, need no SUMO state: steps
-        # with nothing else to do are done by the controller alone ("virtual" steps)
-        # while SUMO is advanced straight to the next step that needs it
-        self._kt_virtual = stepping == "event" and (sc.kt.mode == "fixed"
-                                                    or self._kt_whole_airspace)
-        self._kt_heap: list[tuple[int, int]] = []  # (step, aircraft), lazily invalid
-        self._in_virtual_step = False
-        self._entropy_cum = entropy_mod.EntropyTracker(g.n_cells)
-        self._entropy_win = entropy_mod.EntropyTracker(g.n_cells)
-        self._sampled_records = -1
-        self._entropies = (0.0, 0.0)
+        self.kt = KtSchedule(sc, g, self.aircraft, self.airborne, self._positions, self.rec,
+                             check_invariants, stepping)
         self._cost_cache: tuple[tuple[int, float], np.ndarray] | None = None
         self._baseline = None
         if sc.routing.router == "sumo":
@@ -399,7 +323,6 @@ class Controller:
         if plan is None:
             self.timings["routing_s"] += _time.perf_counter() - t0
             return None
-        tied = plan.tied
         self._route_by_model = True
         if self.sc.routing.router == "sumo":
             plan = self._sumo_choice(a, plan, C, first, graph_excluded, held, current_edge,
@@ -413,15 +336,7 @@ class Controller:
             edges = [hold_edge_id(q, r, held, first_j), *edges[n_first:]]
         self.timings["routing_s"] += _time.perf_counter() - t0
         self.timings["replans"] += 1
-        q, r = self.grid.coord(a.cell)
-        self.decisions.append({
-            "aircraft_id": a.id, "t_s": now, "q": q, "r": r, "cell": a.cell,
-            "entry_edge": a.entry, "exit_edge": plan.exit_edge, "k_t": a.kt,
-            "path_cost": plan.cost, "reason": reason,
-            "held_edge": held if reason == "hold_timeout" else None,
-            "map_records": len(self.pmap), "excluded_cells": list(excluded),
-            "path_cells": len(plan.crossings), "n_tied": len(tied), "tied_exits": list(tied),
-        })
+        self.rec.decision(a, now, reason, plan, held, excluded)
         return plan, edges
 
     def _sumo_choice(self, a: Aircraft, model: Plan, C: np.ndarray, first: np.ndarray | None,
@@ -553,13 +468,8 @@ class Controller:
         return rem
 
     def _record_traversal(self, a: Aircraft, exit_edge: int, t: float) -> None:
-        q, r = self.grid.coord(a.cell)
         self.pmap.record(a.cell, a.entry, exit_edge, t)
-        self.traversals.append({
-            "seq": len(self.traversals), "aircraft_id": a.id, "q": q, "r": r, "cell": a.cell,
-            "entry_edge": a.entry, "exit_edge": exit_edge, "enter_s": a.cell_enter_s,
-            "exit_s": t,
-        })
+        self.rec.traversal(a, exit_edge, t)
 
     def _leave_cell(self, a: Aircraft, t: float, k: int) -> None:
         self._changed_now.add(a.cell)
@@ -707,10 +617,7 @@ class Controller:
 
     def _end_hold(self, a: Aircraft, T: float) -> None:
         a.hold_s += T - a.hold_start
-        q, r = self.grid.coord(a.cell)
-        self.hold_rows.append({"aircraft_id": a.id, "q": q, "r": r, "cell": a.cell,
-                               "held_edge": a.held_edge, "start_s": a.hold_start, "end_s": T,
-                               "edge_id": a.seg[-1]})
+        self.rec.hold(a, T)
         self.holders.discard(a.idx)
         self._entries_may_change = True
         a.hold_start = math.nan
@@ -790,9 +697,7 @@ class Controller:
         self.changed_step = k
         mid = g.midpoints[a.origin_cell, a.origin_edge]
         self._step_entrants[a.idx] = (float(mid[0]), float(mid[1]))
-        self._update_kt([a], t_enter)
-        a.next_kt_s = t_enter + self.sc.kt.update_s
-        self._push_kt(a)
+        self.kt.start(a, t_enter)
         q, r = g.coord(a.origin_cell)
         stub = entry_stub_id(q, r, a.origin_edge)
         if self.sc.routing.router == "sumo":
@@ -817,58 +722,10 @@ class Controller:
         self._schedule(a, k + 1, self._seg_length(a.seg))
 
     # -- k_t ----------------------------------------------------------------------
-    def _densities(self, due: list[Aircraft],
-                   positions: dict[int, tuple[float, float]]) -> np.ndarray:
-        ids = sorted(positions)
-        P = np.array([positions[i] for i in ids])
-        where = {i: n for n, i in enumerate(ids)}
-        return densities_in_range(self.grid, P, self.sc.kt.range_miles,
-                                  owners=np.array([where[a.idx] for a in due]), check=False)
-
-    def _check_whole_airspace_kt(self, due: list[Aircraft], rho: np.ndarray, t: float) -> None:
-        ref = self._densities(due, self._positions())
-        if not np.array_equal(ref, rho):
-            raise InvariantError(f"k_t at t={t:.2f}: the whole-airspace density {rho.tolist()} "
-                                 f"differs from the one from positions {ref.tolist()}")
-
-    def _update_kt(self, due: list[Aircraft], t: float) -> None:
-        kt = self.sc.kt
-        if kt.mode == "fixed":
-            for a in due:
-                a.kt = kt.value
-                self.kt_rows.append({"aircraft_id": a.id, "t_s": t, "k_t": a.kt,
-                                     "rho": math.nan})
-            return
-        if self._kt_whole_airspace:
-            # every aircraft counts and the clipped area is the one at the centre
-            rho_due = [len(self.airborne) / self._kt_area] * len(due)
-            if self.check and not self._in_virtual_step:  # SUMO's positions are at t
-                self._check_whole_airspace_kt(due, np.array(rho_due), t)
-        else:
-            rho_due = self._densities(due, self._positions()).tolist()
-        for a, rho in zip(due, rho_due, strict=True):
-            a.kt = float(self.curve(rho))
-            self.kt_rows.append({"aircraft_id": a.id, "t_s": t, "k_t": a.kt, "rho": rho})
-
     # -- sampling -----------------------------------------------------------------
     def _sample(self, T: float) -> None:
-        kts = [self.aircraft[i].kt for i in self.airborne]
-        # entropies recomputed only for the cells whose counts changed since the last
-        # sample (same floats as the full computation)
-        n_rec = len(self.pmap)
-        if n_rec != self._sampled_records:  # the cumulative map changes only with a record
-            self._entropies = self._entropy_cum.update(self.pmap.cumulative(copy=False),
-                                                       check=False)
-            self._sampled_records = n_rec
-        win = self.pmap.windowed(T, self.sc.routing.window_s, copy=False)
-        self.timeseries.append({
-            "t_s": T, "in_airspace": len(self.airborne), "waiting": self.n_waiting,
-            "holding": len(self.holders), "arrived": self.n_arrived,
-            "mean_kt": float(np.mean(kts)) if kts else math.nan,
-            "entropy": self._entropies[0],
-            "entropy_weighted": self._entropies[1],
-            "entropy_windowed": self._entropy_win.update(win, check=False)[0],
-        })
+        self.rec.sample(T, [self.aircraft[i].kt for i in self.airborne], len(self.airborne),
+                        self.n_waiting, len(self.holders), self.n_arrived)
 
     # -- main loop ----------------------------------------------------------------
     def run(self) -> RunResult:
@@ -1001,53 +858,20 @@ class Controller:
     def _event_step(self, a: Aircraft) -> int:
         """The next step at which aircraft ``a`` needs the controller on its own account."""
         move = a.wake_step if a.phase == "hold" else a.due_step
-        if self._kt_virtual:  # k_t updates have their own heap
+        if self.kt.virtual:  # k_t updates have their own heap
             return move
-        return min(move, self._kt_step(a))
-
-    def _kt_step(self, a: Aircraft) -> int:
-        return math.ceil(a.next_kt_s / self.dt - 1e-9)
-
-    def _push_kt(self, a: Aircraft) -> None:
-        if self._kt_virtual:
-            heapq.heappush(self._kt_heap, (self._kt_step(a), a.idx))
-
-    def _kt_entry_valid(self, step: int, idx: int) -> bool:
-        """A kt heap entry is the aircraft's next update (entries go stale lazily)."""
-        return idx in self.airborne and step == self._kt_step(self.aircraft[idx])
-
-    def _pop_kt_due(self, k: int) -> list[int]:
-        """Aircraft whose k_t update falls in step ``k`` (their kt heap entries popped)."""
-        heap, out = self._kt_heap, []
-        while heap and heap[0][0] <= k:
-            step, idx = heapq.heappop(heap)
-            if self._kt_entry_valid(step, idx):
-                out.append(idx)
-        return out
-
-    def _next_kt_step(self) -> int | None:
-        heap = self._kt_heap
-        while heap and not self._kt_entry_valid(*heap[0]):
-            heapq.heappop(heap)
-        return heap[0][0] if heap else None
-
-    def _update_kt_due(self, due_kt: list[Aircraft], T: float) -> None:
-        self._update_kt(due_kt, T)
-        for a in due_kt:
-            while a.next_kt_s <= T + EPS_T:
-                a.next_kt_s += self.sc.kt.update_s
-            self._push_kt(a)
+        return min(move, self.kt.step_of(a))
 
     def _virtual_steps(self, k: int, k_next: int, sample_every: int) -> None:
         """Steps k+1 .. k_next-1 in which only samples and k_t updates fall: the same
         work in the same order as if SUMO had stopped at each (state at T first,
         then the step's k_t updates)."""
-        self._in_virtual_step = True
+        self.kt.in_virtual_step = True
         j = k + 1
         while j < k_next:
             cand = j + (-j) % sample_every
-            if self._kt_virtual:
-                kt_step = self._next_kt_step()
+            if self.kt.virtual:
+                kt_step = self.kt.next_step()
                 if kt_step is not None:
                     cand = min(cand, max(j, kt_step))
             if cand >= k_next:
@@ -1055,12 +879,12 @@ class Controller:
             T = cand * self.dt
             if cand % sample_every == 0:
                 self._sample(T)
-            if self._kt_virtual:
-                due = sorted(self._pop_kt_due(cand))
+            if self.kt.virtual:
+                due = sorted(self.kt.pop_due(cand))
                 if due:
-                    self._update_kt_due([self.aircraft[i] for i in due], T)
+                    self.kt.update_due([self.aircraft[i] for i in due], T)
             j = cand + 1
-        self._in_virtual_step = False
+        self.kt.in_virtual_step = False
 
     def _positions(self) -> dict[int, tuple[float, float]]:
         """Positions (miles) at the current step of the aircraft in the airspace
@@ -1110,13 +934,13 @@ class Controller:
                 if idx in self.airborne and step == self._event_step(self.aircraft[idx]):
                     due_set.add(idx)
             due_set |= self._holders_next_to(self._changed_prev)
-            due_set.update(self._pop_kt_due(k))
+            due_set.update(self.kt.pop_due(k))
             due = sorted(due_set)
         self._touched.update(due)
         # k_t updates first: every aircraft sees the same positions at T
         due_kt = [self.aircraft[i] for i in due if self.aircraft[i].next_kt_s <= T + EPS_T]
         if due_kt:
-            self._update_kt_due(due_kt, T)
+            self.kt.update_due(due_kt, T)
         # then movement, in creation order; a holder next to a cell that changes during
         # this step is looked at in this step too if its turn has not passed yet
         queue = list(due)
@@ -1174,33 +998,7 @@ class Controller:
                            f"at t={T:g}") from None
 
     def _result(self, status: str, end_s: float, wall_s: float, message: str) -> RunResult:
-        g = self.grid
-        rows = []
-        for a in self.aircraft:
-            oq, or_ = g.coord(a.origin_cell)
-            dq, dr = g.coord(a.dest_cell)
-            if a.status == "arrived":
-                st = "arrived"
-            elif a.status == "airborne":
-                st = "gridlock" if status == "gridlock" else "in_airspace"
-            else:
-                st = "waiting"
-            # an open hold begun during the last step (hold_start > end_s) adds nothing
-            hold_s = a.hold_s + (max(0.0, end_s - a.hold_start) if a.idx in self.holders
-                                 else 0.0)
-            rows.append({
-                "aircraft_id": a.id, "origin_q": oq, "origin_r": or_, "origin_edge": a.origin_edge,
-                "dest_q": dq, "dest_r": dr, "dest_edge": a.dest_edge, "release_s": a.release_s,
-                "entry_s": a.entry_s, "exit_s": a.exit_s,
-                "travel_s": a.exit_s - a.entry_s if a.status == "arrived" else math.nan,
-                "entry_delay_s": (a.entry_s - a.release_s) if not math.isnan(a.entry_s)
-                else (max(0.0, end_s - a.release_s) if a.release_s <= end_s else math.nan),
-                "path_miles": a.path_m / MILE_M, "cells": a.cells, "holds": a.holds,
-                "hold_s": hold_s, "status": st, "released": a.release_s <= end_s + EPS_T,
-                "time_in_airspace_s": ((a.exit_s if a.status == "arrived" else end_s) - a.entry_s)
-                if not math.isnan(a.entry_s) else 0.0,
-                "origin_boundary": a.origin, "dest_boundary": a.dest,
-                "final_kt": a.kt,
-            })
-        return RunResult(status, end_s, rows, self.traversals, self.decisions, self.timeseries,
-                         self.kt_rows, wall_s, dict(self.timings), self.hold_rows, message)
+        rec = self.rec
+        rows = rec.aircraft_rows(self.aircraft, self.holders, status, end_s)
+        return RunResult(status, end_s, rows, rec.traversals, rec.decisions, rec.timeseries,
+                         rec.kt_rows, wall_s, dict(self.timings), rec.hold_rows, message)

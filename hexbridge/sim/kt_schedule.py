@@ -1,0 +1,131 @@
+"""The k_t schedule: when each aircraft's traffic-following factor is updated, and to
+what (SPEC section 6).
+
+:class:`KtSchedule` alone decides k_t: a fixed value, or the fitted curve of the
+aircraft density within the ownship's range, updated at entry and every
+``kt.update_s`` after. When every range disc covers the whole airspace from anywhere
+in it, the density is (aircraft in the airspace) / (the same clipped area) for every
+ownship and needs no position (the same floats as with positions); with fixed k_t
+or such a disc the updates are "virtual": done without SUMO's state, kept in a heap
+of their own so that SUMO need not stop at them.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from ..errors import InvariantError
+from ..model.config import Scenario
+from ..model.geometry import HexGrid
+from ..model.kt import KtCurve, centre_area, densities_in_range, range_covers_airspace
+from .fleet import EPS_T, Aircraft
+from .recorder import Recorder
+
+# positions lie on lanes inside the cells; lanes sit up to half a lane width (1.6 m)
+# off the cell chords, so the cells' vertex radius plus this bounds every position
+POS_MARGIN_MI = 0.01
+
+Positions = Callable[[], dict[int, tuple[float, float]]]
+
+
+class KtSchedule:
+    """k_t values and update times of the fleet (see the module docstring)."""
+
+    def __init__(self, sc: Scenario, grid: HexGrid, aircraft: Sequence[Aircraft],
+                 airborne: set[int], positions: Positions, recorder: Recorder,
+                 check: bool, stepping: str):
+        self.cfg = sc.kt
+        self.grid = grid
+        self.dt = sc.flight.step_s
+        self.aircraft = aircraft
+        self.airborne = airborne
+        self.positions = positions
+        self.rec = recorder
+        self.check = check
+        self.curve = KtCurve(sc.kt.k_max, sc.kt.slope, sc.kt.intercept)
+        self.whole_airspace = (sc.kt.mode == "adaptive" and range_covers_airspace(
+            grid, sc.kt.range_miles, POS_MARGIN_MI))
+        self.area = centre_area(grid, sc.kt.range_miles) if self.whole_airspace else 0.0
+        # updates that need no position need no SUMO state: done in "virtual" steps
+        self.virtual = stepping == "event" and (sc.kt.mode == "fixed" or self.whole_airspace)
+        self.heap: list[tuple[int, int]] = []  # (step, aircraft), lazily invalid
+        self.in_virtual_step = False  # set by the clock while it does virtual steps
+
+    def step_of(self, a: Aircraft) -> int:
+        """The step in which ``a``'s next update falls."""
+        return math.ceil(a.next_kt_s / self.dt - 1e-9)
+
+    def start(self, a: Aircraft, t_enter: float) -> None:
+        """k_t of an aircraft entering at ``t_enter``, and its next update time."""
+        self.update([a], t_enter)
+        a.next_kt_s = t_enter + self.cfg.update_s
+        self._push(a)
+
+    def _push(self, a: Aircraft) -> None:
+        if self.virtual:
+            heapq.heappush(self.heap, (self.step_of(a), a.idx))
+
+    def _entry_valid(self, step: int, idx: int) -> bool:
+        """A heap entry is the aircraft's next update (entries go stale lazily)."""
+        return idx in self.airborne and step == self.step_of(self.aircraft[idx])
+
+    def pop_due(self, k: int) -> list[int]:
+        """Aircraft whose update falls in step ``k`` (their heap entries popped)."""
+        heap, out = self.heap, []
+        while heap and heap[0][0] <= k:
+            step, idx = heapq.heappop(heap)
+            if self._entry_valid(step, idx):
+                out.append(idx)
+        return out
+
+    def next_step(self) -> int | None:
+        """The step of the next virtual update, if any."""
+        heap = self.heap
+        while heap and not self._entry_valid(*heap[0]):
+            heapq.heappop(heap)
+        return heap[0][0] if heap else None
+
+    def update_due(self, due: list[Aircraft], T: float) -> None:
+        """Update ``due`` at ``T`` and move each one's next update past ``T``."""
+        self.update(due, T)
+        for a in due:
+            while a.next_kt_s <= T + EPS_T:
+                a.next_kt_s += self.cfg.update_s
+            self._push(a)
+
+    def update(self, due: list[Aircraft], t: float) -> None:
+        """Set the k_t of ``due`` at ``t`` (and record it)."""
+        kt = self.cfg
+        if kt.mode == "fixed":
+            for a in due:
+                a.kt = kt.value
+                self.rec.kt(a, t, math.nan)
+            return
+        if self.whole_airspace:
+            # every aircraft counts and the clipped area is the one at the centre
+            rho_due = [len(self.airborne) / self.area] * len(due)
+            if self.check and not self.in_virtual_step:  # SUMO's positions are at t
+                self._check_whole_airspace(due, np.array(rho_due), t)
+        else:
+            rho_due = self._densities(due, self.positions()).tolist()
+        for a, rho in zip(due, rho_due, strict=True):
+            a.kt = float(self.curve(rho))
+            self.rec.kt(a, t, rho)
+
+    def _densities(self, due: list[Aircraft],
+                   positions: dict[int, tuple[float, float]]) -> np.ndarray:
+        ids = sorted(positions)
+        P = np.array([positions[i] for i in ids])
+        where = {i: n for n, i in enumerate(ids)}
+        return densities_in_range(self.grid, P, self.cfg.range_miles,
+                                  owners=np.array([where[a.idx] for a in due]), check=False)
+
+    def _check_whole_airspace(self, due: list[Aircraft], rho: np.ndarray, t: float) -> None:
+        ref = self._densities(due, self.positions())
+        if not np.array_equal(ref, rho):
+            raise InvariantError(f"k_t at t={t:.2f}: the whole-airspace density {rho.tolist()} "
+                                 f"differs from the one from positions {ref.tolist()}")
