@@ -29,7 +29,7 @@ def test_entering_an_occupied_origin_cell_breaks_capacity():
     after, when the cell's occupant was already the entrant, and could never fail)."""
     ctl, kernel = controller()
     a, b = ctl.aircraft[0], ctl.aircraft[1]
-    ctl.occupant[a.origin_cell] = b.idx
+    ctl.occ.take(a.origin_cell, b.idx)
     with pytest.raises(InvariantError, match="capacity"):
         ctl._enter(a, 0, 1.0)
     assert kernel.commands("add_vehicle") == []
@@ -39,6 +39,6 @@ def test_an_entry_into_a_free_cell_inserts_the_vehicle():
     ctl, kernel = controller()
     a = ctl.aircraft[0]
     ctl._enter(a, 0, 1.0)
-    assert ctl.occupant[a.origin_cell] == a.idx and a.status == "airborne"
+    assert ctl.occ.occupant[a.origin_cell] == a.idx and a.status == "airborne"
     (_, vid, edges), = kernel.commands("add_vehicle")
     assert vid == a.id and edges[0].startswith("in")

@@ -35,7 +35,6 @@ from __future__ import annotations
 import heapq
 import math
 import time as _time
-from collections import deque
 from collections.abc import Callable
 from typing import Any
 
@@ -63,8 +62,10 @@ from ..sumo.edges import (
     uturn_edge_ids,
 )
 from ..sumo.netgen import STUB_M
+from .entry import EntryQueue
 from .fleet import EPS_T, Aircraft, RunResult
 from .kt_schedule import KtSchedule
+from .occupancy import Occupancy
 from .recorder import Recorder
 
 TIE_STREAM = 0x71E  # the tie draws' own random stream: [seed, TIE_STREAM]
@@ -130,32 +131,17 @@ class Controller:
         self.aircraft: list[Aircraft] = []
         for rel in initial_releases(sc, g, self.sampler):
             self._new_aircraft(rel)
-        self.occupant = np.full(g.n_cells, -1, dtype=np.int64)
-        self.left_at = np.full(g.n_cells, -math.inf)
+        self.occ = Occupancy(g)
         self.airborne: set[int] = set()
         self.holders: set[int] = set()
-        # entry queues per origin cell, first come first served (release time, creation)
-        self.queues: dict[int, deque[int]] = {}
-        self.n_waiting = 0
-        self.pending = sorted(range(len(self.aircraft)),
-                              key=lambda k: (self.aircraft[k].release_s, k))
-        self.pending_pos = 0
+        self.entries = EntryQueue(sc, self.aircraft, self.occ, self.airborne, self.holders)
         self.rec = Recorder(g, self.pmap, sc.routing.window_s)
-        self.last_change_s = 0.0
         self.last_progress_s = 0.0  # last entry into or exit from the airspace
         self._pos_cache: dict[int, tuple[float, float]] | None = None
         self._step_T = 0.0  # the step whose SUMO state the controller is looking at
         self._step_entrants: dict[int, tuple[float, float]] = {}
-        self.changed_step = -1  # step at which occupancy last changed
-        self._changed_now: set[int] = set()  # cells whose occupancy changed this step
-        self._changed_prev: set[int] = set()  # ... and in the step before
-        self._nb = g.neighbours.tolist()  # neighbour of (cell, edge) as Python ints, -1 outside
-        self._nb_inside = [[n for n in row if n >= 0] for row in self._nb]
-        self._nbsets = [frozenset(int(n) for n in g.neighbours[c] if n >= 0)
-                        for c in range(g.n_cells)]
         self._heap: list[tuple[int, int]] = []  # (step, aircraft) candidates, lazily invalid
         self._touched: set[int] = set()
-        self._entries_may_change = True  # occupancy, queues or holders changed
         self.n_arrived = 0
         self.timings = {"sumo_s": 0.0, "controller_s": 0.0, "routing_s": 0.0, "replans": 0,
                         "routes_unchanged": 0, "sumo_steps": 0, "costs_reused": 0,
@@ -272,9 +258,6 @@ class Controller:
         return costs_mod.cell_costs(self.U_cells, view, kt, self.sc.routing.min_arc_cost,
                                     self._closed_or_none, check=False)
 
-    def is_free(self, cell: int, t: float) -> bool:
-        return self.occupant[cell] < 0 and self.left_at[cell] <= t + EPS_T
-
     # -- routing ------------------------------------------------------------------
     def _tie_draw(self) -> float | None:
         """The next uniform draw of the tie stream (one per decision), or None for the
@@ -313,7 +296,7 @@ class Controller:
                 self.U_cells[a.cell], view[a.cell], a.kt, a.entry, held,
                 self.sc.routing.min_arc_cost, check=False)
             if self._next_cell_scope and excluded:
-                nb = self._nb[a.cell]
+                nb = self.occ.nb[a.cell]
                 for j in range(N_EDGES):
                     if nb[j] in excluded:
                         first[j] = math.inf
@@ -391,7 +374,7 @@ class Controller:
             # the current edge (it counts the current edge's whole travel time), so that
             # a plan may still come back and cross the held edge later (it takes at least
             # three more crossings to do so)
-            nb, back = self._nb[a.cell][held], opposite(held)
+            nb, back = self.occ.nb[a.cell][held], opposite(held)
             now = self._step_T
             t1 = now + (self.sumo.lane_length(current_edge) + self._shortest_crossing_m) / self.v
             for j in range(N_EDGES):
@@ -472,12 +455,8 @@ class Controller:
         self.rec.traversal(a, exit_edge, t)
 
     def _leave_cell(self, a: Aircraft, t: float, k: int) -> None:
-        self._changed_now.add(a.cell)
-        self._entries_may_change = True
-        self.occupant[a.cell] = -1
-        self.left_at[a.cell] = t
-        self.last_change_s = t
-        self.changed_step = k
+        self.occ.leave(a.cell, t, k)
+        self.entries.may_change = True
 
     def _start_segment(self, a: Aircraft, edges_after: list[str], n_seg: int) -> None:
         a.seg = edges_after[:n_seg]
@@ -490,14 +469,13 @@ class Controller:
         j = a.exit
         seg_end = a.seg[-1]
         self._record_traversal(a, j, t)
-        nb = self._nb[a.cell][j]
+        nb = self.occ.nb[a.cell][j]
         self._leave_cell(a, t, k)
-        if self.check and self.occupant[nb] >= 0:
+        if self.check and self.occ.occupant[nb] >= 0:
             raise InvariantError(f"capacity: {a.id} enters cell {g.coord(nb)} at t={t:.2f} "
-                                 f"occupied by {self.aircraft[self.occupant[nb]].id}")
-        self.occupant[nb] = a.idx
-        self._changed_now.add(nb)
-        self._entries_may_change = True
+                                 f"occupied by {self.aircraft[self.occ.occupant[nb]].id}")
+        self.occ.take(nb, a.idx)
+        self.entries.may_change = True
         a.cell, a.entry, a.cell_enter_s = nb, opposite(j), t
         a.cells += 1
         old_rest = a.seg[a.seg.index(road) + 1:]
@@ -531,12 +509,12 @@ class Controller:
         self.last_progress_s = t
         self.airborne.discard(a.idx)
         self.holders.discard(a.idx)
-        self._entries_may_change = True
+        self.entries.may_change = True
         self.n_arrived += 1
         if self.sc.traffic.kind == "constant" and t < self.sc.traffic.duration_s:
             rel = Release(t, *self.sampler.draw())
             b = self._new_aircraft(rel)
-            self._enqueue(b)
+            self.entries.enqueue(b)
 
     def _reach_exit(self, a: Aircraft, t: float, k: int, road: str) -> None:
         """``a`` reaches the midpoint of its exit edge at ``t`` (during step ``k``)."""
@@ -544,8 +522,8 @@ class Controller:
         if a.cell == a.dest_cell and a.exit == a.dest_edge:
             self._exit_airspace(a, t, k, stopped=False)
             return
-        nb = self._nb[a.cell][a.exit]
-        if self.is_free(nb, t):
+        nb = self.occ.nb[a.cell][a.exit]
+        if self.occ.is_free(nb, t):
             self._cross(a, t, k, road, stopped=False)
             return
         a.phase = "hold"
@@ -554,7 +532,7 @@ class Controller:
         a.held_edge = a.exit
         a.holds += 1
         self.holders.add(a.idx)
-        self._entries_may_change = True
+        self.entries.may_change = True
         a.wake_step = math.ceil((t + self.sc.holding.t_hold_s) / self.dt - 1e-9)
 
     def _holder_state(self, a: Aircraft, T: float) -> tuple[str, bool]:
@@ -566,8 +544,8 @@ class Controller:
         T = k * self.dt
         if T < a.hold_start - EPS_T:
             return
-        nb = self._nb[a.cell][a.exit]
-        if self.is_free(nb, T):
+        nb = self.occ.nb[a.cell][a.exit]
+        if self.occ.is_free(nb, T):
             road, stopped = self._holder_state(a, T)
             self._end_hold(a, T)
             self._cross(a, T, k, road, stopped)
@@ -577,8 +555,8 @@ class Controller:
         # hold timeout: replan from the same state with exclusions (SPEC section 5)
         if self.sc.holding.policy == "exclude-occupied":
             # "currently occupied" at T: a neighbour vacated later in this step counts
-            inside = self._nb_inside[a.cell]
-            excluded = tuple(n for n in inside if not self.is_free(n, T))
+            inside = self.occ.nb_inside[a.cell]
+            excluded = tuple(n for n in inside if not self.occ.is_free(n, T))
             free_nb = len(excluded) < len(inside)
             if not free_nb and a.cell != a.dest_cell:
                 a.wake_step = 2**62  # keep holding; look again when occupancy changes
@@ -619,82 +597,28 @@ class Controller:
         a.hold_s += T - a.hold_start
         self.rec.hold(a, T)
         self.holders.discard(a.idx)
-        self._entries_may_change = True
+        self.entries.may_change = True
         a.hold_start = math.nan
         a.still_pos = None
 
     # -- entries ------------------------------------------------------------------
-    def _entry_blocked_cells(self) -> set[int]:
-        """Cells that an airborne aircraft is holding to enter (they go first)."""
-        return {self._nb[self.aircraft[h].cell][self.aircraft[h].exit]
-                for h in self.holders}
-
-    def _admit(self, k: int) -> None:
-        T = k * self.dt
-        while self.pending_pos < len(self.pending):
-            a = self.aircraft[self.pending[self.pending_pos]]
-            if a.release_s > T + EPS_T:
-                break
-            self._enqueue(a)
-            self.pending_pos += 1
-        if not self.n_waiting or not self._entries_may_change:
-            # who may enter depends only on occupancy, the queues and the holders (a
-            # cell vacated during a step is free at its end): nothing changed, nobody can
-            return
-        # only the head of each cell's queue can enter (one aircraft per cell); heads
-        # go in release order, which matters for the self-limitation rule
-        heads = sorted((self.aircraft[q[0]].release_s, q[0]) for q in self.queues.values())
-        blocked: set[int] | None = None
-        limit = self.sc.holding.max_in_airspace
-        t_enter = T + self.dt
-        for _rel, idx in heads:
-            a = self.aircraft[idx]
-            c = a.origin_cell
-            if not self.is_free(c, t_enter) or (limit and len(self.airborne) >= limit):
-                continue
-            if blocked is None:  # only needed once a head finds its cell free
-                blocked = self._entry_blocked_cells()
-            if c in blocked:
-                continue
-            q = self.queues[c]
-            q.popleft()
-            if not q:
-                del self.queues[c]
-            self.n_waiting -= 1
-            self._enter(a, k, t_enter)
-        self._entries_may_change = False  # every head was looked at with what is now
-
-    def _enqueue(self, a: Aircraft) -> None:
-        a.status = "waiting"
-        q = self.queues.setdefault(a.origin_cell, deque())
-        # keep (release time, creation) order: aircraft spawned in one step (constant
-        # traffic) are created in processing order, not in order of their release times
-        key = (a.release_s, a.idx)
-        k = len(q)
-        while k and (self.aircraft[q[k - 1]].release_s, q[k - 1]) > key:
-            k -= 1
-        q.insert(k, a.idx)
-        self.n_waiting += 1
-        self._entries_may_change = True
-
     def _enter(self, a: Aircraft, k: int, t_enter: float) -> None:
         g = self.grid
-        if self.check and self.occupant[a.origin_cell] >= 0:
+        if self.check and self.occ.occupant[a.origin_cell] >= 0:
             raise InvariantError(f"capacity: {a.id} enters its origin cell "
                                  f"{g.coord(a.origin_cell)} at t={t_enter:.2f} while occupied "
-                                 f"by {self.aircraft[self.occupant[a.origin_cell]].id}")
-        self.occupant[a.origin_cell] = a.idx
-        self._changed_now.add(a.origin_cell)
-        self._entries_may_change = True
+                                 f"by {self.aircraft[self.occ.occupant[a.origin_cell]].id}")
+        self.occ.take(a.origin_cell, a.idx)
+        self.entries.may_change = True
         self._touched.add(a.idx)
         a.status = "airborne"
         a.entry_s = t_enter
         a.cell, a.entry, a.cell_enter_s = a.origin_cell, a.origin_edge, t_enter
         a.cells = 1
         self.airborne.add(a.idx)
-        self.last_change_s = t_enter
+        self.occ.last_change_s = t_enter
         self.last_progress_s = t_enter
-        self.changed_step = k
+        self.occ.changed_step = k
         mid = g.midpoints[a.origin_cell, a.origin_edge]
         self._step_entrants[a.idx] = (float(mid[0]), float(mid[1]))
         self.kt.start(a, t_enter)
@@ -725,7 +649,7 @@ class Controller:
     # -- sampling -----------------------------------------------------------------
     def _sample(self, T: float) -> None:
         self.rec.sample(T, [self.aircraft[i].kt for i in self.airborne], len(self.airborne),
-                        self.n_waiting, len(self.holders), self.n_arrived)
+                        self.entries.n_waiting, len(self.holders), self.n_arrived)
 
     # -- main loop ----------------------------------------------------------------
     def run(self) -> RunResult:
@@ -793,16 +717,17 @@ class Controller:
 
     def _check_conservation(self, T: float) -> None:
         """Every aircraft is exactly one of: not yet released, waiting, airborne, arrived."""
-        unreleased = len(self.pending) - self.pending_pos
-        total = unreleased + self.n_waiting + len(self.airborne) + self.n_arrived
+        unreleased = self.entries.unreleased()
+        total = unreleased + self.entries.n_waiting + len(self.airborne) + self.n_arrived
         if total != len(self.aircraft):
             raise InvariantError(
-                f"conservation: at t={T:.2f} {unreleased} unreleased + {self.n_waiting} "
+                f"conservation: at t={T:.2f} {unreleased} unreleased + {self.entries.n_waiting} "
                 f"waiting + {len(self.airborne)} airborne + {self.n_arrived} arrived != "
                 f"{len(self.aircraft)} aircraft")
-        if len(self.airborne) != int((self.occupant >= 0).sum()):
+        occupied = self.occ.n_occupied()
+        if len(self.airborne) != occupied:
             raise InvariantError(f"capacity: at t={T:.2f} {len(self.airborne)} aircraft in the "
-                                 f"airspace but {(self.occupant >= 0).sum()} cells occupied")
+                                 f"airspace but {occupied} cells occupied")
 
     def _stopped(self, T: float) -> tuple[str, str] | None:
         """SPEC section 5: (status, message) when the run must stop at ``T`` with aircraft
@@ -813,9 +738,9 @@ class Controller:
             return None
         end = self.sc.end
         n = len(self.airborne)
-        if T - self.last_change_s >= end.gridlock_s - EPS_T:
+        if T - self.occ.last_change_s >= end.gridlock_s - EPS_T:
             return "gridlock", (f"no aircraft changed cell for {end.gridlock_s:g} s (since "
-                                f"t={self.last_change_s:.1f} s) with {n} in the airspace")
+                                f"t={self.occ.last_change_s:.1f} s) with {n} in the airspace")
         if end.stall_s and T - self.last_progress_s >= end.stall_s - EPS_T:
             return "stalled", (f"no aircraft entered or left the airspace for "
                                f"{end.stall_s:g} s (since t={self.last_progress_s:.1f} s) "
@@ -823,14 +748,13 @@ class Controller:
         return None
 
     def _all_done(self) -> bool:
-        return (not self.airborne and not self.n_waiting
-                and self.pending_pos >= len(self.pending))
+        return not self.airborne and not self.entries.n_waiting and not self.entries.unreleased()
 
     def _next_step(self, k: int, sample_every: int, max_step: int) -> int:
         if self.stepping == "every":
             return k + 1
         cand = [max_step]  # samples (and k_t updates, if virtual) are virtual steps
-        if self.changed_step == k and (self.holders or self.n_waiting):
+        if self.occ.changed_step == k and (self.holders or self.entries.n_waiting):
             cand.append(k + 1)  # occupancy changed: holders and entrants look again
         for idx in self._touched:
             if idx in self.airborne:
@@ -843,12 +767,12 @@ class Controller:
                 cand.append(max(k + 1, step))
                 break
             heapq.heappop(heap)
-        if self.pending_pos < len(self.pending):
-            rel = self.aircraft[self.pending[self.pending_pos]].release_s
-            cand.append(max(k + 1, math.ceil(rel / self.dt - 1e-9)))
+        release = self.entries.next_release_step(k)
+        if release is not None:
+            cand.append(release)
         if self.airborne:  # the steps at which a gridlock or a stall would stop the run
             end = self.sc.end
-            cand.append(max(k + 1, math.ceil((self.last_change_s + end.gridlock_s)
+            cand.append(max(k + 1, math.ceil((self.occ.last_change_s + end.gridlock_s)
                                              / self.dt - 1e-9)))
             if end.stall_s:
                 cand.append(max(k + 1, math.ceil((self.last_progress_s + end.stall_s)
@@ -921,8 +845,7 @@ class Controller:
     def _step(self, k: int) -> None:
         T = k * self.dt
         every = self.stepping == "every"
-        self._changed_prev = self._changed_now if self.changed_step == k - 1 else set()
-        self._changed_now = set()
+        self.occ.new_step(k)
         if every:
             due = sorted(self.airborne)
         else:
@@ -933,7 +856,7 @@ class Controller:
                 step, idx = heapq.heappop(heap)
                 if idx in self.airborne and step == self._event_step(self.aircraft[idx]):
                     due_set.add(idx)
-            due_set |= self._holders_next_to(self._changed_prev)
+            due_set |= self._holders_next_to(self.occ.changed_prev)
             due_set.update(self.kt.pop_due(k))
             due = sorted(due_set)
         self._touched.update(due)
@@ -951,21 +874,21 @@ class Controller:
             a = self.aircraft[idx]
             if idx not in self.airborne:
                 continue
-            before = len(self._changed_now)
+            before = len(self.occ.changed_now)
             self._move(a, k, T, every)
-            if not every and len(self._changed_now) != before:
-                for h in self._holders_next_to(self._changed_now):
+            if not every and len(self.occ.changed_now) != before:
+                for h in self._holders_next_to(self.occ.changed_now):
                     if h > idx and h not in queued:
                         queued.add(h)
                         self._touched.add(h)
                         heapq.heappush(queue, h)
-        self._admit(k)
+        self.entries.admit(k, self._enter)
 
     def _holders_next_to(self, cells: set[int]) -> set[int]:
         out: set[int] = set()
-        occ = self.occupant
+        occ = self.occ.occupant
         for c in cells:
-            for n in self._nbsets[c]:
+            for n in self.occ.nbsets[c]:
                 o = int(occ[n])
                 if o >= 0 and self.aircraft[o].phase == "hold":
                     out.add(o)
@@ -975,9 +898,9 @@ class Controller:
         if a.phase == "hold":
             # a holder's outcome depends only on its neighbours' occupancy and its
             # timeout, so it is looked at when those change (every step if asked)
-            nbs = self._nbsets[a.cell]
-            if (every or k >= a.wake_step or not nbs.isdisjoint(self._changed_prev)
-                    or not nbs.isdisjoint(self._changed_now)):
+            nbs = self.occ.nbsets[a.cell]
+            if (every or k >= a.wake_step or not nbs.isdisjoint(self.occ.changed_prev)
+                    or not nbs.isdisjoint(self.occ.changed_now)):
                 self._try_release(a, k)
             return
         if a.due_step > k:

@@ -1,0 +1,57 @@
+"""Occupancy of the cells: one aircraft per cell (SPEC section 5).
+
+:class:`Occupancy` alone decides whether a cell may be entered at a time: it is free
+when nobody is in it and its last occupant left no later than that time. It also
+keeps which cells changed in this step and the one before (holders next to them
+look again) and when an aircraft last changed cell (the gridlock rule).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..model.geometry import HexGrid
+from .fleet import EPS_T
+
+
+class Occupancy:
+    """Who is in which cell, and since when each cell is free (see the module docstring)."""
+
+    def __init__(self, grid: HexGrid):
+        n = grid.n_cells
+        self.occupant = np.full(n, -1, dtype=np.int64)
+        self.left_at = np.full(n, -math.inf)
+        self.last_change_s = 0.0  # an aircraft last changed cell (entered, crossed, left)
+        self.changed_step = -1  # step at which occupancy last changed
+        self.changed_now: set[int] = set()  # cells whose occupancy changed this step
+        self.changed_prev: set[int] = set()  # ... and in the step before
+        self.nb = grid.neighbours.tolist()  # neighbour of (cell, edge) as ints, -1 outside
+        self.nb_inside = [[x for x in row if x >= 0] for row in self.nb]
+        self.nbsets = [frozenset(int(x) for x in grid.neighbours[c] if x >= 0)
+                       for c in range(n)]
+
+    def is_free(self, cell: int, t: float) -> bool:
+        return self.occupant[cell] < 0 and self.left_at[cell] <= t + EPS_T
+
+    def new_step(self, k: int) -> None:
+        """Step ``k`` begins: this step's changes become the previous step's."""
+        self.changed_prev = self.changed_now if self.changed_step == k - 1 else set()
+        self.changed_now = set()
+
+    def leave(self, cell: int, t: float, k: int) -> None:
+        """The occupant of ``cell`` leaves it at ``t`` (during step ``k``)."""
+        self.changed_now.add(cell)
+        self.occupant[cell] = -1
+        self.left_at[cell] = t
+        self.last_change_s = t
+        self.changed_step = k
+
+    def take(self, cell: int, idx: int) -> None:
+        """Aircraft ``idx`` is in ``cell`` from now on."""
+        self.occupant[cell] = idx
+        self.changed_now.add(cell)
+
+    def n_occupied(self) -> int:
+        return int((self.occupant >= 0).sum())
