@@ -24,6 +24,7 @@ import hexbridge.sim.kt_schedule as kt_schedule_mod
 from hexbridge.model.config import load_scenario
 from hexbridge.model.geometry import HexGrid
 from hexbridge.sim.controller import Controller
+from hexbridge.sim.planner import Planner
 from hexbridge.sim.run import run_scenario
 
 pytestmark = pytest.mark.sumo
@@ -131,7 +132,7 @@ def test_reusing_the_last_cost_array_changes_nothing(tmp_path, hexbridge_cache, 
         view = self.routing_view(now)
         return view, self.cost_array(now, kt, view)
 
-    monkeypatch.setattr(Controller, "_view_and_costs", always_compute)
+    monkeypatch.setattr(Planner, "view_and_costs", always_compute)
     slow, _ = run_scenario(sc, tmp_path / "slow", check_invariants=False)
     assert fast.timings["costs_reused"] > 0
     assert slow.timings["costs_reused"] == 0

@@ -41,37 +41,23 @@ from typing import Any
 import numpy as np
 
 from ..errors import InvariantError, RunError  # noqa: F401 - raised here, re-exported
-from ..model import costs as costs_mod
 from ..model.config import Scenario
 from ..model.geometry import MILE_M, N_EDGES, HexGrid, opposite
 from ..model.patternmap import PatternMap
-from ..model.router import Plan, Router
 from ..model.traffic import OdSampler, Release, initial_releases
 from ..sumo.edges import (
     AIRCRAFT_VCLASS,
-    ENTRY_STUB,
-    EXIT_STUB,
-    HOLD,
     HOLD_VCLASS,
-    edge_kind,
+    EdgeIndex,
     entry_stub_id,
-    exit_stub_id,
-    hold_edge_exit,
-    hold_edge_id,
-    pair_edge_id,
-    uturn_edge_ids,
 )
 from ..sumo.netgen import STUB_M
 from .entry import EntryQueue
 from .fleet import EPS_T, Aircraft, RunResult
 from .kt_schedule import KtSchedule
 from .occupancy import Occupancy
+from .planner import Planner
 from .recorder import Recorder
-
-TIE_STREAM = 0x71E  # the tie draws' own random stream: [seed, TIE_STREAM]
-TIE_BATCH = 4096  # tie draws taken from the stream at a time (the same sequence)
-BIG_EFFORT = 1.0e9  # effort of edges a route must not use (closed, excluded, hold edges)
-TINY_EFFORT = 1.0e-9  # positive baseline of edges outside the cost model (stubs, U-turn links)
 
 
 def _install_sigint(ctl: Controller) -> Callable[[], None]:
@@ -112,21 +98,15 @@ class Controller:
         g = self.grid
         self.dt = sc.flight.step_s
         self.v = sc.speed_ms
-        self.router = Router(g)
         self.pmap = PatternMap(g.n_cells)
-        self.U_cells, self.closed = costs_mod.cost_model(g, sc.grid.u_scale, sc.grid.closed)
-        self._closed_or_none = self.closed if self.closed.any() else None
-        self._shortest_crossing_m = float(g.U[0, 1]) * MILE_M  # neighbouring edges' midpoints
-        self._route_by_model = True  # the last decision's route is the model's (not SUMO's)
-        # SPEC section 4: equal-cost first exits drawn from a stream of their own, so a
-        # seed keeps its origins, destinations and releases whatever the tie rule
-        self._tie_random = sc.routing.tie_break == "random"
-        self._tie_rng = np.random.default_rng([int(sc.seed), TIE_STREAM])
-        self._tie_draws: list[float] = []
-        self._tie_pos = 0
-        # SPEC section 5: hold-timeout exclusions apply to the next cell only, or to
-        # the whole planning graph
-        self._next_cell_scope = sc.holding.exclude_scope == "next-cell"
+        self.timings = {"sumo_s": 0.0, "controller_s": 0.0, "routing_s": 0.0, "replans": 0,
+                        "routes_unchanged": 0, "sumo_steps": 0, "costs_reused": 0,
+                        "sumo_overruled": 0}
+        self.rec = Recorder(g, self.pmap, sc.routing.window_s)
+        self.edges = EdgeIndex(g)  # SUMO edge ids by (cell, i, j) and back, for speed
+        self.planner = Planner(sc, g, self.pmap, sumo, self.edges, self.rec, self.timings,
+                               self._to_hold_class)
+        self.closed = self.planner.closed
         self.sampler = OdSampler(g, sc.seed, {int(c) for c in np.flatnonzero(self.closed)})
         self.aircraft: list[Aircraft] = []
         for rel in initial_releases(sc, g, self.sampler):
@@ -135,7 +115,6 @@ class Controller:
         self.airborne: set[int] = set()
         self.holders: set[int] = set()
         self.entries = EntryQueue(sc, self.aircraft, self.occ, self.airborne, self.holders)
-        self.rec = Recorder(g, self.pmap, sc.routing.window_s)
         self.last_progress_s = 0.0  # last entry into or exit from the airspace
         self._pos_cache: dict[int, tuple[float, float]] | None = None
         self._step_T = 0.0  # the step whose SUMO state the controller is looking at
@@ -143,26 +122,8 @@ class Controller:
         self._heap: list[tuple[int, int]] = []  # (step, aircraft) candidates, lazily invalid
         self._touched: set[int] = set()
         self.n_arrived = 0
-        self.timings = {"sumo_s": 0.0, "controller_s": 0.0, "routing_s": 0.0, "replans": 0,
-                        "routes_unchanged": 0, "sumo_steps": 0, "costs_reused": 0,
-                        "sumo_overruled": 0}
-        # edge ids by (cell, i, j) for speed
-        self._pair_ids = [[[self._pair_edges(c, i, j) for j in range(N_EDGES)]
-                           for i in range(N_EDGES)] for c in range(g.n_cells)]
-        self._edge_pair: dict[str, tuple[int, int, int]] = {}
-        for c in range(g.n_cells):
-            for i in range(N_EDGES):
-                for j in range(N_EDGES):
-                    for e in self._pair_ids[c][i][j]:
-                        self._edge_pair[e] = (c, i, j)
         self.kt = KtSchedule(sc, g, self.aircraft, self.airborne, self._positions, self.rec,
                              check_invariants, stepping)
-        self._cost_cache: tuple[tuple[int, float], np.ndarray] | None = None
-        self._baseline = None
-        if sc.routing.router == "sumo":
-            self._baseline = self._effort_array(
-                costs_mod.cell_costs(self.U_cells, np.zeros((g.n_cells, 6, 6)), 0.0,
-                                     sc.routing.min_arc_cost, self.closed))
 
     # -- set-up helpers -----------------------------------------------------------
     def _new_aircraft(self, rel: Release) -> Aircraft:
@@ -175,262 +136,20 @@ class Controller:
         self.aircraft.append(a)
         return a
 
-    def _pair_edges(self, c: int, i: int, j: int) -> list[str]:
-        q, r = self.grid.coord(c)
-        if i == j:
-            if self.grid.neighbours[c, i] < 0:
-                return []
-            return list(uturn_edge_ids(q, r, i))
-        return [pair_edge_id(q, r, i, j)]
-
-    def _effort_array(self, C: np.ndarray) -> np.ndarray:
-        """Costs as SUMO efforts: inf -> BIG; a U-turn's cost sits on its first half."""
-        E = np.where(np.isfinite(C), C, BIG_EFFORT)
-        d = np.arange(N_EDGES)
-        E[:, d, d] = np.maximum(E[:, d, d] - 2 * TINY_EFFORT, TINY_EFFORT)
-        return E
-
     def setup_sumo(self) -> None:
         """Vehicle type, global efforts (sumo router) and closed cells."""
         s = self.sumo
         s.define_vehicle_type(self.v)
-        g = self.grid
-        if self.sc.routing.router == "sumo":
-            base = self._baseline
-            for c in range(g.n_cells):
-                q, r = g.coord(c)
-                for i in range(N_EDGES):
-                    for j in range(N_EDGES):
-                        ids = self._pair_ids[c][i][j]
-                        if not ids:
-                            continue
-                        s.set_global_effort(ids[0], float(base[c, i, j]))
-                        for e in ids[1:]:
-                            s.set_global_effort(e, TINY_EFFORT)
-                    if g.neighbours[c, i] >= 0:
-                        for k in range(N_EDGES):
-                            if k != i:
-                                s.set_global_effort(hold_edge_id(q, r, i, k), BIG_EFFORT)
-                    else:
-                        s.set_global_effort(entry_stub_id(q, r, i), TINY_EFFORT)
-                        s.set_global_effort(exit_stub_id(q, r, i), TINY_EFFORT)
+        if self.planner.effort is not None:
+            self.planner.effort.set_global_efforts()
         for c in np.flatnonzero(self.closed):
             for i in range(N_EDGES):
                 for j in range(N_EDGES):
-                    for e in self._pair_ids[c][i][j]:
+                    for e in self.edges.pair_ids[c][i][j]:
                         s.disallow(e, [AIRCRAFT_VCLASS, HOLD_VCLASS])
 
     # -- model views --------------------------------------------------------------
-    def routing_view(self, now: float) -> np.ndarray:
-        ro = self.sc.routing
-        if ro.view == "windowed":  # read-only, used before the map changes again
-            return self.pmap.windowed(now, ro.window_s, copy=False)
-        if ro.view == "decayed":
-            return self.pmap.decayed(now, ro.tau_s)
-        return self.pmap.cumulative(copy=False)
-
-    def _view_and_costs(self, now: float, kt: float) -> tuple[np.ndarray, np.ndarray]:
-        """The routing view at ``now`` and the cost array for ``kt`` on it. The costs of
-        the last decision are used again (read-only) when neither the view nor k_t has
-        changed since: 42% of the paper run's decisions (the decayed view changes with
-        every ``now`` and is always computed)."""
-        view = self.routing_view(now)
-        ro = self.sc.routing
-        if ro.view == "decayed":
-            return view, self.cost_array(now, kt, view)
-        key = (self.pmap.windowed_version(now, ro.window_s) if ro.view == "windowed"
-               else len(self.pmap), kt)
-        cached = self._cost_cache
-        if cached is not None and cached[0] == key:
-            self.timings["costs_reused"] += 1
-            return view, cached[1]
-        C = self.cost_array(now, kt, view)
-        C.flags.writeable = False
-        self._cost_cache = (key, C)
-        return view, C
-
-    def cost_array(self, now: float, kt: float, view: np.ndarray | None = None) -> np.ndarray:
-        """(n, 6, 6) arc costs for an ownship with ``kt`` at ``now`` (routing view given
-        or taken from the map)."""
-        if view is None:
-            view = self.routing_view(now)
-        # the controller builds valid float64 inputs itself: no input checks
-        return costs_mod.cell_costs(self.U_cells, view, kt, self.sc.routing.min_arc_cost,
-                                    self._closed_or_none, check=False)
-
     # -- routing ------------------------------------------------------------------
-    def _tie_draw(self) -> float | None:
-        """The next uniform draw of the tie stream (one per decision), or None for the
-        lowest-edge rule."""
-        if not self._tie_random:
-            return None
-        if self._tie_pos >= len(self._tie_draws):
-            self._tie_draws = self._tie_rng.random(TIE_BATCH).tolist()
-            self._tie_pos = 0
-        u = self._tie_draws[self._tie_pos]
-        self._tie_pos += 1
-        return u
-
-    def _plan_edges(self, plan: Plan) -> list[str]:
-        edges: list[str] = []
-        for c, i, j in plan.crossings:
-            edges += self._pair_ids[c][i][j]
-        c, _i, j = plan.crossings[-1]
-        q, r = self.grid.coord(c)
-        edges.append(exit_stub_id(q, r, j))
-        return edges
-
-    def _decide(self, a: Aircraft, now: float, reason: str, current_edge: str | None,
-                excluded: tuple[int, ...] = (), held: int = -1,
-                old_rest: list[str] | None = None) -> tuple[Plan, list[str]] | None:
-        """Plan from (a.cell, a.entry); returns the plan and the SUMO edges after the
-        current one. For a hold timeout the first arc starts at the held edge, and the
-        ``excluded`` cells are excluded as the next cell only (``next-cell`` scope: their
-        first arcs cost np.inf) or from the whole graph (``whole-plan``)."""
-        t0 = _time.perf_counter()
-        view, C = self._view_and_costs(now, a.kt)
-        first = None
-        graph_excluded = excluded
-        if reason == "hold_timeout":
-            first = costs_mod.hold_first_arc_costs(
-                self.U_cells[a.cell], view[a.cell], a.kt, a.entry, held,
-                self.sc.routing.min_arc_cost, check=False)
-            if self._next_cell_scope and excluded:
-                nb = self.occ.nb[a.cell]
-                for j in range(N_EDGES):
-                    if nb[j] in excluded:
-                        first[j] = math.inf
-                graph_excluded = ()
-        plan = self.router.plan(C, a.cell, a.entry, a.dest, excluded=graph_excluded,
-                                first_arc_costs=first, tie_draw=self._tie_draw(), check=False)
-        if plan is None:
-            self.timings["routing_s"] += _time.perf_counter() - t0
-            return None
-        self._route_by_model = True
-        if self.sc.routing.router == "sumo":
-            plan = self._sumo_choice(a, plan, C, first, graph_excluded, held, current_edge,
-                                     old_rest or [])
-
-        edges = self._plan_edges(plan)
-        if reason == "hold_timeout":  # the first crossing's pair is flown on a hold edge
-            q, r = self.grid.coord(a.cell)
-            first_c, first_i, first_j = plan.crossings[0]
-            n_first = len(self._pair_ids[first_c][first_i][first_j])
-            edges = [hold_edge_id(q, r, held, first_j), *edges[n_first:]]
-        self.timings["routing_s"] += _time.perf_counter() - t0
-        self.timings["replans"] += 1
-        self.rec.decision(a, now, reason, plan, held, excluded)
-        return plan, edges
-
-    def _sumo_choice(self, a: Aircraft, model: Plan, C: np.ndarray, first: np.ndarray | None,
-                     excluded: tuple[int, ...], held: int, current_edge: str | None,
-                     old_rest: list[str]) -> Plan:
-        """The ``sumo`` router mode: SUMO's own route stands when its first exit is one of
-        the model's tied exits (SPEC section 4). After a hold timeout its cost is the
-        model's: SUMO routes from the vehicle's current edge and never comes back to it,
-        so a tail that the model's plan runs through the current cell and entry again is
-        out of SUMO's reach (its first exit may still be tied). When SUMO's first exit is
-        not tied (only such a hold-timeout plan has been seen to cause it) the model's
-        plan is flown instead (set with setRoute) and counted in ``sumo_overruled``."""
-        plan = self._sumo_route(a, C, first, excluded, held, current_edge, old_rest)
-        if plan.exit_edge not in model.tied:
-            self.timings["sumo_overruled"] += 1
-            return model
-        self._route_by_model = False
-        cost = model.cost if first is not None else plan.cost
-        return Plan(plan.exit_edge, cost, plan.crossings, model.tied)
-
-    def _sumo_route(self, a: Aircraft, C: np.ndarray, first: np.ndarray | None,
-                    excluded: tuple[int, ...], held: int, current_edge: str | None,
-                    old_rest: list[str]) -> Plan:
-        """Let SUMO choose the route by per-vehicle efforts (rerouteEffort) and read it back
-        as a model path. Efforts are written only where they differ from what is set."""
-        s = self.sumo
-        g = self.grid
-        E = self._effort_array(C)
-        for x in excluded:
-            E[x] = BIG_EFFORT
-        if a.efforts is None:
-            a.efforts = self._baseline.copy()
-        diff = np.argwhere(E != a.efforts)
-        for c, i, j in diff:
-            ids = self._pair_ids[c][i][j]
-            if ids:
-                s.set_effort(a.id, ids[0], float(E[c, i, j]))
-        a.efforts = E
-        q, r = g.coord(a.cell)
-        hold_ids: list[str] = []
-        ahead: list[tuple[str, float]] = []
-        if first is not None:
-            for k in range(N_EDGES):
-                if k == held:
-                    continue
-                hid = hold_edge_id(q, r, held, k)
-                hold_ids.append(hid)
-                s.set_effort(a.id, hid, float(first[k]) if np.isfinite(first[k]) else BIG_EFFORT)
-            # the first arc of a hold-timeout plan is a hold edge (k = held costs inf): the
-            # edges from the held midpoint straight into the cell waited for are blocked,
-            # but only at the times at which SUMO's router would enter them straight from
-            # the current edge (it counts the current edge's whole travel time), so that
-            # a plan may still come back and cross the held edge later (it takes at least
-            # three more crossings to do so)
-            nb, back = self.occ.nb[a.cell][held], opposite(held)
-            now = self._step_T
-            t1 = now + (self.sumo.lane_length(current_edge) + self._shortest_crossing_m) / self.v
-            for j in range(N_EDGES):
-                ids = self._pair_ids[nb][back][j]
-                if ids:
-                    ahead.append((ids[0], float(a.efforts[nb, back, j])))
-                    s.set_effort(a.id, ids[0], BIG_EFFORT, now - self.dt, t1)
-            self._to_hold_class(a)
-        route = s.reroute_effort(a.id)
-        # the route repeats edges when a path revisits a cell: read on from the
-        # vehicle's own position in it, not from the first match
-        here = s.route_index(a.id) if current_edge is not None else -1
-        if first is not None:
-            for hid in hold_ids:
-                s.set_effort(a.id, hid, BIG_EFFORT)
-            for eid, effort in ahead:
-                s.set_effort(a.id, eid, effort, now - self.dt, t1)
-        plan = self._route_to_plan(a, route, here, C, first, old_rest)
-        if plan is None:  # SUMO found nothing better than forbidden edges: keep the model's
-            raise RunError(f"{a.id}: SUMO route {route} does not follow the model's graph")
-        return plan
-
-    def _route_to_plan(self, a: Aircraft, route: tuple[str, ...], here: int,
-                       C: np.ndarray, first: np.ndarray | None,
-                       old_rest: list[str]) -> Plan | None:
-        k = max(here, 0) + 1
-        while k < len(route) and route[k] in old_rest:
-            k += 1
-        crossings: list[tuple[int, int, int]] = []
-        cost = 0.0
-        rest = route[k:]
-        pos = 0
-        if first is not None:
-            hid = rest[0]
-            if edge_kind(hid) != HOLD:
-                return None
-            kk = hold_edge_exit(hid)
-            crossings.append((a.cell, a.entry, kk))
-            cost += float(first[kk])
-            pos = 1
-        while pos < len(rest):
-            e = rest[pos]
-            kind = edge_kind(e)
-            if kind == EXIT_STUB:
-                break
-            if kind == ENTRY_STUB:
-                pos += 1
-                continue
-            c, i, j = self._edge_pair[e]
-            crossings.append((c, i, j))
-            cost += float(C[c, i, j])
-            pos += len(self._pair_ids[c][i][j])
-        if not crossings or not math.isfinite(cost) or cost >= BIG_EFFORT:
-            return None
-        return Plan(exit_edge=crossings[0][2], cost=cost, crossings=tuple(crossings))
-
     # -- events -------------------------------------------------------------------
     def _schedule(self, a: Aircraft, k: int, rem_m: float) -> None:
         """Next step at which ``a`` must be looked at: when its segment end is within a step."""
@@ -479,14 +198,14 @@ class Controller:
         a.cell, a.entry, a.cell_enter_s = nb, opposite(j), t
         a.cells += 1
         old_rest = a.seg[a.seg.index(road) + 1:]
-        res = self._decide(a, t, "enter", road, old_rest=old_rest)
+        res = self.planner.decide(a, t, "enter", road, self._step_T, old_rest=old_rest)
         if res is None:  # pragma: no cover - the graph is connected without exclusions
             raise RunError(f"{a.id}: no route from cell {g.coord(nb)} to its destination")
         plan, edges = res
         a.exit = plan.exit_edge
         a.phase = "fly"
         s = self.sumo
-        if self._route_by_model:
+        if self.planner.route_by_model:
             # SUMO's route from here on is [road, *old_rest, *a.route_after]: set only
             # a changed one (setRoute re-validates the whole route, ~0.1 ms)
             if edges != a.route_after:
@@ -495,7 +214,7 @@ class Controller:
                 self.timings["routes_unchanged"] += 1
         s.release_stop(a.id, seg_end, stopped)
         c0, i0, j0 = plan.crossings[0]
-        self._start_segment(a, edges, len(self._pair_ids[c0][i0][j0]))
+        self._start_segment(a, edges, len(self.edges.pair_ids[c0][i0][j0]))
         self._schedule(a, k, self._seg_length(a.seg) + (self.v * (t - k * self.dt)))
 
     def _seg_length(self, seg: list[str]) -> float:
@@ -567,7 +286,8 @@ class Controller:
         if a.failed_exclusion == excluded:
             return  # same exclusions as the last failed replan: still no plan
         road, stopped = self._holder_state(a, T)
-        res = self._decide(a, T, "hold_timeout", road, excluded=excluded, held=held)
+        res = self.planner.decide(a, T, "hold_timeout", road, self._step_T,
+                                  excluded=excluded, held=held)
         if res is None:
             # whether a plan exists depends only on the exclusions (costs are finite and
             # floored), so it is looked for again only when they change
@@ -578,7 +298,7 @@ class Controller:
         plan, edges = res
         self._end_hold(a, T)
         s = self.sumo
-        if self._route_by_model:
+        if self.planner.route_by_model:
             self._to_hold_class(a)
             s.set_route(a.id, [road, *edges])
         s.release_stop(a.id, a.seg[-1], stopped)
@@ -626,22 +346,21 @@ class Controller:
         stub = entry_stub_id(q, r, a.origin_edge)
         if self.sc.routing.router == "sumo":
             # SUMO routes from the vehicle's first edge: insert on a placeholder, reroute
-            plan0 = self.router.plan(self.cost_array(t_enter, a.kt), a.cell, a.entry, a.dest,
-                                     check=False)
-            self.sumo.add_vehicle(a.id, [stub, *self._plan_edges(plan0)], STUB_M)
-        res = self._decide(a, t_enter, "enter", stub)
+            self.sumo.add_vehicle(a.id, [stub, *self.planner.placeholder_edges(a, t_enter)],
+                                  STUB_M)
+        res = self.planner.decide(a, t_enter, "enter", stub, self._step_T)
         if res is None:
             raise RunError(f"{a.id}: no route from its origin {g.coord(a.origin_cell)} edge "
                            f"{a.origin_edge} to its destination")
         plan, edges = res
         if self.sc.routing.router == "hexbridge":
             self.sumo.add_vehicle(a.id, [stub, *edges], STUB_M)
-        elif self._route_by_model:  # SUMO's choice overruled (_sumo_choice)
+        elif self.planner.route_by_model:  # SUMO's choice overruled (Planner._sumo_choice)
             self.sumo.set_route(a.id, [stub, *edges])
         a.exit = plan.exit_edge
         a.phase = "fly"
         c0, i0, j0 = plan.crossings[0]
-        self._start_segment(a, edges, len(self._pair_ids[c0][i0][j0]))
+        self._start_segment(a, edges, len(self.edges.pair_ids[c0][i0][j0]))
         # at k+1 it stands at the origin midpoint
         self._schedule(a, k + 1, self._seg_length(a.seg))
 

@@ -9,6 +9,9 @@ file (``routes.rou.xml``).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 AIRCRAFT_VCLASS = "aircraft"
 HOLD_VCLASS = "custom1"
 
@@ -66,3 +69,39 @@ def edge_kind(edge: str) -> str:
 def hold_edge_exit(edge: str) -> int:
     """The new exit ``k`` of the hold edge ``h{q}_{r}_{j}{k}``."""
     return int(edge[-1])
+
+
+class EdgeIndex:
+    """The SUMO edges of every cell pair of a grid, both ways: ``pair_ids[c][i][j]``
+    (one pair edge, the three parts of a U-turn, or none for a U-turn at a boundary
+    edge) and ``edge_pair[edge] = (c, i, j)``; and the edges of a model plan."""
+
+    def __init__(self, grid: Any):
+        self.grid = grid
+        n_edges = 6
+        self.pair_ids = [[[self._pair_edges(c, i, j) for j in range(n_edges)]
+                          for i in range(n_edges)] for c in range(grid.n_cells)]
+        self.edge_pair: dict[str, tuple[int, int, int]] = {}
+        for c in range(grid.n_cells):
+            for i in range(n_edges):
+                for j in range(n_edges):
+                    for e in self.pair_ids[c][i][j]:
+                        self.edge_pair[e] = (c, i, j)
+
+    def _pair_edges(self, c: int, i: int, j: int) -> list[str]:
+        q, r = self.grid.coord(c)
+        if i == j:
+            if self.grid.neighbours[c, i] < 0:
+                return []
+            return list(uturn_edge_ids(q, r, i))
+        return [pair_edge_id(q, r, i, j)]
+
+    def plan_edges(self, crossings: Sequence[tuple[int, int, int]]) -> list[str]:
+        """The SUMO edges of a plan's crossings, then the exit stub of the last one."""
+        edges: list[str] = []
+        for c, i, j in crossings:
+            edges += self.pair_ids[c][i][j]
+        c, _i, j = crossings[-1]
+        q, r = self.grid.coord(c)
+        edges.append(exit_stub_id(q, r, j))
+        return edges
