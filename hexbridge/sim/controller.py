@@ -33,7 +33,6 @@ Crossing times recorded are these continuous times, derived from SUMO's state.
 from __future__ import annotations
 
 import heapq
-import math
 import time as _time
 from collections.abc import Callable
 from typing import Any
@@ -52,8 +51,10 @@ from ..sumo.edges import (
     entry_stub_id,
 )
 from ..sumo.netgen import STUB_M
+from .clock import EventClock
 from .entry import EntryQueue
 from .fleet import EPS_T, Aircraft, RunResult
+from .holding import GO, WAIT, Holding
 from .kt_schedule import KtSchedule
 from .occupancy import Occupancy
 from .planner import Planner
@@ -115,15 +116,15 @@ class Controller:
         self.airborne: set[int] = set()
         self.holders: set[int] = set()
         self.entries = EntryQueue(sc, self.aircraft, self.occ, self.airborne, self.holders)
-        self.last_progress_s = 0.0  # last entry into or exit from the airspace
         self._pos_cache: dict[int, tuple[float, float]] | None = None
         self._step_T = 0.0  # the step whose SUMO state the controller is looking at
         self._step_entrants: dict[int, tuple[float, float]] = {}
-        self._heap: list[tuple[int, int]] = []  # (step, aircraft) candidates, lazily invalid
-        self._touched: set[int] = set()
         self.n_arrived = 0
         self.kt = KtSchedule(sc, g, self.aircraft, self.airborne, self._positions, self.rec,
                              check_invariants, stepping)
+        self.holding = Holding(sc, self.occ, self.holders, self.entries, self.rec)
+        self.clock = EventClock(sc, self.aircraft, self.airborne, self.holders, self.occ,
+                                self.entries, self.kt, stepping, self._sample)
 
     # -- set-up helpers -----------------------------------------------------------
     def _new_aircraft(self, rel: Release) -> Aircraft:
@@ -151,12 +152,6 @@ class Controller:
     # -- model views --------------------------------------------------------------
     # -- routing ------------------------------------------------------------------
     # -- events -------------------------------------------------------------------
-    def _schedule(self, a: Aircraft, k: int, rem_m: float) -> None:
-        """Next step at which ``a`` must be looked at: when its segment end is within a step."""
-        vdt = self.v * self.dt
-        n = max(0, math.ceil((rem_m - vdt) / vdt - 1e-9))
-        a.due_step = k + max(1, n) if n > 0 else k + 1
-
     def _segment_remaining(self, a: Aircraft, road: str, pos: float) -> float:
         try:
             k = a.seg.index(road)
@@ -215,7 +210,7 @@ class Controller:
         s.release_stop(a.id, seg_end, stopped)
         c0, i0, j0 = plan.crossings[0]
         self._start_segment(a, edges, len(self.edges.pair_ids[c0][i0][j0]))
-        self._schedule(a, k, self._seg_length(a.seg) + (self.v * (t - k * self.dt)))
+        self.clock.schedule(a, k, self._seg_length(a.seg) + (self.v * (t - k * self.dt)))
 
     def _seg_length(self, seg: list[str]) -> float:
         return sum(self.sumo.lane_length(e) for e in seg)
@@ -225,7 +220,7 @@ class Controller:
         self._leave_cell(a, t, k)
         self.sumo.release_stop(a.id, a.seg[-1], stopped)
         a.status, a.exit_s, a.phase = "arrived", t, ""
-        self.last_progress_s = t
+        self.occ.last_progress_s = t
         self.airborne.discard(a.idx)
         self.holders.discard(a.idx)
         self.entries.may_change = True
@@ -245,14 +240,7 @@ class Controller:
         if self.occ.is_free(nb, t):
             self._cross(a, t, k, road, stopped=False)
             return
-        a.phase = "hold"
-        a.failed_exclusion = None
-        a.hold_start = t
-        a.held_edge = a.exit
-        a.holds += 1
-        self.holders.add(a.idx)
-        self.entries.may_change = True
-        a.wake_step = math.ceil((t + self.sc.holding.t_hold_s) / self.dt - 1e-9)
+        self.holding.start(a, t)
 
     def _holder_state(self, a: Aircraft, T: float) -> tuple[str, bool]:
         """SUMO's edge of holder ``a`` and whether it stands at its stop (read only when
@@ -260,43 +248,25 @@ class Controller:
         return self._sumo_road(a, T), self.sumo.is_stopped(a.id)
 
     def _try_release(self, a: Aircraft, k: int) -> None:
+        """Holder ``a`` at step ``k``: cross, fly a replanned route, or go on holding, as
+        the hold rules say (:class:`Holding`)."""
         T = k * self.dt
-        if T < a.hold_start - EPS_T:
+        action, excluded = self.holding.outcome(a, T)
+        if action == WAIT:
             return
-        nb = self.occ.nb[a.cell][a.exit]
-        if self.occ.is_free(nb, T):
-            road, stopped = self._holder_state(a, T)
-            self._end_hold(a, T)
+        road, stopped = self._holder_state(a, T)
+        if action == GO:
+            self.holding.end(a, T)
             self._cross(a, T, k, road, stopped)
             return
-        if T + EPS_T < a.hold_start + self.sc.holding.t_hold_s:
-            return
         # hold timeout: replan from the same state with exclusions (SPEC section 5)
-        if self.sc.holding.policy == "exclude-occupied":
-            # "currently occupied" at T: a neighbour vacated later in this step counts
-            inside = self.occ.nb_inside[a.cell]
-            excluded = tuple(n for n in inside if not self.occ.is_free(n, T))
-            free_nb = len(excluded) < len(inside)
-            if not free_nb and a.cell != a.dest_cell:
-                a.wake_step = 2**62  # keep holding; look again when occupancy changes
-                return
-        else:
-            excluded = (nb,)
-        held = a.exit
-        if a.failed_exclusion == excluded:
-            return  # same exclusions as the last failed replan: still no plan
-        road, stopped = self._holder_state(a, T)
         res = self.planner.decide(a, T, "hold_timeout", road, self._step_T,
-                                  excluded=excluded, held=held)
+                                  excluded=excluded, held=a.exit)
         if res is None:
-            # whether a plan exists depends only on the exclusions (costs are finite and
-            # floored), so it is looked for again only when they change
-            a.failed_exclusion = excluded
-            a.wake_step = 2**62
+            self.holding.no_plan(a, excluded)
             return
-        a.failed_exclusion = None
         plan, edges = res
-        self._end_hold(a, T)
+        self.holding.end(a, T)
         s = self.sumo
         if self.planner.route_by_model:
             self._to_hold_class(a)
@@ -305,21 +275,13 @@ class Controller:
         a.exit = plan.exit_edge
         a.phase = "holdmove"
         self._start_segment(a, edges, 1)
-        self._schedule(a, k, self._seg_length(a.seg))
+        self.clock.schedule(a, k, self._seg_length(a.seg))
 
     def _to_hold_class(self, a: Aircraft) -> None:
         """Switch ``a`` to the hold vehicle class (it stays in it, see the module notes)."""
         if not a.hold_class:
             self.sumo.set_vclass(a.id, HOLD_VCLASS)
             a.hold_class = True
-
-    def _end_hold(self, a: Aircraft, T: float) -> None:
-        a.hold_s += T - a.hold_start
-        self.rec.hold(a, T)
-        self.holders.discard(a.idx)
-        self.entries.may_change = True
-        a.hold_start = math.nan
-        a.still_pos = None
 
     # -- entries ------------------------------------------------------------------
     def _enter(self, a: Aircraft, k: int, t_enter: float) -> None:
@@ -330,14 +292,14 @@ class Controller:
                                  f"by {self.aircraft[self.occ.occupant[a.origin_cell]].id}")
         self.occ.take(a.origin_cell, a.idx)
         self.entries.may_change = True
-        self._touched.add(a.idx)
+        self.clock.touched.add(a.idx)
         a.status = "airborne"
         a.entry_s = t_enter
         a.cell, a.entry, a.cell_enter_s = a.origin_cell, a.origin_edge, t_enter
         a.cells = 1
         self.airborne.add(a.idx)
         self.occ.last_change_s = t_enter
-        self.last_progress_s = t_enter
+        self.occ.last_progress_s = t_enter
         self.occ.changed_step = k
         mid = g.midpoints[a.origin_cell, a.origin_edge]
         self._step_entrants[a.idx] = (float(mid[0]), float(mid[1]))
@@ -362,7 +324,7 @@ class Controller:
         c0, i0, j0 = plan.crossings[0]
         self._start_segment(a, edges, len(self.edges.pair_ids[c0][i0][j0]))
         # at k+1 it stands at the origin midpoint
-        self._schedule(a, k + 1, self._seg_length(a.seg))
+        self.clock.schedule(a, k + 1, self._seg_length(a.seg))
 
     # -- k_t ----------------------------------------------------------------------
     # -- sampling -----------------------------------------------------------------
@@ -372,67 +334,64 @@ class Controller:
 
     # -- main loop ----------------------------------------------------------------
     def run(self) -> RunResult:
+        """Run to the end: complete, gridlock, stalled, max_time or interrupted (SIGINT)."""
         wall0 = _time.perf_counter()
-        sc = self.sc
-        s = self.sumo
-        dt = self.dt
         k = 0
-        sample_every = max(1, round(sc.output.sample_s / dt))
-        max_step = math.floor(sc.end.max_time_s / dt + 1e-9)
-        status = "complete"
-        message = ""
+        status, message = "complete", ""
         self._stop_requested = False
         restore = _install_sigint(self)
         try:
             while True:
                 t0 = _time.perf_counter()
-                T = k * dt
-                if self._stop_requested:  # SIGINT: stop cleanly at this step boundary
-                    status = "interrupted"
-                    message = "interrupted by the user (SIGINT)"
-                    self._sample(T)
+                end = self._end_of_run(k)
+                if end is not None:
+                    status, message = end
+                    self._sample(k * self.dt)
                     break
-                # end conditions and samples describe the state at T, before the
-                # events of the step (T, T + dt] are processed
-                if self._all_done():
-                    self._sample(T)
-                    break
-                stop = self._stopped(T)
-                if stop is not None:
-                    status, message = stop
-                    self._sample(T)
-                    break
-                if k >= max_step:
-                    status = "max_time"
-                    message = f"reached end.max_time_s = {sc.end.max_time_s:g}"
-                    self._sample(T)
-                    break
-                if k % sample_every == 0:
-                    self._sample(T)
-                self._pos_cache = None
-                self._step_T = T
-                self._step_entrants = {}
-                self._step(k)
-                if self.check:
-                    self._check_conservation(T)
-                if self.progress is not None:
-                    self.progress(T, self.n_arrived, len(self.aircraft))
-                k_next = k + 1 if self._all_done() else self._next_step(k, sample_every,
-                                                                          max_step)
-                if k_next > k + 1:
-                    self._virtual_steps(k, k_next, sample_every)
-                t1 = _time.perf_counter()
-                self.timings["controller_s"] += t1 - t0
-                self.timings["sumo_steps"] += 1
-                s.step_to(k_next * dt)
-                self.timings["sumo_s"] += _time.perf_counter() - t1
-                k = k_next
+                k = self._advance(k, t0)
         except KeyboardInterrupt:  # a second SIGINT, or one outside the main thread
             status = "interrupted"
             message = "interrupted by the user (SIGINT) in the middle of a step"
         finally:
             restore()
-        return self._result(status, k * dt, _time.perf_counter() - wall0, message)
+        return self._result(status, k * self.dt, _time.perf_counter() - wall0, message)
+
+    def _end_of_run(self, k: int) -> tuple[str, str] | None:
+        """(status, message) when the run ends at step ``k``. End conditions (and
+        samples) describe the state at its start, before the events of (T, T + dt]."""
+        if self._stop_requested:  # SIGINT: stop cleanly at this step boundary
+            return "interrupted", "interrupted by the user (SIGINT)"
+        if self.clock.all_done():
+            return "complete", ""
+        stop = self.clock.stop_reason(k * self.dt)
+        if stop is not None:
+            return stop
+        if k >= self.clock.max_step:
+            return "max_time", f"reached end.max_time_s = {self.sc.end.max_time_s:g}"
+        return None
+
+    def _advance(self, k: int, t0: float) -> int:
+        """Do step ``k`` and advance SUMO to the next step that needs it; returns it."""
+        T = k * self.dt
+        if k % self.clock.sample_every == 0:
+            self._sample(T)
+        self._pos_cache = None
+        self._step_T = T
+        self._step_entrants = {}
+        self._step(k)
+        if self.check:
+            self._check_conservation(T)
+        if self.progress is not None:
+            self.progress(T, self.n_arrived, len(self.aircraft))
+        k_next = self.clock.next_step(k)
+        if k_next > k + 1:
+            self.clock.virtual_steps(k, k_next)
+        t1 = _time.perf_counter()
+        self.timings["controller_s"] += t1 - t0
+        self.timings["sumo_steps"] += 1
+        self.sumo.step_to(k_next * self.dt)
+        self.timings["sumo_s"] += _time.perf_counter() - t1
+        return k_next
 
     def _check_conservation(self, T: float) -> None:
         """Every aircraft is exactly one of: not yet released, waiting, airborne, arrived."""
@@ -447,87 +406,6 @@ class Controller:
         if len(self.airborne) != occupied:
             raise InvariantError(f"capacity: at t={T:.2f} {len(self.airborne)} aircraft in the "
                                  f"airspace but {occupied} cells occupied")
-
-    def _stopped(self, T: float) -> tuple[str, str] | None:
-        """SPEC section 5: (status, message) when the run must stop at ``T`` with aircraft
-        in the airspace: ``gridlock`` when none changed cell for ``end.gridlock_s``,
-        ``stalled`` when none entered or left the airspace for ``end.stall_s`` (a
-        livelock; 0 = off). Gridlock is looked at first: it implies a stall."""
-        if not self.airborne:
-            return None
-        end = self.sc.end
-        n = len(self.airborne)
-        if T - self.occ.last_change_s >= end.gridlock_s - EPS_T:
-            return "gridlock", (f"no aircraft changed cell for {end.gridlock_s:g} s (since "
-                                f"t={self.occ.last_change_s:.1f} s) with {n} in the airspace")
-        if end.stall_s and T - self.last_progress_s >= end.stall_s - EPS_T:
-            return "stalled", (f"no aircraft entered or left the airspace for "
-                               f"{end.stall_s:g} s (since t={self.last_progress_s:.1f} s) "
-                               f"with {n} in the airspace")
-        return None
-
-    def _all_done(self) -> bool:
-        return not self.airborne and not self.entries.n_waiting and not self.entries.unreleased()
-
-    def _next_step(self, k: int, sample_every: int, max_step: int) -> int:
-        if self.stepping == "every":
-            return k + 1
-        cand = [max_step]  # samples (and k_t updates, if virtual) are virtual steps
-        if self.occ.changed_step == k and (self.holders or self.entries.n_waiting):
-            cand.append(k + 1)  # occupancy changed: holders and entrants look again
-        for idx in self._touched:
-            if idx in self.airborne:
-                heapq.heappush(self._heap, (self._event_step(self.aircraft[idx]), idx))
-        self._touched.clear()
-        heap = self._heap
-        while heap:  # drop entries that no longer are the aircraft's next event
-            step, idx = heap[0]
-            if idx in self.airborne and step == self._event_step(self.aircraft[idx]):
-                cand.append(max(k + 1, step))
-                break
-            heapq.heappop(heap)
-        release = self.entries.next_release_step(k)
-        if release is not None:
-            cand.append(release)
-        if self.airborne:  # the steps at which a gridlock or a stall would stop the run
-            end = self.sc.end
-            cand.append(max(k + 1, math.ceil((self.occ.last_change_s + end.gridlock_s)
-                                             / self.dt - 1e-9)))
-            if end.stall_s:
-                cand.append(max(k + 1, math.ceil((self.last_progress_s + end.stall_s)
-                                                 / self.dt - 1e-9)))
-        return max(k + 1, min(cand))
-
-    def _event_step(self, a: Aircraft) -> int:
-        """The next step at which aircraft ``a`` needs the controller on its own account."""
-        move = a.wake_step if a.phase == "hold" else a.due_step
-        if self.kt.virtual:  # k_t updates have their own heap
-            return move
-        return min(move, self.kt.step_of(a))
-
-    def _virtual_steps(self, k: int, k_next: int, sample_every: int) -> None:
-        """Steps k+1 .. k_next-1 in which only samples and k_t updates fall: the same
-        work in the same order as if SUMO had stopped at each (state at T first,
-        then the step's k_t updates)."""
-        self.kt.in_virtual_step = True
-        j = k + 1
-        while j < k_next:
-            cand = j + (-j) % sample_every
-            if self.kt.virtual:
-                kt_step = self.kt.next_step()
-                if kt_step is not None:
-                    cand = min(cand, max(j, kt_step))
-            if cand >= k_next:
-                break
-            T = cand * self.dt
-            if cand % sample_every == 0:
-                self._sample(T)
-            if self.kt.virtual:
-                due = sorted(self.kt.pop_due(cand))
-                if due:
-                    self.kt.update_due([self.aircraft[i] for i in due], T)
-            j = cand + 1
-        self.kt.in_virtual_step = False
 
     def _positions(self) -> dict[int, tuple[float, float]]:
         """Positions (miles) at the current step of the aircraft in the airspace
@@ -569,16 +447,11 @@ class Controller:
             due = sorted(self.airborne)
         else:
             # only aircraft with an event now, and holders next to a cell that changed
-            due_set: set[int] = set()
-            heap = self._heap
-            while heap and heap[0][0] <= k:
-                step, idx = heapq.heappop(heap)
-                if idx in self.airborne and step == self._event_step(self.aircraft[idx]):
-                    due_set.add(idx)
+            due_set = self.clock.pop_due(k)
             due_set |= self._holders_next_to(self.occ.changed_prev)
             due_set.update(self.kt.pop_due(k))
             due = sorted(due_set)
-        self._touched.update(due)
+        self.clock.touched.update(due)
         # k_t updates first: every aircraft sees the same positions at T
         due_kt = [self.aircraft[i] for i in due if self.aircraft[i].next_kt_s <= T + EPS_T]
         if due_kt:
@@ -599,7 +472,7 @@ class Controller:
                 for h in self._holders_next_to(self.occ.changed_now):
                     if h > idx and h not in queued:
                         queued.add(h)
-                        self._touched.add(h)
+                        self.clock.touched.add(h)
                         heapq.heappush(queue, h)
         self.entries.admit(k, self._enter)
 
@@ -627,7 +500,7 @@ class Controller:
         road = self._sumo_road(a, T)
         rem = self._segment_remaining(a, road, self.sumo.lane_position(a.id))
         if rem > self.v * self.dt + 1e-6:
-            self._schedule(a, k, rem)
+            self.clock.schedule(a, k, rem)
             return
         self._reach_exit(a, T + rem / self.v, k, road)
 

@@ -3,7 +3,8 @@
 :class:`Occupancy` alone decides whether a cell may be entered at a time: it is free
 when nobody is in it and its last occupant left no later than that time. It also
 keeps which cells changed in this step and the one before (holders next to them
-look again) and when an aircraft last changed cell (the gridlock rule).
+look again), when an aircraft last changed cell (the gridlock rule) and when one
+last entered or left the airspace (the stall rule).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ class Occupancy:
         self.occupant = np.full(n, -1, dtype=np.int64)
         self.left_at = np.full(n, -math.inf)
         self.last_change_s = 0.0  # an aircraft last changed cell (entered, crossed, left)
+        self.last_progress_s = 0.0  # an aircraft last entered or left the airspace
         self.changed_step = -1  # step at which occupancy last changed
         self.changed_now: set[int] = set()  # cells whose occupancy changed this step
         self.changed_prev: set[int] = set()  # ... and in the step before
