@@ -26,6 +26,7 @@ from hexbridge.model.geometry import HexGrid
 from hexbridge.sim.controller import Controller
 from hexbridge.sim.planner import Planner
 from hexbridge.sim.run import run_scenario
+from hexbridge.sim.vehicles import Vehicles
 
 pytestmark = pytest.mark.sumo
 
@@ -90,14 +91,14 @@ def test_holders_stand_still_and_their_cached_position_changes_nothing(
 
 def test_skipping_unchanged_routes_changes_nothing(tmp_path, hexbridge_cache, monkeypatch):
     sc = demo()
-    original_start = Controller._start_segment
+    original_start = Vehicles.start_segment
     fast, _ = run_scenario(sc, tmp_path / "fast", check_invariants=False)
 
     def always_set(self, a, edges_after, n_seg):  # forget what SUMO has: set every route
         original_start(self, a, edges_after, n_seg)
         a.route_after = None
 
-    monkeypatch.setattr(Controller, "_start_segment", always_set)
+    monkeypatch.setattr(Vehicles, "start_segment", always_set)
     slow, _ = run_scenario(sc, tmp_path / "slow", check_invariants=False)
     assert_same_run(tmp_path / "fast", tmp_path / "slow")
     assert fast.timings["routes_unchanged"] > 20

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..errors import InvariantError, RunError  # noqa: F401 - raised here, re-exported
 from ..model.config import Scenario
-from ..model.geometry import MILE_M, N_EDGES, HexGrid, opposite
+from ..model.geometry import N_EDGES, HexGrid, opposite
 from ..model.patternmap import PatternMap
 from ..model.traffic import OdSampler, Release, initial_releases
 from ..sumo.edges import (
@@ -59,6 +59,7 @@ from .kt_schedule import KtSchedule
 from .occupancy import Occupancy
 from .planner import Planner
 from .recorder import Recorder
+from .vehicles import Vehicles
 
 
 def _install_sigint(ctl: Controller) -> Callable[[], None]:
@@ -106,7 +107,7 @@ class Controller:
         self.rec = Recorder(g, self.pmap, sc.routing.window_s)
         self.edges = EdgeIndex(g)  # SUMO edge ids by (cell, i, j) and back, for speed
         self.planner = Planner(sc, g, self.pmap, sumo, self.edges, self.rec, self.timings,
-                               self._to_hold_class)
+                               self._hold_class)
         self.closed = self.planner.closed
         self.sampler = OdSampler(g, sc.seed, {int(c) for c in np.flatnonzero(self.closed)})
         self.aircraft: list[Aircraft] = []
@@ -116,11 +117,9 @@ class Controller:
         self.airborne: set[int] = set()
         self.holders: set[int] = set()
         self.entries = EntryQueue(sc, self.aircraft, self.occ, self.airborne, self.holders)
-        self._pos_cache: dict[int, tuple[float, float]] | None = None
-        self._step_T = 0.0  # the step whose SUMO state the controller is looking at
-        self._step_entrants: dict[int, tuple[float, float]] = {}
+        self.veh = Vehicles(sumo, self.aircraft, self.airborne, check_invariants, self.dt)
         self.n_arrived = 0
-        self.kt = KtSchedule(sc, g, self.aircraft, self.airborne, self._positions, self.rec,
+        self.kt = KtSchedule(sc, g, self.aircraft, self.airborne, self.veh.positions, self.rec,
                              check_invariants, stepping)
         self.holding = Holding(sc, self.occ, self.holders, self.entries, self.rec)
         self.clock = EventClock(sc, self.aircraft, self.airborne, self.holders, self.occ,
@@ -137,6 +136,9 @@ class Controller:
         self.aircraft.append(a)
         return a
 
+    def _hold_class(self, a: Aircraft) -> None:
+        self.veh.to_hold_class(a)
+
     def setup_sumo(self) -> None:
         """Vehicle type, global efforts (sumo router) and closed cells."""
         s = self.sumo
@@ -152,18 +154,6 @@ class Controller:
     # -- model views --------------------------------------------------------------
     # -- routing ------------------------------------------------------------------
     # -- events -------------------------------------------------------------------
-    def _segment_remaining(self, a: Aircraft, road: str, pos: float) -> float:
-        try:
-            k = a.seg.index(road)
-        except ValueError:
-            raise RunError(
-                f"{a.id}: SUMO has it on {road!r}, the controller expected one of {a.seg}"
-            ) from None
-        rem = self.sumo.lane_length(road) - pos
-        for e in a.seg[k + 1:]:
-            rem += self.sumo.lane_length(e)
-        return rem
-
     def _record_traversal(self, a: Aircraft, exit_edge: int, t: float) -> None:
         self.pmap.record(a.cell, a.entry, exit_edge, t)
         self.rec.traversal(a, exit_edge, t)
@@ -171,11 +161,6 @@ class Controller:
     def _leave_cell(self, a: Aircraft, t: float, k: int) -> None:
         self.occ.leave(a.cell, t, k)
         self.entries.may_change = True
-
-    def _start_segment(self, a: Aircraft, edges_after: list[str], n_seg: int) -> None:
-        a.seg = edges_after[:n_seg]
-        a.route_after = edges_after[n_seg:]
-        self.sumo.set_stop_at_end(a.id, a.seg[-1])
 
     def _cross(self, a: Aircraft, t: float, k: int, road: str, stopped: bool) -> None:
         """``a`` leaves its cell through ``a.exit`` at ``t`` into the neighbour."""
@@ -193,7 +178,7 @@ class Controller:
         a.cell, a.entry, a.cell_enter_s = nb, opposite(j), t
         a.cells += 1
         old_rest = a.seg[a.seg.index(road) + 1:]
-        res = self.planner.decide(a, t, "enter", road, self._step_T, old_rest=old_rest)
+        res = self.planner.decide(a, t, "enter", road, self.veh.step_T, old_rest=old_rest)
         if res is None:  # pragma: no cover - the graph is connected without exclusions
             raise RunError(f"{a.id}: no route from cell {g.coord(nb)} to its destination")
         plan, edges = res
@@ -209,11 +194,8 @@ class Controller:
                 self.timings["routes_unchanged"] += 1
         s.release_stop(a.id, seg_end, stopped)
         c0, i0, j0 = plan.crossings[0]
-        self._start_segment(a, edges, len(self.edges.pair_ids[c0][i0][j0]))
-        self.clock.schedule(a, k, self._seg_length(a.seg) + (self.v * (t - k * self.dt)))
-
-    def _seg_length(self, seg: list[str]) -> float:
-        return sum(self.sumo.lane_length(e) for e in seg)
+        self.veh.start_segment(a, edges, len(self.edges.pair_ids[c0][i0][j0]))
+        self.clock.schedule(a, k, self.veh.length(a.seg) + (self.v * (t - k * self.dt)))
 
     def _exit_airspace(self, a: Aircraft, t: float, k: int, stopped: bool) -> None:
         self._record_traversal(a, a.exit, t)
@@ -232,7 +214,7 @@ class Controller:
 
     def _reach_exit(self, a: Aircraft, t: float, k: int, road: str) -> None:
         """``a`` reaches the midpoint of its exit edge at ``t`` (during step ``k``)."""
-        a.path_m += self._seg_length(a.seg)
+        a.path_m += self.veh.length(a.seg)
         if a.cell == a.dest_cell and a.exit == a.dest_edge:
             self._exit_airspace(a, t, k, stopped=False)
             return
@@ -242,11 +224,6 @@ class Controller:
             return
         self.holding.start(a, t)
 
-    def _holder_state(self, a: Aircraft, T: float) -> tuple[str, bool]:
-        """SUMO's edge of holder ``a`` and whether it stands at its stop (read only when
-        the controller acts on it)."""
-        return self._sumo_road(a, T), self.sumo.is_stopped(a.id)
-
     def _try_release(self, a: Aircraft, k: int) -> None:
         """Holder ``a`` at step ``k``: cross, fly a replanned route, or go on holding, as
         the hold rules say (:class:`Holding`)."""
@@ -254,13 +231,13 @@ class Controller:
         action, excluded = self.holding.outcome(a, T)
         if action == WAIT:
             return
-        road, stopped = self._holder_state(a, T)
+        road, stopped = self.veh.holder_state(a, T)
         if action == GO:
             self.holding.end(a, T)
             self._cross(a, T, k, road, stopped)
             return
         # hold timeout: replan from the same state with exclusions (SPEC section 5)
-        res = self.planner.decide(a, T, "hold_timeout", road, self._step_T,
+        res = self.planner.decide(a, T, "hold_timeout", road, self.veh.step_T,
                                   excluded=excluded, held=a.exit)
         if res is None:
             self.holding.no_plan(a, excluded)
@@ -269,19 +246,13 @@ class Controller:
         self.holding.end(a, T)
         s = self.sumo
         if self.planner.route_by_model:
-            self._to_hold_class(a)
+            self.veh.to_hold_class(a)
             s.set_route(a.id, [road, *edges])
         s.release_stop(a.id, a.seg[-1], stopped)
         a.exit = plan.exit_edge
         a.phase = "holdmove"
-        self._start_segment(a, edges, 1)
-        self.clock.schedule(a, k, self._seg_length(a.seg))
-
-    def _to_hold_class(self, a: Aircraft) -> None:
-        """Switch ``a`` to the hold vehicle class (it stays in it, see the module notes)."""
-        if not a.hold_class:
-            self.sumo.set_vclass(a.id, HOLD_VCLASS)
-            a.hold_class = True
+        self.veh.start_segment(a, edges, 1)
+        self.clock.schedule(a, k, self.veh.length(a.seg))
 
     # -- entries ------------------------------------------------------------------
     def _enter(self, a: Aircraft, k: int, t_enter: float) -> None:
@@ -302,7 +273,7 @@ class Controller:
         self.occ.last_progress_s = t_enter
         self.occ.changed_step = k
         mid = g.midpoints[a.origin_cell, a.origin_edge]
-        self._step_entrants[a.idx] = (float(mid[0]), float(mid[1]))
+        self.veh.entrants[a.idx] = (float(mid[0]), float(mid[1]))
         self.kt.start(a, t_enter)
         q, r = g.coord(a.origin_cell)
         stub = entry_stub_id(q, r, a.origin_edge)
@@ -310,7 +281,7 @@ class Controller:
             # SUMO routes from the vehicle's first edge: insert on a placeholder, reroute
             self.sumo.add_vehicle(a.id, [stub, *self.planner.placeholder_edges(a, t_enter)],
                                   STUB_M)
-        res = self.planner.decide(a, t_enter, "enter", stub, self._step_T)
+        res = self.planner.decide(a, t_enter, "enter", stub, self.veh.step_T)
         if res is None:
             raise RunError(f"{a.id}: no route from its origin {g.coord(a.origin_cell)} edge "
                            f"{a.origin_edge} to its destination")
@@ -322,9 +293,9 @@ class Controller:
         a.exit = plan.exit_edge
         a.phase = "fly"
         c0, i0, j0 = plan.crossings[0]
-        self._start_segment(a, edges, len(self.edges.pair_ids[c0][i0][j0]))
+        self.veh.start_segment(a, edges, len(self.edges.pair_ids[c0][i0][j0]))
         # at k+1 it stands at the origin midpoint
-        self.clock.schedule(a, k + 1, self._seg_length(a.seg))
+        self.clock.schedule(a, k + 1, self.veh.length(a.seg))
 
     # -- k_t ----------------------------------------------------------------------
     # -- sampling -----------------------------------------------------------------
@@ -375,9 +346,7 @@ class Controller:
         T = k * self.dt
         if k % self.clock.sample_every == 0:
             self._sample(T)
-        self._pos_cache = None
-        self._step_T = T
-        self._step_entrants = {}
+        self.veh.new_step(T)
         self._step(k)
         if self.check:
             self._check_conservation(T)
@@ -406,38 +375,6 @@ class Controller:
         if len(self.airborne) != occupied:
             raise InvariantError(f"capacity: at t={T:.2f} {len(self.airborne)} aircraft in the "
                                  f"airspace but {occupied} cells occupied")
-
-    def _positions(self) -> dict[int, tuple[float, float]]:
-        """Positions (miles) at the current step of the aircraft in the airspace
-        now, read from SUMO at most once per aircraft and step, when first needed (no
-        subscriptions: SUMO would evaluate them at every step, skipped ones included);
-        this step's entrants stand at their origin midpoints. A holder stands still at
-        its stop from one step after it reached it until released: its position is
-        read once (with check_invariants it is read again every time and compared)."""
-        if self._pos_cache is None:
-            self._pos_cache = {}
-        cache = self._pos_cache
-        position = self.sumo.position
-        out = {}
-        aircraft = self.aircraft
-        T = self._step_T
-        for idx in self.airborne:
-            p = self._step_entrants.get(idx)
-            if p is None:
-                a = aircraft[idx]
-                p = a.still_pos
-                if p is None or self.check:
-                    p = cache.get(idx)
-                    if p is None:
-                        x, y = position(a.id)
-                        p = cache[idx] = (x / MILE_M, y / MILE_M)
-                    if a.still_pos is not None and a.still_pos != p:
-                        raise InvariantError(f"{a.id} holding since t={a.hold_start:.2f} moved "
-                                             f"from {a.still_pos} to {p} by t={T:.2f}")
-                    if a.phase == "hold" and T >= a.hold_start + self.dt - EPS_T:
-                        a.still_pos = p
-            out[idx] = p
-        return out
 
     def _step(self, k: int) -> None:
         T = k * self.dt
@@ -497,20 +434,13 @@ class Controller:
             return
         if a.due_step > k:
             return
-        road = self._sumo_road(a, T)
-        rem = self._segment_remaining(a, road, self.sumo.lane_position(a.id))
+        road = self.veh.road(a, T)
+        rem = self.veh.remaining(a, road)
         if rem > self.v * self.dt + 1e-6:
             self.clock.schedule(a, k, rem)
             return
         self._reach_exit(a, T + rem / self.v, k, road)
 
-
-    def _sumo_road(self, a: Aircraft, T: float) -> str:
-        try:
-            return self.sumo.road(a.id)
-        except self.sumo.exc:
-            raise RunError(f"{a.id}: in the airspace for the controller but not in SUMO "
-                           f"at t={T:g}") from None
 
     def _result(self, status: str, end_s: float, wall_s: float, message: str) -> RunResult:
         rec = self.rec
