@@ -59,6 +59,20 @@ class EventClock:
             return move
         return min(move, self.kt.step_of(a))
 
+    def due(self, k: int) -> list[int]:
+        """The aircraft step ``k`` looks at, in creation order: those with an event in it
+        and the holders next to a cell that changed in the step before (every aircraft
+        in the airspace with ``stepping = "every"``)."""
+        if self.every:
+            due = sorted(self.airborne)
+        else:
+            due_set = self.pop_due(k)
+            due_set |= self.occ.holders_next_to(self.occ.changed_prev, self.aircraft)
+            due_set.update(self.kt.pop_due(k))
+            due = sorted(due_set)
+        self.touched.update(due)
+        return due
+
     def pop_due(self, k: int) -> set[int]:
         """Aircraft whose own next event falls in step ``k`` (heap entries popped)."""
         due: set[int] = set()

@@ -41,19 +41,17 @@ import numpy as np
 
 from ..errors import InvariantError, RunError  # noqa: F401 - raised here, re-exported
 from ..model.config import Scenario
-from ..model.geometry import N_EDGES, HexGrid, opposite
+from ..model.geometry import HexGrid, opposite
 from ..model.patternmap import PatternMap
 from ..model.traffic import OdSampler, Release, initial_releases
 from ..sumo.edges import (
-    AIRCRAFT_VCLASS,
-    HOLD_VCLASS,
     EdgeIndex,
     entry_stub_id,
 )
 from ..sumo.netgen import STUB_M
 from .clock import EventClock
 from .entry import EntryQueue
-from .fleet import EPS_T, Aircraft, RunResult
+from .fleet import EPS_T, Aircraft, RunResult, check_conservation, new_aircraft
 from .holding import GO, WAIT, Holding
 from .kt_schedule import KtSchedule
 from .occupancy import Occupancy
@@ -81,10 +79,19 @@ def _install_sigint(ctl: Controller) -> Callable[[], None]:
     return lambda: signal.signal(signal.SIGINT, previous)
 
 
-
-
 class Controller:
-    """The hexbridge controller coupled to one SUMO simulation through a SumoAdapter."""
+    """The hexbridge controller coupled to one SUMO simulation through the vehicle kernel
+    (a :class:`hexbridge.sumo.adapter.SumoAdapter`, or a test double of it).
+
+    It alone decides the order of things in a step (k_t updates first, then every due
+    aircraft in creation order, then entries) and carries the parts' decisions out:
+    an aircraft that reaches its exit leaves the airspace, crosses into the neighbour
+    (and is replanned) or holds; a holder crosses, flies a replanned route or waits.
+    The parts decide the rest: :class:`Planner` (routes), :class:`Holding` (holds),
+    :class:`EntryQueue` (entries), :class:`KtSchedule` (k_t), :class:`Occupancy`
+    (free cells), :class:`EventClock` (time and the end of the run), :class:`Vehicles`
+    (SUMO's view of the fleet) and :class:`Recorder` (the tables' rows).
+    """
 
     def __init__(self, sc: Scenario, sumo: Any, grid: HexGrid | None = None,
                  check_invariants: bool = False, stepping: str = "event",
@@ -106,18 +113,18 @@ class Controller:
                         "sumo_overruled": 0}
         self.rec = Recorder(g, self.pmap, sc.routing.window_s)
         self.edges = EdgeIndex(g)  # SUMO edge ids by (cell, i, j) and back, for speed
-        self.planner = Planner(sc, g, self.pmap, sumo, self.edges, self.rec, self.timings,
-                               self._hold_class)
-        self.closed = self.planner.closed
-        self.sampler = OdSampler(g, sc.seed, {int(c) for c in np.flatnonzero(self.closed)})
         self.aircraft: list[Aircraft] = []
-        for rel in initial_releases(sc, g, self.sampler):
-            self._new_aircraft(rel)
-        self.occ = Occupancy(g)
         self.airborne: set[int] = set()
         self.holders: set[int] = set()
-        self.entries = EntryQueue(sc, self.aircraft, self.occ, self.airborne, self.holders)
         self.veh = Vehicles(sumo, self.aircraft, self.airborne, check_invariants, self.dt)
+        self.planner = Planner(sc, g, self.pmap, sumo, self.edges, self.rec, self.timings,
+                               self.veh.to_hold_class)
+        self.closed = self.planner.closed
+        self.sampler = OdSampler(g, sc.seed, {int(c) for c in np.flatnonzero(self.closed)})
+        for rel in initial_releases(sc, g, self.sampler):
+            new_aircraft(self.aircraft, g, rel)
+        self.occ = Occupancy(g)
+        self.entries = EntryQueue(sc, self.aircraft, self.occ, self.airborne, self.holders)
         self.n_arrived = 0
         self.kt = KtSchedule(sc, g, self.aircraft, self.airborne, self.veh.positions, self.rec,
                              check_invariants, stepping)
@@ -126,39 +133,16 @@ class Controller:
                                 self.entries, self.kt, stepping, self._sample)
 
     # -- set-up helpers -----------------------------------------------------------
-    def _new_aircraft(self, rel: Release) -> Aircraft:
-        g = self.grid
-        idx = len(self.aircraft)
-        oc, oe = (int(x) for x in g.boundary[rel.origin])
-        dc, de = (int(x) for x in g.boundary[rel.dest])
-        a = Aircraft(idx, f"a{idx:05d}", float(rel.release_s), int(rel.origin), int(rel.dest),
-                     oc, oe, dc, de)
-        self.aircraft.append(a)
-        return a
-
-    def _hold_class(self, a: Aircraft) -> None:
-        self.veh.to_hold_class(a)
-
     def setup_sumo(self) -> None:
         """Vehicle type, global efforts (sumo router) and closed cells."""
-        s = self.sumo
-        s.define_vehicle_type(self.v)
-        if self.planner.effort is not None:
-            self.planner.effort.set_global_efforts()
-        for c in np.flatnonzero(self.closed):
-            for i in range(N_EDGES):
-                for j in range(N_EDGES):
-                    for e in self.edges.pair_ids[c][i][j]:
-                        s.disallow(e, [AIRCRAFT_VCLASS, HOLD_VCLASS])
+        self.veh.setup(self.v, self.edges.cell_edges(np.flatnonzero(self.closed)),
+                       self.planner.effort)
 
-    # -- model views --------------------------------------------------------------
-    # -- routing ------------------------------------------------------------------
-    # -- events -------------------------------------------------------------------
-    def _record_traversal(self, a: Aircraft, exit_edge: int, t: float) -> None:
+    # -- movement -----------------------------------------------------------------
+    def _leave_cell(self, a: Aircraft, exit_edge: int, t: float, k: int) -> None:
+        """``a`` leaves its cell through ``exit_edge`` at ``t``: a traversal of the map."""
         self.pmap.record(a.cell, a.entry, exit_edge, t)
         self.rec.traversal(a, exit_edge, t)
-
-    def _leave_cell(self, a: Aircraft, t: float, k: int) -> None:
         self.occ.leave(a.cell, t, k)
         self.entries.may_change = True
 
@@ -167,16 +151,14 @@ class Controller:
         g = self.grid
         j = a.exit
         seg_end = a.seg[-1]
-        self._record_traversal(a, j, t)
         nb = self.occ.nb[a.cell][j]
-        self._leave_cell(a, t, k)
+        self._leave_cell(a, j, t, k)
         if self.check and self.occ.occupant[nb] >= 0:
             raise InvariantError(f"capacity: {a.id} enters cell {g.coord(nb)} at t={t:.2f} "
                                  f"occupied by {self.aircraft[self.occ.occupant[nb]].id}")
         self.occ.take(nb, a.idx)
         self.entries.may_change = True
-        a.cell, a.entry, a.cell_enter_s = nb, opposite(j), t
-        a.cells += 1
+        a.cross_into(nb, opposite(j), t)
         old_rest = a.seg[a.seg.index(road) + 1:]
         res = self.planner.decide(a, t, "enter", road, self.veh.step_T, old_rest=old_rest)
         if res is None:  # pragma: no cover - the graph is connected without exclusions
@@ -184,24 +166,16 @@ class Controller:
         plan, edges = res
         a.exit = plan.exit_edge
         a.phase = "fly"
-        s = self.sumo
-        if self.planner.route_by_model:
-            # SUMO's route from here on is [road, *old_rest, *a.route_after]: set only
-            # a changed one (setRoute re-validates the whole route, ~0.1 ms)
-            if edges != a.route_after:
-                s.set_route(a.id, [road, *old_rest, *edges])
-            else:
-                self.timings["routes_unchanged"] += 1
-        s.release_stop(a.id, seg_end, stopped)
-        c0, i0, j0 = plan.crossings[0]
-        self.veh.start_segment(a, edges, len(self.edges.pair_ids[c0][i0][j0]))
+        if self.planner.route_by_model and not self.veh.set_route(a, road, old_rest, edges):
+            self.timings["routes_unchanged"] += 1
+        self.sumo.release_stop(a.id, seg_end, stopped)
+        self.veh.start_segment(a, edges, self.edges.n_edges(plan.crossings[0]))
         self.clock.schedule(a, k, self.veh.length(a.seg) + (self.v * (t - k * self.dt)))
 
     def _exit_airspace(self, a: Aircraft, t: float, k: int, stopped: bool) -> None:
-        self._record_traversal(a, a.exit, t)
-        self._leave_cell(a, t, k)
+        self._leave_cell(a, a.exit, t, k)
         self.sumo.release_stop(a.id, a.seg[-1], stopped)
-        a.status, a.exit_s, a.phase = "arrived", t, ""
+        a.arrive(t)
         self.occ.last_progress_s = t
         self.airborne.discard(a.idx)
         self.holders.discard(a.idx)
@@ -209,7 +183,7 @@ class Controller:
         self.n_arrived += 1
         if self.sc.traffic.kind == "constant" and t < self.sc.traffic.duration_s:
             rel = Release(t, *self.sampler.draw())
-            b = self._new_aircraft(rel)
+            b = new_aircraft(self.aircraft, self.grid, rel)
             self.entries.enqueue(b)
 
     def _reach_exit(self, a: Aircraft, t: float, k: int, road: str) -> None:
@@ -254,24 +228,17 @@ class Controller:
         self.veh.start_segment(a, edges, 1)
         self.clock.schedule(a, k, self.veh.length(a.seg))
 
-    # -- entries ------------------------------------------------------------------
     def _enter(self, a: Aircraft, k: int, t_enter: float) -> None:
         g = self.grid
         if self.check and self.occ.occupant[a.origin_cell] >= 0:
             raise InvariantError(f"capacity: {a.id} enters its origin cell "
                                  f"{g.coord(a.origin_cell)} at t={t_enter:.2f} while occupied "
                                  f"by {self.aircraft[self.occ.occupant[a.origin_cell]].id}")
-        self.occ.take(a.origin_cell, a.idx)
+        self.occ.enter_airspace(a.origin_cell, a.idx, t_enter, k)
         self.entries.may_change = True
         self.clock.touched.add(a.idx)
-        a.status = "airborne"
-        a.entry_s = t_enter
-        a.cell, a.entry, a.cell_enter_s = a.origin_cell, a.origin_edge, t_enter
-        a.cells = 1
+        a.enter(t_enter)
         self.airborne.add(a.idx)
-        self.occ.last_change_s = t_enter
-        self.occ.last_progress_s = t_enter
-        self.occ.changed_step = k
         mid = g.midpoints[a.origin_cell, a.origin_edge]
         self.veh.entrants[a.idx] = (float(mid[0]), float(mid[1]))
         self.kt.start(a, t_enter)
@@ -292,13 +259,10 @@ class Controller:
             self.sumo.set_route(a.id, [stub, *edges])
         a.exit = plan.exit_edge
         a.phase = "fly"
-        c0, i0, j0 = plan.crossings[0]
-        self.veh.start_segment(a, edges, len(self.edges.pair_ids[c0][i0][j0]))
+        self.veh.start_segment(a, edges, self.edges.n_edges(plan.crossings[0]))
         # at k+1 it stands at the origin midpoint
         self.clock.schedule(a, k + 1, self.veh.length(a.seg))
 
-    # -- k_t ----------------------------------------------------------------------
-    # -- sampling -----------------------------------------------------------------
     def _sample(self, T: float) -> None:
         self.rec.sample(T, [self.aircraft[i].kt for i in self.airborne], len(self.airborne),
                         self.entries.n_waiting, len(self.holders), self.n_arrived)
@@ -349,7 +313,8 @@ class Controller:
         self.veh.new_step(T)
         self._step(k)
         if self.check:
-            self._check_conservation(T)
+            check_conservation(T, len(self.aircraft), self.entries, self.airborne,
+                               self.n_arrived, self.occ)
         if self.progress is not None:
             self.progress(T, self.n_arrived, len(self.aircraft))
         k_next = self.clock.next_step(k)
@@ -362,33 +327,11 @@ class Controller:
         self.timings["sumo_s"] += _time.perf_counter() - t1
         return k_next
 
-    def _check_conservation(self, T: float) -> None:
-        """Every aircraft is exactly one of: not yet released, waiting, airborne, arrived."""
-        unreleased = self.entries.unreleased()
-        total = unreleased + self.entries.n_waiting + len(self.airborne) + self.n_arrived
-        if total != len(self.aircraft):
-            raise InvariantError(
-                f"conservation: at t={T:.2f} {unreleased} unreleased + {self.entries.n_waiting} "
-                f"waiting + {len(self.airborne)} airborne + {self.n_arrived} arrived != "
-                f"{len(self.aircraft)} aircraft")
-        occupied = self.occ.n_occupied()
-        if len(self.airborne) != occupied:
-            raise InvariantError(f"capacity: at t={T:.2f} {len(self.airborne)} aircraft in the "
-                                 f"airspace but {occupied} cells occupied")
-
     def _step(self, k: int) -> None:
         T = k * self.dt
         every = self.stepping == "every"
         self.occ.new_step(k)
-        if every:
-            due = sorted(self.airborne)
-        else:
-            # only aircraft with an event now, and holders next to a cell that changed
-            due_set = self.clock.pop_due(k)
-            due_set |= self._holders_next_to(self.occ.changed_prev)
-            due_set.update(self.kt.pop_due(k))
-            due = sorted(due_set)
-        self.clock.touched.update(due)
+        due = self.clock.due(k)
         # k_t updates first: every aircraft sees the same positions at T
         due_kt = [self.aircraft[i] for i in due if self.aircraft[i].next_kt_s <= T + EPS_T]
         if due_kt:
@@ -406,22 +349,12 @@ class Controller:
             before = len(self.occ.changed_now)
             self._move(a, k, T, every)
             if not every and len(self.occ.changed_now) != before:
-                for h in self._holders_next_to(self.occ.changed_now):
+                for h in self.occ.holders_next_to(self.occ.changed_now, self.aircraft):
                     if h > idx and h not in queued:
                         queued.add(h)
                         self.clock.touched.add(h)
                         heapq.heappush(queue, h)
         self.entries.admit(k, self._enter)
-
-    def _holders_next_to(self, cells: set[int]) -> set[int]:
-        out: set[int] = set()
-        occ = self.occ.occupant
-        for c in cells:
-            for n in self.occ.nbsets[c]:
-                o = int(occ[n])
-                if o >= 0 and self.aircraft[o].phase == "hold":
-                    out.add(o)
-        return out
 
     def _move(self, a: Aircraft, k: int, T: float, every: bool) -> None:
         if a.phase == "hold":
@@ -441,9 +374,6 @@ class Controller:
             return
         self._reach_exit(a, T + rem / self.v, k, road)
 
-
     def _result(self, status: str, end_s: float, wall_s: float, message: str) -> RunResult:
-        rec = self.rec
-        rows = rec.aircraft_rows(self.aircraft, self.holders, status, end_s)
-        return RunResult(status, end_s, rows, rec.traversals, rec.decisions, rec.timeseries,
-                         rec.kt_rows, wall_s, dict(self.timings), rec.hold_rows, message)
+        return self.rec.result(status, end_s, wall_s, message, self.aircraft, self.holders,
+                               dict(self.timings))

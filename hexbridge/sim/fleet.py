@@ -7,9 +7,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from ..errors import InvariantError
+from ..model.geometry import HexGrid
+from ..model.traffic import Release
+
+if TYPE_CHECKING:
+    from .entry import EntryQueue
+    from .occupancy import Occupancy
 
 EPS_T = 1e-6  # seconds: times this close count as equal
 
@@ -50,6 +58,22 @@ class Aircraft:
     hold_class: bool = False  # switched to the hold vehicle class (for good)
     efforts: np.ndarray | None = None  # per-vehicle SUMO efforts currently set (sumo router)
 
+    def enter(self, t: float) -> None:
+        """In the airspace from ``t``: in its origin cell, through its origin edge."""
+        self.status = "airborne"
+        self.entry_s = t
+        self.cell, self.entry, self.cell_enter_s = self.origin_cell, self.origin_edge, t
+        self.cells = 1
+
+    def cross_into(self, cell: int, entry: int, t: float) -> None:
+        """In ``cell`` from ``t``, entered through edge ``entry``."""
+        self.cell, self.entry, self.cell_enter_s = cell, entry, t
+        self.cells += 1
+
+    def arrive(self, t: float) -> None:
+        """Out of the airspace at its destination at ``t``."""
+        self.status, self.exit_s, self.phase = "arrived", t, ""
+
 
 @dataclass
 class RunResult:
@@ -64,3 +88,31 @@ class RunResult:
     timings: dict[str, float]
     holds: list[dict[str, Any]]
     message: str = ""
+
+
+def new_aircraft(aircraft: list[Aircraft], grid: HexGrid, rel: Release) -> Aircraft:
+    """Append the aircraft of release ``rel`` to the fleet; returns it."""
+    idx = len(aircraft)
+    oc, oe = (int(x) for x in grid.boundary[rel.origin])
+    dc, de = (int(x) for x in grid.boundary[rel.dest])
+    a = Aircraft(idx, f"a{idx:05d}", float(rel.release_s), int(rel.origin), int(rel.dest),
+                 oc, oe, dc, de)
+    aircraft.append(a)
+    return a
+
+
+def check_conservation(T: float, n_aircraft: int, entries: EntryQueue, airborne: set[int],
+                       n_arrived: int, occ: Occupancy) -> None:
+    """Every aircraft is exactly one of: not yet released, waiting, airborne, arrived;
+    and the airborne ones occupy one cell each (with check_invariants, every step)."""
+    unreleased = entries.unreleased()
+    total = unreleased + entries.n_waiting + len(airborne) + n_arrived
+    if total != n_aircraft:
+        raise InvariantError(
+            f"conservation: at t={T:.2f} {unreleased} unreleased + {entries.n_waiting} "
+            f"waiting + {len(airborne)} airborne + {n_arrived} arrived != "
+            f"{n_aircraft} aircraft")
+    occupied = occ.n_occupied()
+    if len(airborne) != occupied:
+        raise InvariantError(f"capacity: at t={T:.2f} {len(airborne)} aircraft in the "
+                             f"airspace but {occupied} cells occupied")

@@ -10,11 +10,12 @@ last entered or left the airspace (the stall rule).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 from ..model.geometry import HexGrid
-from .fleet import EPS_T
+from .fleet import EPS_T, Aircraft
 
 
 class Occupancy:
@@ -54,6 +55,24 @@ class Occupancy:
         """Aircraft ``idx`` is in ``cell`` from now on."""
         self.occupant[cell] = idx
         self.changed_now.add(cell)
+
+    def enter_airspace(self, cell: int, idx: int, t: float, k: int) -> None:
+        """Aircraft ``idx`` enters the airspace in ``cell`` at ``t`` (during step ``k``)."""
+        self.take(cell, idx)
+        self.last_change_s = t
+        self.last_progress_s = t
+        self.changed_step = k
+
+    def holders_next_to(self, cells: set[int], aircraft: Sequence[Aircraft]) -> set[int]:
+        """The holders in the neighbours of ``cells``."""
+        out: set[int] = set()
+        occ = self.occupant
+        for c in cells:
+            for n in self.nbsets[c]:
+                o = int(occ[n])
+                if o >= 0 and aircraft[o].phase == "hold":
+                    out.add(o)
+        return out
 
     def n_occupied(self) -> int:
         return int((self.occupant >= 0).sum())

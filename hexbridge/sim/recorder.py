@@ -17,7 +17,7 @@ from ..model.entropy import EntropyTracker
 from ..model.geometry import MILE_M, HexGrid
 from ..model.patternmap import PatternMap
 from ..model.router import Plan
-from .fleet import EPS_T, Aircraft
+from .fleet import EPS_T, Aircraft, RunResult
 
 
 class Recorder:
@@ -87,6 +87,14 @@ class Recorder:
             "entropy_weighted": self._entropies[1],
             "entropy_windowed": self._entropy_win.update(win, check=False)[0],
         })
+
+    def result(self, status: str, end_s: float, wall_s: float, message: str,
+               aircraft: Sequence[Aircraft], holders: Iterable[int],
+               timings: dict[str, float]) -> RunResult:
+        """The run's result: its end, its tables' rows and the timings."""
+        rows = self.aircraft_rows(aircraft, holders, status, end_s)
+        return RunResult(status, end_s, rows, self.traversals, self.decisions, self.timeseries,
+                         self.kt_rows, wall_s, timings, self.hold_rows, message)
 
     def aircraft_rows(self, aircraft: Sequence[Aircraft], holders: Iterable[int], status: str,
                       end_s: float) -> list[dict[str, Any]]:

@@ -16,7 +16,8 @@ from typing import Any
 
 from ..errors import InvariantError, RunError
 from ..model.geometry import MILE_M
-from ..sumo.edges import HOLD_VCLASS
+from ..sumo.edges import AIRCRAFT_VCLASS, HOLD_VCLASS
+from ..sumo.effort import EffortRouter
 from .fleet import EPS_T, Aircraft
 
 
@@ -33,6 +34,16 @@ class Vehicles:
         self.step_T = 0.0  # the step whose SUMO state the controller is looking at
         self.entrants: dict[int, tuple[float, float]] = {}  # this step's, at their origins
         self._pos_cache: dict[int, tuple[float, float]] = {}
+
+    def setup(self, speed_ms: float, closed_edges: Sequence[str],
+              effort: EffortRouter | None) -> None:
+        """The aircraft vehicle type, the global efforts (``sumo`` router) and the edges
+        of closed cells closed to aircraft."""
+        self.kernel.define_vehicle_type(speed_ms)
+        if effort is not None:
+            effort.set_global_efforts()
+        for e in closed_edges:
+            self.kernel.disallow(e, [AIRCRAFT_VCLASS, HOLD_VCLASS])
 
     def new_step(self, T: float) -> None:
         """SUMO's state is now the one at ``T``."""
@@ -75,6 +86,15 @@ class Vehicles:
         a.seg = edges_after[:n_seg]
         a.route_after = edges_after[n_seg:]
         self.kernel.set_stop_at_end(a.id, a.seg[-1])
+
+    def set_route(self, a: Aircraft, road: str, old_rest: list[str], edges: list[str]) -> bool:
+        """Route ``a`` from ``road`` over the rest of its segment, then ``edges``. SUMO's
+        route from there on is [road, *old_rest, *a.route_after]: only a changed one is
+        set (setRoute re-validates the whole route, ~0.1 ms). Returns whether it was."""
+        if edges == a.route_after:
+            return False
+        self.kernel.set_route(a.id, [road, *old_rest, *edges])
+        return True
 
     def to_hold_class(self, a: Aircraft) -> None:
         """Switch ``a`` to the hold vehicle class (for good: SUMO re-checks the whole

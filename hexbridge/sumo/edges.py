@@ -96,6 +96,17 @@ class EdgeIndex:
             return list(uturn_edge_ids(q, r, i))
         return [pair_edge_id(q, r, i, j)]
 
+    def n_edges(self, crossing: tuple[int, int, int]) -> int:
+        """How many SUMO edges the crossing (cell, i, j) is flown on."""
+        c, i, j = crossing
+        return len(self.pair_ids[c][i][j])
+
+    def cell_edges(self, cells: Sequence[int]) -> list[str]:
+        """Every pair and U-turn edge of ``cells``."""
+        n_edges = 6
+        return [e for c in cells for i in range(n_edges) for j in range(n_edges)
+                for e in self.pair_ids[c][i][j]]
+
     def plan_edges(self, crossings: Sequence[tuple[int, int, int]]) -> list[str]:
         """The SUMO edges of a plan's crossings, then the exit stub of the last one."""
         edges: list[str] = []
