@@ -232,17 +232,41 @@ def _section(cls: type, data: Any, prefix: str) -> Any:
 
 
 def _validate(sc: Scenario) -> Scenario:
-    g, fl, h, kt, ro, tr, en, out = (sc.grid, sc.flight, sc.holding, sc.kt, sc.routing,
-                                     sc.traffic, sc.end, sc.output)
-    # the name makes run folder names (runs/<name>-s<seed>): no path separators, no '..',
-    # no control characters (NUL, newlines), so it can never point outside --out
-    if not isinstance(sc.name, str) or not sc.name or ".." in sc.name or any(
-            c in "/\\" or ord(c) < 32 or c == "\x7f" for c in sc.name):
-        raise ConfigError(f"name: must be a non-empty string without path separators, '..' "
-                          f"or control characters, got {sc.name!r}")
+    """The scenario with every value checked and normalised; ConfigError names the key.
+    Sections are checked in file order, each by its own function."""
+    _check_scenario_name(sc.name)
     seed = _int("seed", sc.seed)
     if seed < 0:
         raise ConfigError(f"seed: must be an integer >= 0, got {seed}")
+    grid_cfg, grid = _valid_grid(sc.grid)
+    flight = _valid_flight(sc.flight, grid_cfg.edge_miles)
+    holding = _valid_holding(sc.holding)
+    kt = _valid_kt(sc.kt, flight.step_s)
+    routing = _valid_routing(sc.routing)
+    traffic = _valid_traffic(sc.traffic, grid)
+    end = _valid_end(sc.end, flight.step_s)
+    output = _valid_output(sc.output)
+    closed_set = set(grid_cfg.closed)
+    for k, pc in enumerate(traffic.pairs):
+        for nm, (q, r, _e) in (("origin", pc.origin), ("dest", pc.dest)):
+            if (q, r) in closed_set:
+                raise ConfigError(f"traffic.pairs[{k}].{nm}: cell ({q}, {r}) is closed")
+    if grid_cfg.closed:
+        _check_connected(grid, closed_set, list(traffic.pairs))
+    return Scenario(name=sc.name, seed=seed, grid=grid_cfg, flight=flight, holding=holding,
+                    kt=kt, routing=routing, traffic=traffic, end=end, output=output)
+
+
+def _check_scenario_name(name: Any) -> None:
+    # the name makes run folder names (runs/<name>-s<seed>): no path separators, no '..',
+    # no control characters (NUL, newlines), so it can never point outside --out
+    if not isinstance(name, str) or not name or ".." in name or any(
+            c in "/\\" or ord(c) < 32 or c == "\x7f" for c in name):
+        raise ConfigError(f"name: must be a non-empty string without path separators, '..' "
+                          f"or control characters, got {name!r}")
+
+
+def _valid_grid(g: GridConfig) -> tuple[GridConfig, HexGrid]:
     rings = _int("grid.rings", g.rings)
     if not 1 <= rings <= MAX_RINGS:
         raise ConfigError(f"grid.rings: must be an integer in 1..{MAX_RINGS}, got {rings}")
@@ -264,6 +288,10 @@ def _validate(sc: Scenario) -> Scenario:
         if (q, r) not in grid.index:
             raise ConfigError(f"grid.u_scale[{k}]: cell ({q}, {r}) is not in the grid")
         u_scale.append((q, r, _positive(f"grid.u_scale[{k}][2]", item[2])))
+    return GridConfig(rings, edge_miles, closed, tuple(u_scale)), grid
+
+
+def _valid_flight(fl: FlightConfig, edge_miles: float) -> FlightConfig:
     speed = _positive("flight.speed_mph", fl.speed_mph)
     step = _positive("flight.step_s", fl.step_s)
     shortest_crossing_s = SQRT3 / 2.0 * edge_miles / speed * 3600.0
@@ -275,12 +303,20 @@ def _validate(sc: Scenario) -> Scenario:
     if speed * MILE_M / 3600.0 > 1000.0:
         raise ConfigError(f"flight.speed_mph: must be <= {1000.0 * 3600 / MILE_M:.0f} "
                           f"(the network's edge speed), got {speed:g}")
+    return FlightConfig(speed, step)
+
+
+def _valid_holding(h: HoldingConfig) -> HoldingConfig:
     t_hold = _nonneg("holding.t_hold_s", h.t_hold_s)
     policy = _choice("holding.policy", h.policy, ("exclude-occupied", "exclude-waited"))
     mia = _int("holding.max_in_airspace", h.max_in_airspace)
     if mia < 0:
         raise ConfigError(f"holding.max_in_airspace: must be >= 0 (0 = off), got {mia}")
     scope = _choice("holding.exclude_scope", h.exclude_scope, ("next-cell", "whole-plan"))
+    return HoldingConfig(t_hold, policy, mia, scope)
+
+
+def _valid_kt(kt: KtConfig, step: float) -> KtConfig:
     mode = _choice("kt.mode", kt.mode, ("adaptive", "fixed"))
     value = _nonneg("kt.value", kt.value)
     k_max = _nonneg("kt.k_max", kt.k_max)
@@ -292,12 +328,20 @@ def _validate(sc: Scenario) -> Scenario:
     if kt_update < step:
         raise ConfigError(f"kt.update_s: must be >= flight.step_s ({step:g}), got {kt_update:g}")
     kt_range = _positive("kt.range_miles", kt.range_miles)
+    return KtConfig(mode, value, k_max, slope, intercept, kt_update, kt_range)
+
+
+def _valid_routing(ro: RoutingConfig) -> RoutingConfig:
     view = _choice("routing.view", ro.view, ("windowed", "decayed", "none"))
     window = _nonneg("routing.window_s", ro.window_s, finite=False)
     tau = _positive("routing.tau_s", ro.tau_s)
     mac = _positive("routing.min_arc_cost", ro.min_arc_cost)
     router = _choice("routing.router", ro.router, ("hexbridge", "sumo"))
     tie_break = _choice("routing.tie_break", ro.tie_break, ("random", "lowest-edge"))
+    return RoutingConfig(view, window, tau, mac, router, tie_break)
+
+
+def _valid_traffic(tr: TrafficConfig, grid: HexGrid) -> TrafficConfig:
     kind = _choice("traffic.kind", tr.kind,
                    ("batches", "releases", "pairs", "constant", "sweep"))
     sizes = tuple(_int(f"traffic.batch_sizes[{k}]", x) for k, x in enumerate(_seq(
@@ -306,7 +350,35 @@ def _validate(sc: Scenario) -> Scenario:
         "traffic.batch_times_s", tr.batch_times_s)))
     releases = tuple(_nonneg(f"traffic.releases_s[{k}]", x) for k, x in enumerate(_seq(
         "traffic.releases_s", tr.releases_s)))
-    pairs_raw = _seq("traffic.pairs", tr.pairs)
+    pairs = _valid_pairs(tr.pairs, grid)
+    volume = _int("traffic.volume", tr.volume)
+    duration = _positive("traffic.duration_s", tr.duration_s)
+    warmup = _nonneg("traffic.warmup_s", tr.warmup_s)
+    if kind == "batches":
+        if len(sizes) != len(times):
+            raise ConfigError(
+                f"traffic.batch_times_s: must have one time per batch size "
+                f"({len(sizes)} sizes, {len(times)} times)"
+            )
+        if not sizes or any(s < 0 for s in sizes) or sum(sizes) < 1:
+            raise ConfigError("traffic.batch_sizes: must be integers >= 0 with at least one "
+                              "aircraft in all")
+    elif kind in ("releases", "sweep") and not releases:
+        raise ConfigError("traffic.releases_s: must list at least one release time")
+    elif kind == "pairs" and not pairs:
+        raise ConfigError("traffic.pairs: must list at least one origin/destination pair")
+    elif kind == "constant":
+        if volume < 1 or volume > grid.n_cells:
+            raise ConfigError(f"traffic.volume: must be in 1..{grid.n_cells} (one aircraft per "
+                              f"cell), got {volume}")
+        if warmup >= duration:
+            raise ConfigError(f"traffic.warmup_s: must be < traffic.duration_s ({duration:g}), "
+                              f"got {warmup:g}")
+    return TrafficConfig(kind, sizes, times, releases, tuple(pairs), volume, duration, warmup)
+
+
+def _valid_pairs(raw: Any, grid: HexGrid) -> list[PairConfig]:
+    pairs_raw = _seq("traffic.pairs", raw)
     pairs = []
     for k, p in enumerate(pairs_raw):
         key = f"traffic.pairs[{k}]"
@@ -331,60 +403,26 @@ def _validate(sc: Scenario) -> Scenario:
         if o == d:
             raise ConfigError(f"{key}.dest: must differ from the origin")
         pairs.append(PairConfig(_nonneg(f"{key}.release_s", p["release_s"]), o, d))
-    volume = _int("traffic.volume", tr.volume)
-    duration = _positive("traffic.duration_s", tr.duration_s)
-    warmup = _nonneg("traffic.warmup_s", tr.warmup_s)
-    if kind == "batches":
-        if len(sizes) != len(times):
-            raise ConfigError(
-                f"traffic.batch_times_s: must have one time per batch size "
-                f"({len(sizes)} sizes, {len(times)} times)"
-            )
-        if not sizes or any(s < 0 for s in sizes) or sum(sizes) < 1:
-            raise ConfigError("traffic.batch_sizes: must be integers >= 0 with at least one "
-                              "aircraft in all")
-    elif kind in ("releases", "sweep") and not releases:
-        raise ConfigError("traffic.releases_s: must list at least one release time")
-    elif kind == "pairs" and not pairs:
-        raise ConfigError("traffic.pairs: must list at least one origin/destination pair")
-    elif kind == "constant":
-        if volume < 1 or volume > grid.n_cells:
-            raise ConfigError(f"traffic.volume: must be in 1..{grid.n_cells} (one aircraft per "
-                              f"cell), got {volume}")
-        if warmup >= duration:
-            raise ConfigError(f"traffic.warmup_s: must be < traffic.duration_s ({duration:g}), "
-                              f"got {warmup:g}")
+    return pairs
+
+
+def _valid_end(en: EndConfig, step: float) -> EndConfig:
     max_time = _positive("end.max_time_s", en.max_time_s)
     if max_time / step > MAX_STEPS:
         raise ConfigError(f"end.max_time_s: at most {MAX_STEPS:.0e} steps of flight.step_s, "
                           f"got {max_time / step:.3g}")
     gridlock = _positive("end.gridlock_s", en.gridlock_s)
     stall = _nonneg("end.stall_s", en.stall_s)
+    return EndConfig(max_time, gridlock, stall)
+
+
+def _valid_output(out: OutputConfig) -> OutputConfig:
     sample = _positive("output.sample_s", out.sample_s)
     if not isinstance(out.fcd, bool):
         raise ConfigError(f"output.fcd: must be true or false, got {out.fcd!r}")
     if not isinstance(out.summary, bool):
         raise ConfigError(f"output.summary: must be true or false, got {out.summary!r}")
-    closed_set = set(closed)
-    for k, pc in enumerate(pairs):
-        for nm, (q, r, _e) in (("origin", pc.origin), ("dest", pc.dest)):
-            if (q, r) in closed_set:
-                raise ConfigError(f"traffic.pairs[{k}].{nm}: cell ({q}, {r}) is closed")
-    if closed:
-        _check_connected(grid, closed_set, pairs)
-    return Scenario(
-        name=sc.name,
-        seed=seed,
-        grid=GridConfig(rings, edge_miles, closed, tuple(u_scale)),
-        flight=FlightConfig(speed, step),
-        holding=HoldingConfig(t_hold, policy, mia, scope),
-        kt=KtConfig(mode, value, k_max, slope, intercept, kt_update, kt_range),
-        routing=RoutingConfig(view, window, tau, mac, router, tie_break),
-        traffic=TrafficConfig(kind, sizes, times, releases, tuple(pairs), volume, duration,
-                              warmup),
-        end=EndConfig(max_time, gridlock, stall),
-        output=OutputConfig(sample, out.fcd, out.summary),
-    )
+    return OutputConfig(sample, out.fcd, out.summary)
 
 
 def _check_connected(grid: HexGrid, closed: set[tuple[int, int]],

@@ -26,7 +26,7 @@ from ..errors import InvariantError, RunError, SumoError
 from ..model import costs as costs_mod
 from ..model import router as router_mod
 from ..model.config import Scenario, dump_toml
-from ..outputs import RESOLVED_CONFIG, atomic_write_text, write_marker
+from ..outputs import RESOLVED_CONFIG, RUN_MARKER, atomic_write_text, write_marker
 from ..sumo.adapter import SumoAdapter, sumo_options, sumo_version
 from ..sumo.netgen import NET_FILE, generate_network, network_matches
 from ..sumo.replay import write_routes, write_sumocfg
@@ -81,70 +81,16 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise RunError(f"--out {out}: cannot create the run folder ({exc.strerror})") from None
-    marker = out / "run.json"
+    marker = out / RUN_MARKER
     if marker.exists():
         marker.unlink()
-    netd = Path(net_dir) if net_dir is not None else network_for(sc)
-    net = netd / NET_FILE
-    if not net.is_file():
-        raise RunError(f"network file {net} is missing: run hexbridge netgen")
-    if not network_matches(netd, sc.grid.rings, sc.grid.edge_miles):
-        raise RunError(f"network in {netd} was not generated for this grid (rings "
-                       f"{sc.grid.rings}, edge_miles {sc.grid.edge_miles:g}; see its "
-                       f"netgen.json): run hexbridge netgen --rings {sc.grid.rings} "
-                       f"--edge-miles {sc.grid.edge_miles:g}")
-    if copy_net is None:  # self-contained run folders, unless the network is large
-        copy_net = net.stat().st_size <= COPY_NET_MAX_BYTES
-    if copy_net:
-        shutil.copyfile(net, out / NET_FILE)
-        net_rel = NET_FILE
-    else:
-        net_rel = os.path.relpath(net, out)
-    resolved = sc.to_dict()
-    resolved["versions"] = {
-        "hexbridge": __version__, "sumo": sumo_version(), "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        # the model core's kernels: C (hexbridge/model/_speedups.c) or numpy and scipy, the
-        # same results either way (tests/test_router_compiled.py)
-        "router_search": router_mod.DEFAULT_DIJKSTRA,
-        "cost_kernels": costs_mod.cost_kernels(),
-    }
-    resolved["network"] = {"path": str(net.resolve())}
-    atomic_write_text(out / RESOLVED_CONFIG, dump_toml(resolved))
-    outputs = {
-        "tripinfo-output": str(out / "tripinfo.xml"),
-        "statistic-output": str(out / "statistics.xml"),
-        "vehroute-output": str(out / "vehroutes.xml"),
-    }
-    if sc.output.summary:
-        outputs["summary-output"] = str(out / "summary.xml")
-    if sc.output.fcd:
-        outputs["fcd-output"] = str(out / "fcd.xml")
+    net, net_rel = _run_network(sc, out, net_dir, copy_net)
+    _write_resolved(sc, out, net)
     adapter = SumoAdapter(gui=gui)
-    started = _time.time()
     info: dict[str, Any] = {"complete": False, "scenario": sc.name, "seed": sc.seed,
-                            "started": started}
+                            "started": _time.time()}
     write_marker(out, info)
-    try:
-        adapter.start(sumo_options(str(net), sc.flight.step_s, outputs, sc.seed),
-                      error_log=str(out / "sumo-errors.log"))
-        ctl = Controller(sc, adapter, check_invariants=check_invariants, stepping=stepping,
-                         progress=progress)
-        ctl.setup_sumo()
-        res = ctl.run()
-        if res.status == "complete":
-            _drain(adapter, sc.flight.step_s)
-    except (SumoError, RunError) as exc:
-        adapter.close()
-        info.update({"status": "error", "error": str(exc)})
-        write_marker(out, info)
-        raise
-    except Exception as exc:
-        adapter.close()
-        info.update({"status": "error", "error": f"{type(exc).__name__}: {exc}"})
-        write_marker(out, info)
-        raise
-    adapter.close()
+    res, grid = _simulate(sc, out, net, info, adapter, check_invariants, stepping, progress)
     tables = write_tables(res, out)
     write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.end_s)
     write_sumocfg(out, net_rel, sc.flight.step_s)
@@ -153,7 +99,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
 
         try:
             _check_no_teleports(out / "statistics.xml")
-            check_tables(tables, sc, ctl.grid, tol_s=1e-6)
+            check_tables(tables, sc, grid, tol_s=1e-6)
         except InvariantError as exc:
             info.update({"status": "error", "error": str(exc), "tables_written": True})
             write_marker(out, info)
@@ -168,6 +114,75 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     })
     write_marker(out, info)
     return res, out
+
+
+def _run_network(sc: Scenario, out: Path, net_dir: str | os.PathLike[str] | None,
+                 copy_net: bool | None) -> tuple[Path, str]:
+    """The network file of the run and its path as the run folder's sumocfg names it
+    (a copy in the folder, unless the network is large or ``copy_net`` is False)."""
+    netd = Path(net_dir) if net_dir is not None else network_for(sc)
+    net = netd / NET_FILE
+    if not net.is_file():
+        raise RunError(f"network file {net} is missing: run hexbridge netgen")
+    if not network_matches(netd, sc.grid.rings, sc.grid.edge_miles):
+        raise RunError(f"network in {netd} was not generated for this grid (rings "
+                       f"{sc.grid.rings}, edge_miles {sc.grid.edge_miles:g}; see its "
+                       f"netgen.json): run hexbridge netgen --rings {sc.grid.rings} "
+                       f"--edge-miles {sc.grid.edge_miles:g}")
+    if copy_net is None:  # self-contained run folders, unless the network is large
+        copy_net = net.stat().st_size <= COPY_NET_MAX_BYTES
+    if copy_net:
+        shutil.copyfile(net, out / NET_FILE)
+        return net, NET_FILE
+    return net, os.path.relpath(net, out)
+
+
+def _write_resolved(sc: Scenario, out: Path, net: Path) -> None:
+    """``config.resolved.toml``: every parameter, the versions and the network."""
+    resolved = sc.to_dict()
+    resolved["versions"] = {
+        "hexbridge": __version__, "sumo": sumo_version(), "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        # the model core's kernels: C (hexbridge/model/_speedups.c) or numpy and scipy, the
+        # same results either way (tests/test_router_compiled.py)
+        "router_search": router_mod.DEFAULT_DIJKSTRA,
+        "cost_kernels": costs_mod.cost_kernels(),
+    }
+    resolved["network"] = {"path": str(net.resolve())}
+    atomic_write_text(out / RESOLVED_CONFIG, dump_toml(resolved))
+
+
+def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter: SumoAdapter,
+              check_invariants: bool, stepping: str,
+              progress: Callable[[float, int, int], None] | None) -> tuple[RunResult, Any]:
+    """SUMO and the controller, start to finish; a failure marks the folder as failed."""
+    outputs = {
+        "tripinfo-output": str(out / "tripinfo.xml"),
+        "statistic-output": str(out / "statistics.xml"),
+        "vehroute-output": str(out / "vehroutes.xml"),
+    }
+    if sc.output.summary:
+        outputs["summary-output"] = str(out / "summary.xml")
+    if sc.output.fcd:
+        outputs["fcd-output"] = str(out / "fcd.xml")
+    try:
+        adapter.start(sumo_options(str(net), sc.flight.step_s, outputs, sc.seed),
+                      error_log=str(out / "sumo-errors.log"))
+        ctl = Controller(sc, adapter, check_invariants=check_invariants, stepping=stepping,
+                         progress=progress)
+        ctl.setup_sumo()
+        res = ctl.run()
+        if res.status == "complete":
+            _drain(adapter, sc.flight.step_s)
+    except Exception as exc:
+        adapter.close()
+        known = isinstance(exc, (SumoError, RunError))
+        info.update({"status": "error",
+                     "error": str(exc) if known else f"{type(exc).__name__}: {exc}"})
+        write_marker(out, info)
+        raise
+    adapter.close()
+    return res, ctl.grid
 
 
 def _check_no_teleports(statistics: Path) -> None:
