@@ -670,6 +670,33 @@ class Report:
 
 
 
+def _study_figures(d: StudyData, colours: Mapping[str, Any], figd: Path) -> dict[str, Any]:
+    """One study's figures: statuses, traffic, entropy, k_t and each configuration's
+    pattern map (of its lowest seed with a finished run)."""
+    f: dict[str, Any] = {
+        "statuses": fig_statuses(d, figd / f"{d.label}-statuses.png"),
+        "traffic": fig_traffic(d, colours, figd / f"{d.label}-traffic.png"),
+        "entropy": fig_entropy(d, colours, figd / f"{d.label}-entropy.png"),
+        "kt": fig_kt(d, colours, figd / f"{d.label}-kt.png"),
+        "pattern": {},
+    }
+    for cfg in d.configs:
+        seed = pattern_run(d, cfg)
+        if seed is None:
+            continue
+        rd = study_run_dir(d.dir, cfg, seed)
+        try:
+            trav = pd.read_parquet(rd / "traversals.parquet")
+        except (OSError, ValueError):
+            continue
+        grid, closed = _run_grid(rd)
+        f["pattern"][cfg] = fig_pattern(
+            grid, pattern_counts(trav),
+            f"{d.label} / {cfg}, seed {seed}: traffic pattern map",
+            figd / f"{d.label}-pattern-{cfg}.png", closed)
+    return f
+
+
 def write_report(study_dirs: Sequence[str | Path], out: str | Path | None = None, *,
                  reference: str | None = None) -> Report:
     """Tables (CSV), figures (PNG) and ``report.html`` for one study folder, or two side by
@@ -709,27 +736,7 @@ def write_report(study_dirs: Sequence[str | Path], out: str | Path | None = None
         tt = comparison_table(d, ref)
         tt.insert(0, "study", d.label)
         tests.append(tt)
-        f: dict[str, Any] = {
-            "statuses": fig_statuses(d, figd / f"{d.label}-statuses.png"),
-            "traffic": fig_traffic(d, colours, figd / f"{d.label}-traffic.png"),
-            "entropy": fig_entropy(d, colours, figd / f"{d.label}-entropy.png"),
-            "kt": fig_kt(d, colours, figd / f"{d.label}-kt.png"),
-            "pattern": {},
-        }
-        for cfg in d.configs:
-            seed = pattern_run(d, cfg)
-            if seed is None:
-                continue
-            rd = study_run_dir(d.dir, cfg, seed)
-            try:
-                trav = pd.read_parquet(rd / "traversals.parquet")
-            except (OSError, ValueError):
-                continue
-            grid, closed = _run_grid(rd)
-            f["pattern"][cfg] = fig_pattern(
-                grid, pattern_counts(trav),
-                f"{d.label} / {cfg}, seed {seed}: traffic pattern map",
-                figd / f"{d.label}-pattern-{cfg}.png", closed)
+        f = _study_figures(d, colours, figd)
         figures += [f["statuses"], f["traffic"], f["entropy"], f["kt"],
                     *f["pattern"].values()]
         per_study_figs.append(f)
@@ -843,7 +850,15 @@ figure{margin:0}figcaption{font-size:.8em;color:#555}
 def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame,
           cross: pd.DataFrame | None, runs: pd.DataFrame, travel_png: Path,
           figs: Sequence[Mapping[str, Any]]) -> str:
+    """The report page: what was run, the summary, the tests, the figures, the runs."""
     n = len(datas)
+    parts = [*_html_head(datas), *_html_summary(summary, n, travel_png),
+             *_html_tests(datas, tests, cross), *_html_figures(datas, figs),
+             *_html_runs(runs, n), "</body></html>"]
+    return "\n".join(parts)
+
+
+def _html_head(datas: Sequence[StudyData]) -> list[str]:
     title = " | ".join(d.label for d in datas)
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>hexbridge report: "
              f"{html.escape(title)}</title><style>{CSS}</style></head><body>",
@@ -865,12 +880,17 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
                          f"sources ({html.escape(', '.join(codes))}; column <code>code</code> "
                          f"of the runs table). Rerun the study in a fresh folder to compare "
                          f"like with like.</p>")
-    if n == 2:
+    if len(datas) == 2:
         a, b = (code_versions(d) for d in datas)
         if a and b and set(a) != set(b):
             parts.append(f"<p class='note'><b>Note:</b> the two studies were run by different "
                          f"versions of the hexbridge simulation sources ({', '.join(a)} and "
                          f"{', '.join(b)}).</p>")
+    return parts
+
+
+def _html_summary(summary: pd.DataFrame, n: int, travel_png: Path) -> list[str]:
+    parts: list[str] = []
     s = summary.copy()
     s["travel_ci"] = [_ci(lo, hi) for lo, hi in zip(s["travel_ci_lo_s"], s["travel_ci_hi_s"],
                                                      strict=True)]
@@ -898,6 +918,12 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
                  f"of the arrived aircraft of the finished runs with 95% t-intervals; the "
                  f"labels give arrived/all aircraft (never-arrived aircraft have no travel "
                  f"time).</figcaption></figure>")
+    return parts
+
+
+def _html_tests(datas: Sequence[StudyData], tests: pd.DataFrame,
+                cross: pd.DataFrame | None) -> list[str]:
+    parts: list[str] = []
     tcols = ["a", "b", "n_a", "n_b", "mean_a_s", "mean_b_s", "diff_s", "rel_diff", "welch_t",
              "welch_p", "welch_p_holm", "n_paired", "paired_rel_diff", "paired_t", "paired_p",
              "paired_p_holm", "wilcoxon_p"]
@@ -921,6 +947,12 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
         parts.append(f"<h3>{html.escape(datas[1].label)} against {html.escape(datas[0].label)}"
                      f" (same configuration, same seeds)</h3>")
         parts.append(html_table(cross, tcols, theads))
+    return parts
+
+
+def _html_figures(datas: Sequence[StudyData], figs: Sequence[Mapping[str, Any]]) -> list[str]:
+    n = len(datas)
+    parts: list[str] = []
     parts.append("<h2>Figures</h2>")
 
     def row(key: str, caption: str) -> None:
@@ -950,6 +982,11 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
                          f"{html.escape(cfg)}</figcaption></figure>" if p is not None
                          else "<figure><figcaption>no finished run</figcaption></figure>")
         parts.append("</div>")
+    return parts
+
+
+def _html_runs(runs: pd.DataFrame, n: int) -> list[str]:
+    parts: list[str] = []
     rcols = ["study", "config", "seed", "status", "aircraft", "arrived", "end_s", "wall_s",
              "code", "error"]
     if n == 1:
@@ -957,5 +994,4 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
     rcols = [c for c in rcols if c in runs]
     parts.append("<h2>Runs</h2><details><summary>every run of the study table "
                  f"({len(runs)})</summary>{html_table(runs, rcols)}</details>")
-    parts.append("</body></html>")
-    return "\n".join(parts)
+    return parts
