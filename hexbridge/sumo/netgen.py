@@ -105,8 +105,6 @@ class NetworkSpec:
 
     def _build(self) -> None:
         g = self.grid
-        s_m = g.edge_miles * MILE_M
-        both = f"{AIRCRAFT_VCLASS} {HOLD_VCLASS}"
         for c in range(g.n_cells):
             for e in range(N_EDGES):
                 self.nodes.setdefault(junction_id(g, c, e), _m(g.midpoints[c, e]))
@@ -114,57 +112,89 @@ class NetworkSpec:
         arriving: dict[tuple[int, int], list[str]] = {}
         held_from: dict[tuple[int, int], list[str]] = {}
         for c in range(g.n_cells):
-            q, r = g.coord(c)
-            centre = g.centres[c]
-            for i in range(N_EDGES):
-                for j in range(N_EDGES):
-                    if i == j:
-                        continue
-                    eid = pair_edge_id(q, r, i, j)
-                    self.edges.append(
-                        EdgeSpec(eid, junction_id(g, c, i), junction_id(g, c, j),
-                                 float(g.U[i, j]) * MILE_M, "pair", c, i, j, both)
-                    )
-                    arriving.setdefault((c, j), []).append(eid)
-            for i in range(N_EDGES):
-                if g.neighbours[c, i] < 0:
-                    continue  # a U-turn through a boundary edge would leave the airspace
-                a, mid, b = uturn_edge_ids(q, r, i)
-                inward = centre - g.midpoints[c, i]
-                inward = inward / np.linalg.norm(inward)
-                side = np.array([-inward[1], inward[0]])
-                depth = 0.5 * g.edge_miles
-                va = g.midpoints[c, i] + depth * inward + 0.02 * g.edge_miles * side
-                vb = g.midpoints[c, i] + depth * inward - 0.02 * g.edge_miles * side
-                self.nodes[f"u{q}_{r}_{i}a"] = _m(va)
-                self.nodes[f"u{q}_{r}_{i}b"] = _m(vb)
-                half = 2.0 * s_m - L_LINK / 2.0
-                ji = junction_id(g, c, i)
-                self.edges += [
-                    EdgeSpec(a, ji, f"u{q}_{r}_{i}a", half, "uturn_a", c, i, i, both),
-                    EdgeSpec(mid, f"u{q}_{r}_{i}a", f"u{q}_{r}_{i}b", L_LINK, "uturn_m", c, i, i,
-                             both),
-                    EdgeSpec(b, f"u{q}_{r}_{i}b", ji, half, "uturn_b", c, i, i, both),
-                ]
-                self.connections[a] = [mid]
-                self.connections[mid] = [b]
-                arriving.setdefault((c, i), []).append(b)
+            self._pair_edges(c, arriving)
+            self._uturn_edges(c, arriving)
+            self._hold_edges(c, arriving, held_from)
+        self._stubs()
+        self._connect(arriving, held_from)
+        missing = {e.id for e in self.edges} - set(self.connections)
+        if missing:  # pragma: no cover - construction invariant
+            raise AssertionError(f"edges without connection entries: {sorted(missing)[:5]}")
+
+    def _pair_edges(self, c: int, arriving: dict[tuple[int, int], list[str]]) -> None:
+        """The pair edges (i -> j, i != j) of cell ``c``."""
+        g = self.grid
+        q, r = g.coord(c)
+        both = f"{AIRCRAFT_VCLASS} {HOLD_VCLASS}"
+        for i in range(N_EDGES):
             for j in range(N_EDGES):
-                if g.neighbours[c, j] < 0:
-                    continue  # nobody holds at a boundary edge: nothing lies beyond it
-                for k in range(N_EDGES):
-                    if k == j:
-                        continue
-                    hid = hold_edge_id(q, r, j, k)
-                    p0, p1 = g.midpoints[c, j], g.midpoints[c, k]
-                    bow = p0 + 0.5 * (p1 - p0) + 0.05 * (centre - (p0 + 0.5 * (p1 - p0)))
-                    self.edges.append(
-                        EdgeSpec(hid, junction_id(g, c, j), junction_id(g, c, k),
-                                 float(g.U[j, k]) * MILE_M, "hold", c, j, k, HOLD_VCLASS,
-                                 shape=(_m(p0), _m(bow), _m(p1)))
-                    )
-                    held_from.setdefault((c, j), []).append(hid)
-                    arriving.setdefault((c, k), []).append(hid)
+                if i == j:
+                    continue
+                eid = pair_edge_id(q, r, i, j)
+                self.edges.append(
+                    EdgeSpec(eid, junction_id(g, c, i), junction_id(g, c, j),
+                             float(g.U[i, j]) * MILE_M, "pair", c, i, j, both)
+                )
+                arriving.setdefault((c, j), []).append(eid)
+
+    def _uturn_edges(self, c: int, arriving: dict[tuple[int, int], list[str]]) -> None:
+        """The U-turns of cell ``c`` through its interior edges: two halves and a link."""
+        g = self.grid
+        q, r = g.coord(c)
+        centre = g.centres[c]
+        s_m = g.edge_miles * MILE_M
+        both = f"{AIRCRAFT_VCLASS} {HOLD_VCLASS}"
+        for i in range(N_EDGES):
+            if g.neighbours[c, i] < 0:
+                continue  # a U-turn through a boundary edge would leave the airspace
+            a, mid, b = uturn_edge_ids(q, r, i)
+            inward = centre - g.midpoints[c, i]
+            inward = inward / np.linalg.norm(inward)
+            side = np.array([-inward[1], inward[0]])
+            depth = 0.5 * g.edge_miles
+            va = g.midpoints[c, i] + depth * inward + 0.02 * g.edge_miles * side
+            vb = g.midpoints[c, i] + depth * inward - 0.02 * g.edge_miles * side
+            self.nodes[f"u{q}_{r}_{i}a"] = _m(va)
+            self.nodes[f"u{q}_{r}_{i}b"] = _m(vb)
+            half = 2.0 * s_m - L_LINK / 2.0
+            ji = junction_id(g, c, i)
+            self.edges += [
+                EdgeSpec(a, ji, f"u{q}_{r}_{i}a", half, "uturn_a", c, i, i, both),
+                EdgeSpec(mid, f"u{q}_{r}_{i}a", f"u{q}_{r}_{i}b", L_LINK, "uturn_m", c, i, i,
+                         both),
+                EdgeSpec(b, f"u{q}_{r}_{i}b", ji, half, "uturn_b", c, i, i, both),
+            ]
+            self.connections[a] = [mid]
+            self.connections[mid] = [b]
+            arriving.setdefault((c, i), []).append(b)
+
+    def _hold_edges(self, c: int, arriving: dict[tuple[int, int], list[str]],
+                    held_from: dict[tuple[int, int], list[str]]) -> None:
+        """The hold-timeout edges of cell ``c``, from each interior edge to every other."""
+        g = self.grid
+        q, r = g.coord(c)
+        centre = g.centres[c]
+        for j in range(N_EDGES):
+            if g.neighbours[c, j] < 0:
+                continue  # nobody holds at a boundary edge: nothing lies beyond it
+            for k in range(N_EDGES):
+                if k == j:
+                    continue
+                hid = hold_edge_id(q, r, j, k)
+                p0, p1 = g.midpoints[c, j], g.midpoints[c, k]
+                bow = p0 + 0.5 * (p1 - p0) + 0.05 * (centre - (p0 + 0.5 * (p1 - p0)))
+                self.edges.append(
+                    EdgeSpec(hid, junction_id(g, c, j), junction_id(g, c, k),
+                             float(g.U[j, k]) * MILE_M, "hold", c, j, k, HOLD_VCLASS,
+                             shape=(_m(p0), _m(bow), _m(p1)))
+                )
+                held_from.setdefault((c, j), []).append(hid)
+                arriving.setdefault((c, k), []).append(hid)
+
+    def _stubs(self) -> None:
+        """The entry and exit stubs of every boundary edge."""
+        g = self.grid
+        both = f"{AIRCRAFT_VCLASS} {HOLD_VCLASS}"
         for b in range(g.n_boundary):
             c, e = (int(x) for x in g.boundary[b])
             q, r = g.coord(c)
@@ -183,6 +213,12 @@ class NetworkSpec:
             # from the entry stub into the origin cell; never straight back out
             self.connections[iid] = [pair_edge_id(q, r, e, m) for m in range(N_EDGES) if m != e]
             self.connections[oid] = []
+
+    def _connect(self, arriving: dict[tuple[int, int], list[str]],
+                 held_from: dict[tuple[int, int], list[str]]) -> None:
+        """The legal successions: leaving through j enters the neighbour through
+        (j + 3) % 6 (or holds at j); at a boundary edge only the exit stub follows."""
+        g = self.grid
         for c in range(g.n_cells):
             for j in range(N_EDGES):
                 nb = int(g.neighbours[c, j])
@@ -196,9 +232,6 @@ class NetworkSpec:
                     succ += held_from.get((c, j), [])
                 for eid in arriving.get((c, j), []):
                     self.connections[eid] = list(succ)
-        missing = {e.id for e in self.edges} - set(self.connections)
-        if missing:  # pragma: no cover - construction invariant
-            raise AssertionError(f"edges without connection entries: {sorted(missing)[:5]}")
 
     def edge_table(self) -> pd.DataFrame:
         """One row per SUMO edge: id, cell (q, r), entry, exit, kind, length, nodes."""
