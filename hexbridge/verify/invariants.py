@@ -141,6 +141,19 @@ def _as_float(v: Any) -> float:
     return float(v)
 
 
+@dataclass
+class _DecisionCols:
+    """The decisions table's columns the checks read, as arrays."""
+
+    ids: Any
+    ts: np.ndarray
+    reason: Any
+    ent: Any
+    exi: Any
+    held: list
+    mrec: np.ndarray
+
+
 class _Checker:
     def __init__(self, tables: dict[str, pd.DataFrame], sc: Scenario, grid: HexGrid,
                  tol_s: float):
@@ -414,8 +427,10 @@ class _Checker:
 
     # -- decisions acted on, holds -------------------------------------------------
     def decisions_and_holds(self) -> None:
-        de, ho = self.t["decisions"], self.t["holds"]
-        g, tol, dt = self.g, self.tol, self.dt
+        """Every crossing has its 'enter' decision (then its hold-timeout decisions), every
+        decision and hold belongs to a crossing, the aircraft table's hold counts match the
+        holds table, and each decision saw the pattern-map records it should have."""
+        de = self.t["decisions"]
         n = len(de)
         ids = _col(de, "aircraft_id") if n else np.array([])
         self.de_cell = np.empty(n, dtype=np.int64)
@@ -427,6 +442,38 @@ class _Checker:
         mrec = _col(de, "map_records").astype(np.int64) if n else np.array([], dtype=np.int64)
         excl_raw = _col(de, "excluded_cells") if n else []
         self.de_excl = [tuple(int(c) for c in (x if x is not None else ())) for x in excl_raw]
+        cols = _DecisionCols(ids, ts, reason, ent, exi, held, mrec)
+        by_ac = self._decision_rows(cols)
+        hrows = self._hold_rows()
+        h_start = self.h[0]
+        ac_tab = self.t["aircraft"]
+        holds_col, hold_s_col = _col(ac_tab, "holds"), _col(ac_tab, "hold_s")
+        self.currently_holding = 0
+        for a in self.order:
+            drows = by_ac.pop(a.id, [])
+            if a.status == "waiting":
+                if drows:
+                    raise self.fail("decisions", a.id, a.origin_cell, ts[drows[0]],
+                                    "never entered but has decisions")
+                if hrows.get(a.id):
+                    raise self.fail("holding", a.id, a.origin_cell, None,
+                                    "never entered but has holds")
+                continue
+            self._match_decisions(a, drows, cols)
+            self._holds_of(a, hrows.pop(a.id, []), ts, held)
+            self._hold_counts(a, holds_col, hold_s_col)
+        for aid, rows in by_ac.items():  # pragma: no cover - caught above
+            raise self.fail("decisions", aid, None, ts[rows[0]], "aircraft unknown")
+        for aid, rows in hrows.items():  # pragma: no cover - caught above
+            raise self.fail("holding", aid, None, h_start[rows[0]], "aircraft unknown")
+        self._decision_map_times(cols)
+        self._exclusions(ts, held, reason)
+
+    def _decision_rows(self, cols: _DecisionCols) -> dict[str, list[int]]:
+        """The decision rows of each aircraft; cells, reasons and map_records checked."""
+        de = self.t["decisions"]
+        ids, ts, reason, mrec = cols.ids, cols.ts, cols.reason, cols.mrec
+        n = len(de)
         by_ac: dict[str, list[int]] = {}
         for k in range(n):
             aid = str(ids[k])
@@ -446,10 +493,11 @@ class _Checker:
             k = int(np.argmax(mrec))
             raise self.fail("pattern map", str(ids[k]), int(self.de_cell[k]), ts[k],
                             f"map_records {int(mrec[k])} outside 0..{ntv} traversals")
-        # traversal exit times in seq order, for the map_records bounds
-        tv = self.t["traversals"]
-        tv_exit_by_seq = _col(tv, "exit_s").astype(float)[self.tv_seq_order] if ntv else None
-        # hold rows by aircraft
+        return by_ac
+
+    def _hold_rows(self) -> dict[str, list[int]]:
+        """The hold rows of each aircraft (``self.h``: their start, end, edge, cell)."""
+        ho, tol = self.t["holds"], self.tol
         hrows: dict[str, list[int]] = {}
         hn = len(ho)
         h_ids = _col(ho, "aircraft_id") if hn else []
@@ -467,89 +515,91 @@ class _Checker:
                 raise self.fail("holding", aid, int(h_cell[k]), h_start[k], "ends before it starts")
             hrows.setdefault(aid, []).append(k)
         self.h = (h_start, h_end, h_edge, h_cell)
-        ac_tab = self.t["aircraft"]
-        holds_col, hold_s_col = _col(ac_tab, "holds"), _col(ac_tab, "hold_s")
-        self.currently_holding = 0
-        for a in self.order:
-            drows = by_ac.pop(a.id, [])
-            if a.status == "waiting":
-                if drows:
-                    raise self.fail("decisions", a.id, a.origin_cell, ts[drows[0]],
-                                    "never entered but has decisions")
-                if hrows.get(a.id):
-                    raise self.fail("holding", a.id, a.origin_cell, None,
-                                    "never entered but has holds")
-                continue
-            pos = 0
-            prev_seq = -1
-            for xi, x in enumerate(a.crossings):
-                if pos >= len(drows):
-                    raise self.fail("decisions", a.id, x.cell, x.enter_s,
-                                    "no routing decision on entering the cell")
+        return hrows
+
+    def _match_decisions(self, a: _Aircraft, drows: list[int], cols: _DecisionCols) -> None:
+        """Each crossing of ``a`` takes its 'enter' decision, then the hold-timeout
+        decisions made while in the cell; its exit is the last one's edge."""
+        g, tol = self.g, self.tol
+        ts, reason, ent, exi, held, mrec = (cols.ts, cols.reason, cols.ent, cols.exi,
+                                            cols.held, cols.mrec)
+        pos = 0
+        prev_seq = -1
+        for xi, x in enumerate(a.crossings):
+            if pos >= len(drows):
+                raise self.fail("decisions", a.id, x.cell, x.enter_s,
+                                "no routing decision on entering the cell")
+            k = drows[pos]
+            if (reason[k] != "enter" or int(self.de_cell[k]) != x.cell
+                    or int(ent[k]) != x.entry or abs(ts[k] - x.enter_s) > tol):
+                raise self.fail("decisions", a.id, x.cell, x.enter_s,
+                                f"expected an 'enter' decision in this cell through edge "
+                                f"{x.entry} at entry; found {reason[k]!r} in "
+                                f"{g.coord(int(self.de_cell[k]))} edge {int(ent[k])} at "
+                                f"{ts[k]:.3f} s")
+            if self.de_excl[k]:
+                raise self.fail("decisions", a.id, x.cell, ts[k],
+                                "an 'enter' decision with excluded cells")
+            if xi > 0 and int(mrec[k]) != prev_seq + 1:
+                raise self.fail("pattern map", a.id, x.cell, ts[k],
+                                f"decision saw {int(mrec[k])} records; its own previous "
+                                f"traversal is record {prev_seq} (expected "
+                                f"{prev_seq + 1})")
+            x.decisions.append(k)
+            x.targets.append(int(exi[k]))
+            pos += 1
+            while pos < len(drows) and reason[drows[pos]] == "hold_timeout":
                 k = drows[pos]
-                if (reason[k] != "enter" or int(self.de_cell[k]) != x.cell
-                        or int(ent[k]) != x.entry or abs(ts[k] - x.enter_s) > tol):
-                    raise self.fail("decisions", a.id, x.cell, x.enter_s,
-                                    f"expected an 'enter' decision in this cell through edge "
-                                    f"{x.entry} at entry; found {reason[k]!r} in "
-                                    f"{g.coord(int(self.de_cell[k]))} edge {int(ent[k])} at "
-                                    f"{ts[k]:.3f} s")
-                if self.de_excl[k]:
+                if (int(self.de_cell[k]) != x.cell or int(ent[k]) != x.entry
+                        or not (x.enter_s - tol <= ts[k] <= x.exit_s + tol)):
+                    break
+                if math.isnan(held[k]) or int(held[k]) != x.targets[-1]:
                     raise self.fail("decisions", a.id, x.cell, ts[k],
-                                    "an 'enter' decision with excluded cells")
-                if xi > 0 and int(mrec[k]) != prev_seq + 1:
-                    raise self.fail("pattern map", a.id, x.cell, ts[k],
-                                    f"decision saw {int(mrec[k])} records; its own previous "
-                                    f"traversal is record {prev_seq} (expected "
-                                    f"{prev_seq + 1})")
+                                    f"hold timeout at edge {held[k]!r}; the aircraft was "
+                                    f"flying to edge {x.targets[-1]}")
                 x.decisions.append(k)
                 x.targets.append(int(exi[k]))
                 pos += 1
-                while pos < len(drows) and reason[drows[pos]] == "hold_timeout":
-                    k = drows[pos]
-                    if (int(self.de_cell[k]) != x.cell or int(ent[k]) != x.entry
-                            or not (x.enter_s - tol <= ts[k] <= x.exit_s + tol)):
-                        break
-                    if math.isnan(held[k]) or int(held[k]) != x.targets[-1]:
-                        raise self.fail("decisions", a.id, x.cell, ts[k],
-                                        f"hold timeout at edge {held[k]!r}; the aircraft was "
-                                        f"flying to edge {x.targets[-1]}")
-                    x.decisions.append(k)
-                    x.targets.append(int(exi[k]))
-                    pos += 1
-                if x.exit >= 0 and x.targets[-1] != x.exit:
-                    raise self.fail("decisions", a.id, x.cell, x.exit_s,
-                                    f"left through edge {x.exit}, decided edge {x.targets[-1]}")
-                if x.exit >= 0:
-                    prev_seq = x.seq
-            if pos != len(drows):
-                k = drows[pos]
-                raise self.fail("decisions", a.id, int(self.de_cell[k]), ts[k],
-                                f"decision ({reason[k]}) that no crossing of the aircraft "
-                                f"accounts for")
-            self._holds_of(a, hrows.pop(a.id, []), ts, held)
-            nh = sum(len(x.holds) for x in a.crossings)
-            extra = int(holds_col[a.row]) - nh
-            hs = sum(h_end[k] - h_start[k] for x in a.crossings for k in x.holds)
-            last = a.crossings[-1]
-            if a.status == "arrived":
-                if extra != 0 or abs(float(hold_s_col[a.row]) - hs) > tol * (nh + 1):
-                    raise self.fail("holding", a.id, a.dest_cell, a.exit_s,
-                                    f"holds = {int(holds_col[a.row])}, hold_s = "
-                                    f"{float(hold_s_col[a.row]):.3f}; the holds table has "
-                                    f"{nh} lasting {hs:.3f} s")
-            else:
-                if extra not in (0, 1) or float(hold_s_col[a.row]) < hs - tol * (nh + 1):
-                    raise self.fail("holding", a.id, last.cell, last.enter_s,
-                                    f"holds = {int(holds_col[a.row])}, hold_s = "
-                                    f"{float(hold_s_col[a.row]):.3f}; the holds table has "
-                                    f"{nh} ended holds lasting {hs:.3f} s")
-                self.currently_holding += extra
-        for aid, rows in by_ac.items():  # pragma: no cover - caught above
-            raise self.fail("decisions", aid, None, ts[rows[0]], "aircraft unknown")
-        for aid, rows in hrows.items():  # pragma: no cover - caught above
-            raise self.fail("holding", aid, None, h_start[rows[0]], "aircraft unknown")
-        # decision times versus the traversals recorded before/after them
+            if x.exit >= 0 and x.targets[-1] != x.exit:
+                raise self.fail("decisions", a.id, x.cell, x.exit_s,
+                                f"left through edge {x.exit}, decided edge {x.targets[-1]}")
+            if x.exit >= 0:
+                prev_seq = x.seq
+        if pos != len(drows):
+            k = drows[pos]
+            raise self.fail("decisions", a.id, int(self.de_cell[k]), ts[k],
+                            f"decision ({reason[k]}) that no crossing of the aircraft "
+                            f"accounts for")
+
+    def _hold_counts(self, a: _Aircraft, holds_col: np.ndarray, hold_s_col: np.ndarray) -> None:
+        """The aircraft table's holds and hold_s of ``a`` against its crossings' holds."""
+        tol = self.tol
+        h_start, h_end = self.h[0], self.h[1]
+        nh = sum(len(x.holds) for x in a.crossings)
+        extra = int(holds_col[a.row]) - nh
+        hs = sum(h_end[k] - h_start[k] for x in a.crossings for k in x.holds)
+        last = a.crossings[-1]
+        if a.status == "arrived":
+            if extra != 0 or abs(float(hold_s_col[a.row]) - hs) > tol * (nh + 1):
+                raise self.fail("holding", a.id, a.dest_cell, a.exit_s,
+                                f"holds = {int(holds_col[a.row])}, hold_s = "
+                                f"{float(hold_s_col[a.row]):.3f}; the holds table has "
+                                f"{nh} lasting {hs:.3f} s")
+        else:
+            if extra not in (0, 1) or float(hold_s_col[a.row]) < hs - tol * (nh + 1):
+                raise self.fail("holding", a.id, last.cell, last.enter_s,
+                                f"holds = {int(holds_col[a.row])}, hold_s = "
+                                f"{float(hold_s_col[a.row]):.3f}; the holds table has "
+                                f"{nh} ended holds lasting {hs:.3f} s")
+            self.currently_holding += extra
+
+    def _decision_map_times(self, cols: _DecisionCols) -> None:
+        """Decision times versus the traversals recorded before and after them."""
+        ids, ts, mrec = cols.ids, cols.ts, cols.mrec
+        n, dt, tol = len(ts), self.dt, self.tol
+        tv = self.t["traversals"]
+        ntv = len(tv)
+        tv_exit_by_seq = _col(tv, "exit_s").astype(float)[self.tv_seq_order] if ntv else None
         if n and ntv:
             for k in range(n):
                 m = int(mrec[k])
@@ -561,7 +611,6 @@ class _Checker:
                     raise self.fail("pattern map", str(ids[k]), int(self.de_cell[k]), ts[k],
                                     f"did not see record {m} stamped "
                                     f"{tv_exit_by_seq[m]:.3f} s, a step before the decision")
-        self._exclusions(ts, held, reason)
 
     def _holds_of(self, a: _Aircraft, rows: list[int], ts: np.ndarray, held: list) -> None:
         """Assign the aircraft's hold rows to its crossings and check how each ended."""
