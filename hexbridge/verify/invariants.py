@@ -1043,24 +1043,31 @@ class _Checker:
                 raise self.fail("decision", aid, c, t,
                                 f"{reason[k]} path_cost {float(pc[k])!r}, optimum {plan.cost!r} "
                                 f"(exit {plan.exit_edge}; decided {j})")
-            if j != plan.exit_edge:
-                # a tie: the decided first arc must start an optimal path too
+            if j != plan.exit_edge:  # a tie: the decided first arc must start an optimal path
                 fac = C[c, i, :] if first is None else first
-                if (c, j) == (a.dest_cell, a.dest_edge):
-                    via = float(fac[j])
-                else:
-                    nb = int(g.neighbours[c, j])
-                    if nb < 0 or nb in excl:
-                        where = "outside" if nb < 0 else "into an excluded cell"
-                        raise self.fail("decision", aid, c, t, f"exit {j} leads {where}")
-                    rest = router.plan(C, nb, opposite(j), a.dest_boundary, excluded=excl)
-                    via = math.inf if rest is None else float(fac[j]) + rest.cost
-                if not math.isclose(via, plan.cost, rel_tol=COST_RTOL):
-                    raise self.fail("decision", aid, c, t,
-                                    f"exit {j} starts a path of cost {via!r}, optimum "
-                                    f"{plan.cost!r} through exit {plan.exit_edge}")
+                self._optimal_first_arc(router, C, fac, a, c, j, excl, plan, t)
             if tied_col is not None:
                 self._tie(aid, c, t, j, tuple(int(e) for e in tied_col[k]), plan.tied, lowest)
+
+    def _optimal_first_arc(self, router: Router, C: np.ndarray, fac: np.ndarray,
+                           a: _Aircraft, c: int, j: int, excl: tuple[int, ...], plan: Any,
+                           t: float) -> None:
+        """Exit ``j`` of cell ``c`` (first-arc costs ``fac``) starts a path as cheap as
+        the optimum ``plan``."""
+        g, aid = self.g, a.id
+        if (c, j) == (a.dest_cell, a.dest_edge):
+            via = float(fac[j])
+        else:
+            nb = int(g.neighbours[c, j])
+            if nb < 0 or nb in excl:
+                where = "outside" if nb < 0 else "into an excluded cell"
+                raise self.fail("decision", aid, c, t, f"exit {j} leads {where}")
+            rest = router.plan(C, nb, opposite(j), a.dest_boundary, excluded=excl)
+            via = math.inf if rest is None else float(fac[j]) + rest.cost
+        if not math.isclose(via, plan.cost, rel_tol=COST_RTOL):
+            raise self.fail("decision", aid, c, t,
+                            f"exit {j} starts a path of cost {via!r}, optimum "
+                            f"{plan.cost!r} through exit {plan.exit_edge}")
 
     def _tie(self, aid: str, c: int, t: float, j: int, recorded: tuple[int, ...],
              tied: tuple[int, ...], lowest: bool) -> None:
