@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InvariantError, RunError  # noqa: F401 - raised here, re-exported
+from ..errors import InvariantError, RunError
 from ..model.config import Scenario
 from ..model.geometry import HexGrid, opposite
 from ..model.patternmap import PatternMap

@@ -44,7 +44,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 import pandas as pd
 
-from ..errors import NetgenError  # noqa: F401 - raised here, re-exported
+from ..errors import NetgenError
 from ..model.geometry import MILE_M, N_EDGES, HexGrid, opposite
 from .edges import (
     AIRCRAFT_VCLASS,
