@@ -244,7 +244,7 @@ class Controller:
         self.kt.start(a, t_enter)
         q, r = g.coord(a.origin_cell)
         stub = entry_stub_id(q, r, a.origin_edge)
-        if self.sc.routing.router == "sumo":
+        if self.planner.effort is not None:
             # SUMO routes from the vehicle's first edge: insert on a placeholder, reroute
             self.sumo.add_vehicle(a.id, [stub, *self.planner.placeholder_edges(a, t_enter)],
                                   STUB_M)
@@ -253,7 +253,7 @@ class Controller:
             raise RunError(f"{a.id}: no route from its origin {g.coord(a.origin_cell)} edge "
                            f"{a.origin_edge} to its destination")
         plan, edges = res
-        if self.sc.routing.router == "hexbridge":
+        if self.planner.effort is None:
             self.sumo.add_vehicle(a.id, [stub, *edges], STUB_M)
         elif self.planner.route_by_model:  # SUMO's choice overruled (Planner._sumo_choice)
             self.sumo.set_route(a.id, [stub, *edges])
