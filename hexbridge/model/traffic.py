@@ -58,7 +58,7 @@ def initial_releases(sc: Scenario, grid: HexGrid, sampler: OdSampler) -> list[Re
     """The releases known at the start, in creation order (release time, then listing order).
 
     For ``constant`` traffic these are the first ``volume`` aircraft at t = 0; the
-    runner draws the followers from the same sampler as aircraft leave.
+    controller draws the followers from the same sampler as aircraft leave.
     """
     tr = sc.traffic
     if tr.kind == "pairs":

@@ -1,7 +1,7 @@
 """Calibration of the adaptive k_t curve (SPEC sections 7 and 9).
 
 A calibration study (``kind = "calibration"``) runs, for each constant traffic
-volume N and each fixed k_t, the ``constant`` traffic of the runner: N aircraft
+volume N and each fixed k_t, the ``constant`` traffic of the controller: N aircraft
 released at t = 0 and a new one whenever one leaves, until ``traffic.duration_s``.
 This module reads the finished runs and:
 

@@ -1,7 +1,7 @@
 """The co-simulation: SUMO flies the aircraft, the hexbridge controller decides.
 
-SPEC sections 4 to 9. One :class:`Controller` per run; all run state lives on
-it (no module globals), so a process can run one simulation after another.
+SPEC sections 4 to 9. One :class:`Controller` per run; all run state lives on it
+and its parts (no module globals), so a process can run one simulation after another.
 
 Timing conventions (SUMO 1.28, checked by the tests):
 
