@@ -104,6 +104,11 @@ class SumoAdapter:
         self.started = True
         self.simulation = self.api.simulation
         self.vehicle = self.api.vehicle
+        # the reads of every step, bound straight to SUMO's functions (the methods below
+        # say what they return; this saves a call frame per read on the hot path)
+        self.road = self.vehicle.getRoadID
+        self.lane_position = self.vehicle.getLanePosition
+        self.position = self.vehicle.getPosition
 
     def close(self) -> None:
         if self.started:
