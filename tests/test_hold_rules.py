@@ -24,29 +24,16 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from test_cosim import TOL_S, pairs, run_checked  # the co-simulation tests' helpers
 
-from hexbridge.config import load_scenario, load_toml, scenario_from_dict
-from hexbridge.invariants import check_tables, load_tables
+from hexbridge.errors import InvariantError
+from hexbridge.model.config import load_scenario, load_toml, scenario_from_dict
 from hexbridge.outputs import FINAL_STATUSES
-from hexbridge.runner import InvariantError
-from hexbridge.simulation import run_scenario
+from hexbridge.verify import check_tables
 
 pytestmark = pytest.mark.sumo
 
 REPO = Path(__file__).resolve().parents[1]
-TOL_S = 1e-6
-
-
-def run_checked(sc, out: Path):
-    res, folder = run_scenario(sc, out, check_invariants=True)
-    tables = load_tables(folder)
-    check_tables(tables, sc, sc.make_grid(), TOL_S)
-    return res, folder, tables
-
-
-def pairs(*triples) -> list[dict]:
-    return [{"release_s": t, "origin": list(o), "dest": list(d)} for t, o, d in triples]
-
 
 # each aircraft's destination cell is the other's origin cell, and they face each other
 FACING = {

@@ -18,13 +18,15 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-import hexbridge.costs as costs_mod
-import hexbridge.router as router_mod
-import hexbridge.runner as runner_mod
-from hexbridge.config import load_scenario
-from hexbridge.geometry import HexGrid
-from hexbridge.runner import Controller
-from hexbridge.simulation import run_scenario
+import hexbridge.model.costs as costs_mod
+import hexbridge.model.router as router_mod
+import hexbridge.sim.kt_schedule as kt_schedule_mod
+from hexbridge.model.config import load_scenario
+from hexbridge.model.geometry import HexGrid
+from hexbridge.sim.controller import Controller
+from hexbridge.sim.planner import Planner
+from hexbridge.sim.run import run_scenario
+from hexbridge.sim.vehicles import Vehicles
 
 pytestmark = pytest.mark.sumo
 
@@ -62,14 +64,14 @@ def test_whole_airspace_density_is_used_only_where_every_disc_covers_it(
         rings, range_miles, whole):
     sc = load_scenario(DEMO, {"grid.rings": rings, "kt.range_miles": range_miles})
     ctl = Controller(sc, sumo=None, grid=HexGrid(rings, 2.5))
-    assert ctl._kt_whole_airspace is whole
+    assert ctl.kt.whole_airspace is whole
 
 
 def test_whole_airspace_density_equals_the_one_from_positions(tmp_path, hexbridge_cache,
                                                                monkeypatch):
     sc = demo()  # 19 cells, R_s = 50 mi: the shortcut applies
     fast, _ = run_scenario(sc, tmp_path / "fast", check_invariants=False)
-    monkeypatch.setattr(runner_mod, "POS_MARGIN_MI", 1.0e6)  # no shortcut: positions
+    monkeypatch.setattr(kt_schedule_mod, "POS_MARGIN_MI", 1.0e6)  # no shortcut: positions
     slow, _ = run_scenario(sc, tmp_path / "slow", check_invariants=False)
     assert len(fast.kt_history) > 50
     assert_same_run(tmp_path / "fast", tmp_path / "slow")
@@ -89,14 +91,14 @@ def test_holders_stand_still_and_their_cached_position_changes_nothing(
 
 def test_skipping_unchanged_routes_changes_nothing(tmp_path, hexbridge_cache, monkeypatch):
     sc = demo()
-    original_start = Controller._start_segment
+    original_start = Vehicles.start_segment
     fast, _ = run_scenario(sc, tmp_path / "fast", check_invariants=False)
 
     def always_set(self, a, edges_after, n_seg):  # forget what SUMO has: set every route
         original_start(self, a, edges_after, n_seg)
         a.route_after = None
 
-    monkeypatch.setattr(Controller, "_start_segment", always_set)
+    monkeypatch.setattr(Vehicles, "start_segment", always_set)
     slow, _ = run_scenario(sc, tmp_path / "slow", check_invariants=False)
     assert_same_run(tmp_path / "fast", tmp_path / "slow")
     assert fast.timings["routes_unchanged"] > 20
@@ -131,7 +133,7 @@ def test_reusing_the_last_cost_array_changes_nothing(tmp_path, hexbridge_cache, 
         view = self.routing_view(now)
         return view, self.cost_array(now, kt, view)
 
-    monkeypatch.setattr(Controller, "_view_and_costs", always_compute)
+    monkeypatch.setattr(Planner, "view_and_costs", always_compute)
     slow, _ = run_scenario(sc, tmp_path / "slow", check_invariants=False)
     assert fast.timings["costs_reused"] > 0
     assert slow.timings["costs_reused"] == 0

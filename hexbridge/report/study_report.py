@@ -30,17 +30,24 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import __version__
-from .config import ConfigError, load_toml, scenario_from_dict
-from .geometry import HexGrid
-from .outputs import atomic_write_bytes, atomic_write_text, read_marker
-from .study import OK_STATUSES, STUDY_TABLE, Study, read_study_dir
+from .. import __version__
+from ..errors import ReportError
+from ..model.config import ConfigError, load_toml, scenario_from_dict
+from ..model.geometry import HexGrid
+from ..outputs import (
+    FINAL_STATUSES,
+    RESOLVED_CONFIG,
+    STUDY_TABLE,
+    atomic_write_bytes,
+    atomic_write_text,
+    is_finished,
+    read_marker,
+    study_run_dir,
+)
+from ..study.spec import Study, read_study_dir
 
 CI_LEVEL = 0.95
 
-
-class ReportError(RuntimeError):
-    """A report cannot be made (not a study folder, unreadable tables); one line."""
 
 
 # -- statistics -------------------------------------------------------------------
@@ -171,10 +178,9 @@ def load_study_data(study_dir: str | Path, label: str | None = None) -> StudyDat
     oks, notes, ac_parts = [], [], []
     ts: dict[tuple[str, int], pd.DataFrame] = {}
     for row in runs.itertuples(index=False):
-        rd = d / "runs" / f"{row.config}-s{row.seed}"
+        rd = study_run_dir(d, row.config, row.seed)
         m = read_marker(rd) or {}
-        ok = bool(m.get("complete")) and m.get("status") in OK_STATUSES \
-            and row.status in OK_STATUSES
+        ok = is_finished(m) and row.status in FINAL_STATUSES
         note = ""
         if ok:
             try:
@@ -379,7 +385,7 @@ def mean_series(data: StudyData, config: str, column: str,
 
 # -- figures ----------------------------------------------------------------------
 
-def _new_figure(w: float, h: float):
+def new_figure(w: float, h: float):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -388,7 +394,7 @@ def _new_figure(w: float, h: float):
     return fig
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path) -> Path:
     import io
 
     buf = io.BytesIO()
@@ -410,7 +416,7 @@ def _hours(t: np.ndarray) -> np.ndarray:
 
 def fig_traffic(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path:
     """Aircraft in the airspace (solid) and waiting to enter (dashed) over time."""
-    fig = _new_figure(7.5, 4.2)
+    fig = new_figure(7.5, 4.2)
     ax = fig.add_subplot()
     for cfg in data.configs:
         n = len(data.ok_runs(cfg))
@@ -429,14 +435,14 @@ def fig_traffic(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path
     ax.grid(alpha=0.3)
     if ax.lines:
         ax.legend(fontsize=7, ncol=2)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig_travel(summaries: Sequence[tuple[str, pd.DataFrame]], colours: Mapping[str, Any],
                path: Path) -> Path:
     """Mean travel time of arrived aircraft per configuration with 95% CIs (pooled over
     aircraft, and over per-seed means)."""
-    fig = _new_figure(max(5.0, 1.1 * sum(len(s) for _, s in summaries) + 2.0), 4.2)
+    fig = new_figure(max(5.0, 1.1 * sum(len(s) for _, s in summaries) + 2.0), 4.2)
     ax = fig.add_subplot()
     x = 0.0
     ticks, labels = [], []
@@ -470,7 +476,7 @@ def fig_travel(summaries: Sequence[tuple[str, pd.DataFrame]], colours: Mapping[s
                           label="per-seed means")]
         # beside the axes: inside, it covered the error bars of the last configuration
         ax.legend(handles=proxies, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 RUN_OUTCOMES = (("complete", "#4c9a2a"), ("gridlock", "#c0392b"), ("stalled", "#e67e22"),
@@ -481,7 +487,7 @@ def fig_statuses(data: StudyData, path: Path) -> Path:
     """How the runs of each configuration ended: complete, gridlock, stalled, max_time
     (finished runs) and failed (error, interrupted, not run), stacked per configuration."""
     cfgs = data.configs
-    fig = _new_figure(7.0, 1.2 + 0.45 * max(1, len(cfgs)))
+    fig = new_figure(7.0, 1.2 + 0.45 * max(1, len(cfgs)))
     ax = fig.add_subplot()
     runs = data.runs
     left = np.zeros(len(cfgs))
@@ -503,7 +509,7 @@ def fig_statuses(data: StudyData, path: Path) -> Path:
     ax.set_xlabel("runs")
     ax.set_title("How the runs ended", fontsize=10)
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 ENTROPY_VARIANTS = (("entropy", "cumulative map"), ("entropy_weighted", "count-weighted"),
@@ -512,7 +518,7 @@ ENTROPY_VARIANTS = (("entropy", "cumulative map"), ("entropy_weighted", "count-w
 
 def fig_entropy(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path:
     """Airspace entropy over time (three variants, SPEC section 8), mean over seeds."""
-    fig = _new_figure(11.0, 3.6)
+    fig = new_figure(11.0, 3.6)
     axes = fig.subplots(1, 3)
     for ax, (col, name) in zip(axes, ENTROPY_VARIANTS, strict=True):
         for cfg in data.configs:
@@ -527,7 +533,7 @@ def fig_entropy(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path
         axes[0].legend(fontsize=7)
     fig.suptitle(f"{data.label}: airspace entropy over time (mean over seeds; a finished "
                  f"run holds its last value)", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig_kt(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path:
@@ -536,7 +542,7 @@ def fig_kt(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path:
     cfgs = data.configs
     ncol = min(3, len(cfgs))
     nrow = math.ceil(len(cfgs) / ncol)
-    fig = _new_figure(4.0 * ncol, 3.0 * nrow)
+    fig = new_figure(4.0 * ncol, 3.0 * nrow)
     axes = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
     for ax, cfg in zip(axes, cfgs, strict=False):
         tr = mean_series(data, cfg, "in_airspace", "traffic")
@@ -558,7 +564,7 @@ def fig_kt(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path:
         ax.set_visible(False)
     fig.suptitle(f"{data.label}: k_t over time beside the traffic (means over seeds)",
                  fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def pattern_counts(traversals: pd.DataFrame) -> pd.DataFrame:
@@ -595,7 +601,7 @@ def fig_pattern(grid: HexGrid, counts: pd.DataFrame, title: str, path: Path,
     from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.colors import Normalize
 
-    fig = _new_figure(7.0, 6.4)
+    fig = new_figure(7.0, 6.4)
     ax = fig.add_subplot()
     closed_set = {tuple(c) for c in closed}
     faces = ["0.8" if tuple(map(int, grid.cells[k])) in closed_set else "white"
@@ -630,12 +636,12 @@ def fig_pattern(grid: HexGrid, counts: pd.DataFrame, title: str, path: Path,
     ax.set_xlabel("x (mi)")
     ax.set_ylabel("y (mi)")
     ax.set_title(title, fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _run_grid(run_dir: Path) -> tuple[HexGrid, tuple[tuple[int, int], ...]]:
     try:
-        data = load_toml(run_dir / "config.resolved.toml")
+        data = load_toml(run_dir / RESOLVED_CONFIG)
         data.pop("versions", None)
         data.pop("network", None)
         sc = scenario_from_dict(data)
@@ -662,6 +668,33 @@ class Report:
     tests: pd.DataFrame
     cross_tests: pd.DataFrame | None
 
+
+
+def _study_figures(d: StudyData, colours: Mapping[str, Any], figd: Path) -> dict[str, Any]:
+    """One study's figures: statuses, traffic, entropy, k_t and each configuration's
+    pattern map (of its lowest seed with a finished run)."""
+    f: dict[str, Any] = {
+        "statuses": fig_statuses(d, figd / f"{d.label}-statuses.png"),
+        "traffic": fig_traffic(d, colours, figd / f"{d.label}-traffic.png"),
+        "entropy": fig_entropy(d, colours, figd / f"{d.label}-entropy.png"),
+        "kt": fig_kt(d, colours, figd / f"{d.label}-kt.png"),
+        "pattern": {},
+    }
+    for cfg in d.configs:
+        seed = pattern_run(d, cfg)
+        if seed is None:
+            continue
+        rd = study_run_dir(d.dir, cfg, seed)
+        try:
+            trav = pd.read_parquet(rd / "traversals.parquet")
+        except (OSError, ValueError):
+            continue
+        grid, closed = _run_grid(rd)
+        f["pattern"][cfg] = fig_pattern(
+            grid, pattern_counts(trav),
+            f"{d.label} / {cfg}, seed {seed}: traffic pattern map",
+            figd / f"{d.label}-pattern-{cfg}.png", closed)
+    return f
 
 
 def write_report(study_dirs: Sequence[str | Path], out: str | Path | None = None, *,
@@ -703,27 +736,7 @@ def write_report(study_dirs: Sequence[str | Path], out: str | Path | None = None
         tt = comparison_table(d, ref)
         tt.insert(0, "study", d.label)
         tests.append(tt)
-        f: dict[str, Any] = {
-            "statuses": fig_statuses(d, figd / f"{d.label}-statuses.png"),
-            "traffic": fig_traffic(d, colours, figd / f"{d.label}-traffic.png"),
-            "entropy": fig_entropy(d, colours, figd / f"{d.label}-entropy.png"),
-            "kt": fig_kt(d, colours, figd / f"{d.label}-kt.png"),
-            "pattern": {},
-        }
-        for cfg in d.configs:
-            seed = pattern_run(d, cfg)
-            if seed is None:
-                continue
-            rd = d.dir / "runs" / f"{cfg}-s{seed}"
-            try:
-                trav = pd.read_parquet(rd / "traversals.parquet")
-            except (OSError, ValueError):
-                continue
-            grid, closed = _run_grid(rd)
-            f["pattern"][cfg] = fig_pattern(
-                grid, pattern_counts(trav),
-                f"{d.label} / {cfg}, seed {seed}: traffic pattern map",
-                figd / f"{d.label}-pattern-{cfg}.png", closed)
+        f = _study_figures(d, colours, figd)
         figures += [f["statuses"], f["traffic"], f["entropy"], f["kt"],
                     *f["pattern"].values()]
         per_study_figs.append(f)
@@ -790,7 +803,7 @@ def _fmt(v: Any, col: str) -> str:
     return html.escape(str(v))
 
 
-def _table(df: pd.DataFrame, cols: Sequence[str] | None = None,
+def html_table(df: pd.DataFrame, cols: Sequence[str] | None = None,
            headers: Mapping[str, str] | None = None) -> str:
     cols = list(cols or df.columns)
     headers = dict(headers or {})
@@ -814,7 +827,7 @@ def _ci(lo: float, hi: float) -> str:
     return f"<span>{lo:,.1f} &ndash; {hi:,.1f}</span>"
 
 
-def _img(path: Path, alt: str) -> str:
+def html_img(path: Path, alt: str) -> str:
     data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
     return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
 
@@ -837,7 +850,15 @@ figure{margin:0}figcaption{font-size:.8em;color:#555}
 def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame,
           cross: pd.DataFrame | None, runs: pd.DataFrame, travel_png: Path,
           figs: Sequence[Mapping[str, Any]]) -> str:
+    """The report page: what was run, the summary, the tests, the figures, the runs."""
     n = len(datas)
+    parts = [*_html_head(datas), *_html_summary(summary, n, travel_png),
+             *_html_tests(datas, tests, cross), *_html_figures(datas, figs),
+             *_html_runs(runs, n), "</body></html>"]
+    return "\n".join(parts)
+
+
+def _html_head(datas: Sequence[StudyData]) -> list[str]:
     title = " | ".join(d.label for d in datas)
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>hexbridge report: "
              f"{html.escape(title)}</title><style>{CSS}</style></head><body>",
@@ -859,12 +880,17 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
                          f"sources ({html.escape(', '.join(codes))}; column <code>code</code> "
                          f"of the runs table). Rerun the study in a fresh folder to compare "
                          f"like with like.</p>")
-    if n == 2:
+    if len(datas) == 2:
         a, b = (code_versions(d) for d in datas)
         if a and b and set(a) != set(b):
             parts.append(f"<p class='note'><b>Note:</b> the two studies were run by different "
                          f"versions of the hexbridge simulation sources ({', '.join(a)} and "
                          f"{', '.join(b)}).</p>")
+    return parts
+
+
+def _html_summary(summary: pd.DataFrame, n: int, travel_png: Path) -> list[str]:
+    parts: list[str] = []
     s = summary.copy()
     s["travel_ci"] = [_ci(lo, hi) for lo, hi in zip(s["travel_ci_lo_s"], s["travel_ci_hi_s"],
                                                      strict=True)]
@@ -885,13 +911,19 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
              "time_in_airspace_mean_s": "time in airspace (s)",
              "entropy_final": "entropy (bits)", "entropy_weighted_final": "weighted entropy",
              "entropy_windowed_final": "windowed entropy"}
-    parts += ["<h2>Summary per configuration</h2>", _table(s, cols, heads), "<dl>"]
+    parts += ["<h2>Summary per configuration</h2>", html_table(s, cols, heads), "<dl>"]
     parts += [f"<dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd>" for k, v in SUMMARY_LEGEND]
     parts.append("</dl>")
-    parts.append(f"<figure>{_img(travel_png, 'mean travel time')}<figcaption>Mean travel time "
+    parts.append(f"<figure>{html_img(travel_png, 'mean travel time')}<figcaption>Mean travel time "
                  f"of the arrived aircraft of the finished runs with 95% t-intervals; the "
                  f"labels give arrived/all aircraft (never-arrived aircraft have no travel "
                  f"time).</figcaption></figure>")
+    return parts
+
+
+def _html_tests(datas: Sequence[StudyData], tests: pd.DataFrame,
+                cross: pd.DataFrame | None) -> list[str]:
+    parts: list[str] = []
     tcols = ["a", "b", "n_a", "n_b", "mean_a_s", "mean_b_s", "diff_s", "rel_diff", "welch_t",
              "welch_p", "welch_p_holm", "n_paired", "paired_rel_diff", "paired_t", "paired_p",
              "paired_p_holm", "wilcoxon_p"]
@@ -910,17 +942,23 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
         parts.append(f"<h3>{html.escape(d.label)}"
                      + (f" (against {html.escape(ref)})" if ref and len(t)
                         and (t["a"] == ref).all() else " (every pair)") + "</h3>")
-        parts.append(_table(t, tcols, theads) if len(t) else "<p>no pair to test</p>")
+        parts.append(html_table(t, tcols, theads) if len(t) else "<p>no pair to test</p>")
     if cross is not None and len(cross):
         parts.append(f"<h3>{html.escape(datas[1].label)} against {html.escape(datas[0].label)}"
                      f" (same configuration, same seeds)</h3>")
-        parts.append(_table(cross, tcols, theads))
+        parts.append(html_table(cross, tcols, theads))
+    return parts
+
+
+def _html_figures(datas: Sequence[StudyData], figs: Sequence[Mapping[str, Any]]) -> list[str]:
+    n = len(datas)
+    parts: list[str] = []
     parts.append("<h2>Figures</h2>")
 
     def row(key: str, caption: str) -> None:
         parts.append(f"<h3>{html.escape(caption)}</h3><div class='cols' style='--n:{n}'>")
         for d, f in zip(datas, figs, strict=True):
-            parts.append(f"<figure>{_img(f[key], key)}<figcaption>{html.escape(d.label)}"
+            parts.append(f"<figure>{html_img(f[key], key)}<figcaption>{html.escape(d.label)}"
                          f"</figcaption></figure>")
         parts.append("</div>")
 
@@ -940,16 +978,20 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
         parts.append(f"<div class='cols' style='--n:{n}'>")
         for d, f in zip(datas, figs, strict=True):
             p = f["pattern"].get(cfg)
-            parts.append(f"<figure>{_img(p, cfg)}<figcaption>{html.escape(d.label)} / "
+            parts.append(f"<figure>{html_img(p, cfg)}<figcaption>{html.escape(d.label)} / "
                          f"{html.escape(cfg)}</figcaption></figure>" if p is not None
                          else "<figure><figcaption>no finished run</figcaption></figure>")
         parts.append("</div>")
+    return parts
+
+
+def _html_runs(runs: pd.DataFrame, n: int) -> list[str]:
+    parts: list[str] = []
     rcols = ["study", "config", "seed", "status", "aircraft", "arrived", "end_s", "wall_s",
              "code", "error"]
     if n == 1:
         rcols.remove("study")
     rcols = [c for c in rcols if c in runs]
     parts.append("<h2>Runs</h2><details><summary>every run of the study table "
-                 f"({len(runs)})</summary>{_table(runs, rcols)}</details>")
-    parts.append("</body></html>")
-    return "\n".join(parts)
+                 f"({len(runs)})</summary>{html_table(runs, rcols)}</details>")
+    return parts

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from ..errors import ConfigError
 from .geometry import MILE_M, N_EDGES, SQRT3, HexGrid
 
 PAPER_BATCH_SIZES = (4, 5, 4, 5, 40, 20, 10, 4, 5, 6, 4, 3, 10, 40, 20, 10, 5, 10, 30, 20, 10, 6,
@@ -25,9 +26,6 @@ PAPER_BATCH_INTERVAL_S = 500.0
 MAX_RINGS = 50  # 7,651 cells; bigger grids exhaust memory in netconvert long before
 MAX_STEPS = 10**8  # end.max_time_s / flight.step_s
 
-
-class ConfigError(ValueError):
-    """A scenario or study file is invalid; the message names the key."""
 
 
 @dataclass(frozen=True)
@@ -234,17 +232,41 @@ def _section(cls: type, data: Any, prefix: str) -> Any:
 
 
 def _validate(sc: Scenario) -> Scenario:
-    g, fl, h, kt, ro, tr, en, out = (sc.grid, sc.flight, sc.holding, sc.kt, sc.routing,
-                                     sc.traffic, sc.end, sc.output)
-    # the name makes run folder names (runs/<name>-s<seed>): no path separators, no '..',
-    # no control characters (NUL, newlines), so it can never point outside --out
-    if not isinstance(sc.name, str) or not sc.name or ".." in sc.name or any(
-            c in "/\\" or ord(c) < 32 or c == "\x7f" for c in sc.name):
-        raise ConfigError(f"name: must be a non-empty string without path separators, '..' "
-                          f"or control characters, got {sc.name!r}")
+    """The scenario with every value checked and normalised; ConfigError names the key.
+    Sections are checked in file order, each by its own function."""
+    _check_scenario_name(sc.name)
     seed = _int("seed", sc.seed)
     if seed < 0:
         raise ConfigError(f"seed: must be an integer >= 0, got {seed}")
+    grid_cfg, grid = _valid_grid(sc.grid)
+    flight = _valid_flight(sc.flight, grid_cfg.edge_miles)
+    holding = _valid_holding(sc.holding)
+    kt = _valid_kt(sc.kt, flight.step_s)
+    routing = _valid_routing(sc.routing)
+    traffic = _valid_traffic(sc.traffic, grid)
+    end = _valid_end(sc.end, flight.step_s)
+    output = _valid_output(sc.output)
+    closed_set = set(grid_cfg.closed)
+    for k, pc in enumerate(traffic.pairs):
+        for nm, (q, r, _e) in (("origin", pc.origin), ("dest", pc.dest)):
+            if (q, r) in closed_set:
+                raise ConfigError(f"traffic.pairs[{k}].{nm}: cell ({q}, {r}) is closed")
+    if grid_cfg.closed:
+        _check_connected(grid, closed_set, list(traffic.pairs))
+    return Scenario(name=sc.name, seed=seed, grid=grid_cfg, flight=flight, holding=holding,
+                    kt=kt, routing=routing, traffic=traffic, end=end, output=output)
+
+
+def _check_scenario_name(name: Any) -> None:
+    # the name makes run folder names (runs/<name>-s<seed>): no path separators, no '..',
+    # no control characters (NUL, newlines), so it can never point outside --out
+    if not isinstance(name, str) or not name or ".." in name or any(
+            c in "/\\" or ord(c) < 32 or c == "\x7f" for c in name):
+        raise ConfigError(f"name: must be a non-empty string without path separators, '..' "
+                          f"or control characters, got {name!r}")
+
+
+def _valid_grid(g: GridConfig) -> tuple[GridConfig, HexGrid]:
     rings = _int("grid.rings", g.rings)
     if not 1 <= rings <= MAX_RINGS:
         raise ConfigError(f"grid.rings: must be an integer in 1..{MAX_RINGS}, got {rings}")
@@ -266,6 +288,10 @@ def _validate(sc: Scenario) -> Scenario:
         if (q, r) not in grid.index:
             raise ConfigError(f"grid.u_scale[{k}]: cell ({q}, {r}) is not in the grid")
         u_scale.append((q, r, _positive(f"grid.u_scale[{k}][2]", item[2])))
+    return GridConfig(rings, edge_miles, closed, tuple(u_scale)), grid
+
+
+def _valid_flight(fl: FlightConfig, edge_miles: float) -> FlightConfig:
     speed = _positive("flight.speed_mph", fl.speed_mph)
     step = _positive("flight.step_s", fl.step_s)
     shortest_crossing_s = SQRT3 / 2.0 * edge_miles / speed * 3600.0
@@ -277,12 +303,20 @@ def _validate(sc: Scenario) -> Scenario:
     if speed * MILE_M / 3600.0 > 1000.0:
         raise ConfigError(f"flight.speed_mph: must be <= {1000.0 * 3600 / MILE_M:.0f} "
                           f"(the network's edge speed), got {speed:g}")
+    return FlightConfig(speed, step)
+
+
+def _valid_holding(h: HoldingConfig) -> HoldingConfig:
     t_hold = _nonneg("holding.t_hold_s", h.t_hold_s)
     policy = _choice("holding.policy", h.policy, ("exclude-occupied", "exclude-waited"))
     mia = _int("holding.max_in_airspace", h.max_in_airspace)
     if mia < 0:
         raise ConfigError(f"holding.max_in_airspace: must be >= 0 (0 = off), got {mia}")
     scope = _choice("holding.exclude_scope", h.exclude_scope, ("next-cell", "whole-plan"))
+    return HoldingConfig(t_hold, policy, mia, scope)
+
+
+def _valid_kt(kt: KtConfig, step: float) -> KtConfig:
     mode = _choice("kt.mode", kt.mode, ("adaptive", "fixed"))
     value = _nonneg("kt.value", kt.value)
     k_max = _nonneg("kt.k_max", kt.k_max)
@@ -294,12 +328,20 @@ def _validate(sc: Scenario) -> Scenario:
     if kt_update < step:
         raise ConfigError(f"kt.update_s: must be >= flight.step_s ({step:g}), got {kt_update:g}")
     kt_range = _positive("kt.range_miles", kt.range_miles)
+    return KtConfig(mode, value, k_max, slope, intercept, kt_update, kt_range)
+
+
+def _valid_routing(ro: RoutingConfig) -> RoutingConfig:
     view = _choice("routing.view", ro.view, ("windowed", "decayed", "none"))
     window = _nonneg("routing.window_s", ro.window_s, finite=False)
     tau = _positive("routing.tau_s", ro.tau_s)
     mac = _positive("routing.min_arc_cost", ro.min_arc_cost)
     router = _choice("routing.router", ro.router, ("hexbridge", "sumo"))
     tie_break = _choice("routing.tie_break", ro.tie_break, ("random", "lowest-edge"))
+    return RoutingConfig(view, window, tau, mac, router, tie_break)
+
+
+def _valid_traffic(tr: TrafficConfig, grid: HexGrid) -> TrafficConfig:
     kind = _choice("traffic.kind", tr.kind,
                    ("batches", "releases", "pairs", "constant", "sweep"))
     sizes = tuple(_int(f"traffic.batch_sizes[{k}]", x) for k, x in enumerate(_seq(
@@ -308,7 +350,35 @@ def _validate(sc: Scenario) -> Scenario:
         "traffic.batch_times_s", tr.batch_times_s)))
     releases = tuple(_nonneg(f"traffic.releases_s[{k}]", x) for k, x in enumerate(_seq(
         "traffic.releases_s", tr.releases_s)))
-    pairs_raw = _seq("traffic.pairs", tr.pairs)
+    pairs = _valid_pairs(tr.pairs, grid)
+    volume = _int("traffic.volume", tr.volume)
+    duration = _positive("traffic.duration_s", tr.duration_s)
+    warmup = _nonneg("traffic.warmup_s", tr.warmup_s)
+    if kind == "batches":
+        if len(sizes) != len(times):
+            raise ConfigError(
+                f"traffic.batch_times_s: must have one time per batch size "
+                f"({len(sizes)} sizes, {len(times)} times)"
+            )
+        if not sizes or any(s < 0 for s in sizes) or sum(sizes) < 1:
+            raise ConfigError("traffic.batch_sizes: must be integers >= 0 with at least one "
+                              "aircraft in all")
+    elif kind in ("releases", "sweep") and not releases:
+        raise ConfigError("traffic.releases_s: must list at least one release time")
+    elif kind == "pairs" and not pairs:
+        raise ConfigError("traffic.pairs: must list at least one origin/destination pair")
+    elif kind == "constant":
+        if volume < 1 or volume > grid.n_cells:
+            raise ConfigError(f"traffic.volume: must be in 1..{grid.n_cells} (one aircraft per "
+                              f"cell), got {volume}")
+        if warmup >= duration:
+            raise ConfigError(f"traffic.warmup_s: must be < traffic.duration_s ({duration:g}), "
+                              f"got {warmup:g}")
+    return TrafficConfig(kind, sizes, times, releases, tuple(pairs), volume, duration, warmup)
+
+
+def _valid_pairs(raw: Any, grid: HexGrid) -> list[PairConfig]:
+    pairs_raw = _seq("traffic.pairs", raw)
     pairs = []
     for k, p in enumerate(pairs_raw):
         key = f"traffic.pairs[{k}]"
@@ -333,77 +403,40 @@ def _validate(sc: Scenario) -> Scenario:
         if o == d:
             raise ConfigError(f"{key}.dest: must differ from the origin")
         pairs.append(PairConfig(_nonneg(f"{key}.release_s", p["release_s"]), o, d))
-    volume = _int("traffic.volume", tr.volume)
-    duration = _positive("traffic.duration_s", tr.duration_s)
-    warmup = _nonneg("traffic.warmup_s", tr.warmup_s)
-    if kind == "batches":
-        if len(sizes) != len(times):
-            raise ConfigError(
-                f"traffic.batch_times_s: must have one time per batch size "
-                f"({len(sizes)} sizes, {len(times)} times)"
-            )
-        if not sizes or any(s < 0 for s in sizes) or sum(sizes) < 1:
-            raise ConfigError("traffic.batch_sizes: must be integers >= 0 with at least one "
-                              "aircraft in all")
-    elif kind in ("releases", "sweep") and not releases:
-        raise ConfigError("traffic.releases_s: must list at least one release time")
-    elif kind == "pairs" and not pairs:
-        raise ConfigError("traffic.pairs: must list at least one origin/destination pair")
-    elif kind == "constant":
-        if volume < 1 or volume > grid.n_cells:
-            raise ConfigError(f"traffic.volume: must be in 1..{grid.n_cells} (one aircraft per "
-                              f"cell), got {volume}")
-        if warmup >= duration:
-            raise ConfigError(f"traffic.warmup_s: must be < traffic.duration_s ({duration:g}), "
-                              f"got {warmup:g}")
+    return pairs
+
+
+def _valid_end(en: EndConfig, step: float) -> EndConfig:
     max_time = _positive("end.max_time_s", en.max_time_s)
     if max_time / step > MAX_STEPS:
         raise ConfigError(f"end.max_time_s: at most {MAX_STEPS:.0e} steps of flight.step_s, "
                           f"got {max_time / step:.3g}")
     gridlock = _positive("end.gridlock_s", en.gridlock_s)
     stall = _nonneg("end.stall_s", en.stall_s)
+    return EndConfig(max_time, gridlock, stall)
+
+
+def _valid_output(out: OutputConfig) -> OutputConfig:
     sample = _positive("output.sample_s", out.sample_s)
     if not isinstance(out.fcd, bool):
         raise ConfigError(f"output.fcd: must be true or false, got {out.fcd!r}")
     if not isinstance(out.summary, bool):
         raise ConfigError(f"output.summary: must be true or false, got {out.summary!r}")
-    closed_set = set(closed)
-    for k, pc in enumerate(pairs):
-        for nm, (q, r, _e) in (("origin", pc.origin), ("dest", pc.dest)):
-            if (q, r) in closed_set:
-                raise ConfigError(f"traffic.pairs[{k}].{nm}: cell ({q}, {r}) is closed")
-    if closed:
-        _check_connected(grid, closed_set, pairs)
-    return Scenario(
-        name=sc.name,
-        seed=seed,
-        grid=GridConfig(rings, edge_miles, closed, tuple(u_scale)),
-        flight=FlightConfig(speed, step),
-        holding=HoldingConfig(t_hold, policy, mia, scope),
-        kt=KtConfig(mode, value, k_max, slope, intercept, kt_update, kt_range),
-        routing=RoutingConfig(view, window, tau, mac, router, tie_break),
-        traffic=TrafficConfig(kind, sizes, times, releases, tuple(pairs), volume, duration,
-                              warmup),
-        end=EndConfig(max_time, gridlock, stall),
-        output=OutputConfig(sample, out.fcd, out.summary),
-    )
+    return OutputConfig(sample, out.fcd, out.summary)
 
 
 def _check_connected(grid: HexGrid, closed: set[tuple[int, int]],
                      pairs: list[PairConfig]) -> None:
-    """Closed cells must leave every origin connected to every destination it may get."""
-    import numpy as np
+    """Closed cells must leave every origin connected to every destination it may get.
 
-    from .router import Router
-
+    In an open cell every entry may be followed by every exit, so a destination is
+    reachable exactly when its cell is open and joined to the origin's open cell by
+    open neighbours: one breadth-first search labels the open cells' components."""
     closed_idx = {grid.index[c] for c in closed}
-    costs = np.ones((grid.n_cells, N_EDGES, N_EDGES))
-    for c in closed_idx:
-        costs[c] = np.inf
-    router = Router(grid)
     open_b = [b for b in range(grid.n_boundary) if int(grid.boundary[b, 0]) not in closed_idx]
     if not open_b:
         raise ConfigError("grid.closed: every boundary cell is closed; no origin is left")
+    component = _open_components(grid, closed_idx)
     if pairs:
         wanted = [(grid.boundary_index(grid.index[p.origin[:2]], p.origin[2]),
                    grid.boundary_index(grid.index[p.dest[:2]], p.dest[2])) for p in pairs]
@@ -412,12 +445,32 @@ def _check_connected(grid: HexGrid, closed: set[tuple[int, int]],
         wanted = [(o, d) for o in open_b for d in open_b if allowed[o, d]]
     for o, d in wanted:
         oc, oe = (int(x) for x in grid.boundary[o])
-        if router.plan(costs, oc, oe, d) is None:
-            dc, de = (int(x) for x in grid.boundary[d])
+        dc, de = (int(x) for x in grid.boundary[d])
+        if component[oc] < 0 or component[oc] != component[dc]:
             raise ConfigError(
                 f"grid.closed: the closed cells disconnect origin {grid.coord(oc) + (oe,)} "
                 f"from destination {grid.coord(dc) + (de,)}"
             )
+
+
+def _open_components(grid: HexGrid, closed_idx: set[int]) -> list[int]:
+    """The component number of every open cell (neighbours joined), -1 for closed ones."""
+    component = [-1] * grid.n_cells
+    nb = grid.neighbours.tolist()
+    n = 0
+    for start in range(grid.n_cells):
+        if start in closed_idx or component[start] >= 0:
+            continue
+        component[start] = n
+        todo = [start]
+        while todo:
+            c = todo.pop()
+            for x in nb[c]:
+                if x >= 0 and x not in closed_idx and component[x] < 0:
+                    component[x] = n
+                    todo.append(x)
+        n += 1
+    return component
 
 
 def _seq(key: str, v: Any) -> tuple[Any, ...]:
@@ -515,16 +568,16 @@ def dump_toml(data: Mapping[str, Any]) -> str:
     scalars = {k: v for k, v in data.items() if not isinstance(v, Mapping)}
     tables = {k: v for k, v in data.items() if isinstance(v, Mapping)}
     for k, v in scalars.items():
-        lines.append(f"{k} = {_toml_value(v)}")
+        lines.append(f"{k} = {toml_value(v)}")
     for name, tbl in tables.items():
         sub_scalars = {k: v for k, v in tbl.items() if not isinstance(v, Mapping)}
         lines.append("")
         lines.append(f"[{name}]")
         for k, v in sub_scalars.items():
-            lines.append(f"{k} = {_toml_value(v)}")
+            lines.append(f"{k} = {toml_value(v)}")
         for k, v in tbl.items():
             if isinstance(v, Mapping):
-                lines.append(f"{k} = {_toml_value(v)}")
+                lines.append(f"{k} = {toml_value(v)}")
     return "\n".join(lines) + "\n"
 
 
@@ -534,7 +587,7 @@ _TOML_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n"
                  "\f": "\\f", "\r": "\\r"}
 
 
-def _toml_value(v: Any) -> str:
+def toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int):
@@ -549,9 +602,9 @@ def _toml_value(v: Any) -> str:
         return '"' + "".join(_TOML_ESCAPES.get(c) or (
             f"\\u{ord(c):04x}" if ord(c) < 32 or c == "\x7f" else c) for c in v) + '"'
     if isinstance(v, Mapping):
-        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
+        return "{ " + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + " }"
     if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
     if v is None:
         return '""'
     raise TypeError(f"cannot write {type(v).__name__} to TOML")

@@ -44,10 +44,18 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 import pandas as pd
 
-from .geometry import MILE_M, N_EDGES, HexGrid, opposite
+from ..errors import NetgenError
+from ..model.geometry import MILE_M, N_EDGES, HexGrid, opposite
+from .edges import (
+    AIRCRAFT_VCLASS,
+    HOLD_VCLASS,
+    entry_stub_id,
+    exit_stub_id,
+    hold_edge_id,
+    pair_edge_id,
+    uturn_edge_ids,
+)
 
-AIRCRAFT_VCLASS = "aircraft"
-HOLD_VCLASS = "custom1"
 EDGE_SPEED_MS = 1000.0  # edges never limit the aircraft (SUMO_NOTES: speed >= aircraft speed)
 STUB_M = 200.0  # length of entry and exit stubs outside the airspace
 L_LINK = 1.0  # the U-turn's middle link between its two via nodes, metres
@@ -56,9 +64,6 @@ EDGE_TABLE = "edges.parquet"
 META_FILE = "netgen.json"
 NETGEN_FORMAT = 1  # bump when the generated structure changes (invalidates caches)
 
-
-class NetgenError(RuntimeError):
-    """Network generation failed; the message is one line meant for the user."""
 
 
 @dataclass(frozen=True)
@@ -73,29 +78,6 @@ class EdgeSpec:
     exit: int  # exit edge of the pair (new exit for hold, boundary edge for stubs)
     allow: str
     shape: tuple[tuple[float, float], ...] | None = None
-
-
-def pair_edge_id(q: int, r: int, i: int, j: int) -> str:
-    """SUMO id of the pair edge (i -> j) of cell (q, r); for i == j the first U-turn half."""
-    return f"c{q}_{r}_{i}{j}" + ("a" if i == j else "")
-
-
-def uturn_edge_ids(q: int, r: int, i: int) -> tuple[str, str, str]:
-    """The three SUMO edges of the U-turn pair (i, i) of cell (q, r), in driving order."""
-    base = f"c{q}_{r}_{i}{i}"
-    return base + "a", base + "m", base + "b"
-
-
-def hold_edge_id(q: int, r: int, j: int, k: int) -> str:
-    return f"h{q}_{r}_{j}{k}"
-
-
-def entry_stub_id(q: int, r: int, e: int) -> str:
-    return f"in{q}_{r}_{e}"
-
-
-def exit_stub_id(q: int, r: int, e: int) -> str:
-    return f"out{q}_{r}_{e}"
 
 
 def junction_id(grid: HexGrid, cell: int, e: int) -> str:
@@ -123,8 +105,6 @@ class NetworkSpec:
 
     def _build(self) -> None:
         g = self.grid
-        s_m = g.edge_miles * MILE_M
-        both = f"{AIRCRAFT_VCLASS} {HOLD_VCLASS}"
         for c in range(g.n_cells):
             for e in range(N_EDGES):
                 self.nodes.setdefault(junction_id(g, c, e), _m(g.midpoints[c, e]))
@@ -132,57 +112,89 @@ class NetworkSpec:
         arriving: dict[tuple[int, int], list[str]] = {}
         held_from: dict[tuple[int, int], list[str]] = {}
         for c in range(g.n_cells):
-            q, r = g.coord(c)
-            centre = g.centres[c]
-            for i in range(N_EDGES):
-                for j in range(N_EDGES):
-                    if i == j:
-                        continue
-                    eid = pair_edge_id(q, r, i, j)
-                    self.edges.append(
-                        EdgeSpec(eid, junction_id(g, c, i), junction_id(g, c, j),
-                                 float(g.U[i, j]) * MILE_M, "pair", c, i, j, both)
-                    )
-                    arriving.setdefault((c, j), []).append(eid)
-            for i in range(N_EDGES):
-                if g.neighbours[c, i] < 0:
-                    continue  # a U-turn through a boundary edge would leave the airspace
-                a, mid, b = uturn_edge_ids(q, r, i)
-                inward = centre - g.midpoints[c, i]
-                inward = inward / np.linalg.norm(inward)
-                side = np.array([-inward[1], inward[0]])
-                depth = 0.5 * g.edge_miles
-                va = g.midpoints[c, i] + depth * inward + 0.02 * g.edge_miles * side
-                vb = g.midpoints[c, i] + depth * inward - 0.02 * g.edge_miles * side
-                self.nodes[f"u{q}_{r}_{i}a"] = _m(va)
-                self.nodes[f"u{q}_{r}_{i}b"] = _m(vb)
-                half = 2.0 * s_m - L_LINK / 2.0
-                ji = junction_id(g, c, i)
-                self.edges += [
-                    EdgeSpec(a, ji, f"u{q}_{r}_{i}a", half, "uturn_a", c, i, i, both),
-                    EdgeSpec(mid, f"u{q}_{r}_{i}a", f"u{q}_{r}_{i}b", L_LINK, "uturn_m", c, i, i,
-                             both),
-                    EdgeSpec(b, f"u{q}_{r}_{i}b", ji, half, "uturn_b", c, i, i, both),
-                ]
-                self.connections[a] = [mid]
-                self.connections[mid] = [b]
-                arriving.setdefault((c, i), []).append(b)
+            self._pair_edges(c, arriving)
+            self._uturn_edges(c, arriving)
+            self._hold_edges(c, arriving, held_from)
+        self._stubs()
+        self._connect(arriving, held_from)
+        missing = {e.id for e in self.edges} - set(self.connections)
+        if missing:  # pragma: no cover - construction invariant
+            raise AssertionError(f"edges without connection entries: {sorted(missing)[:5]}")
+
+    def _pair_edges(self, c: int, arriving: dict[tuple[int, int], list[str]]) -> None:
+        """The pair edges (i -> j, i != j) of cell ``c``."""
+        g = self.grid
+        q, r = g.coord(c)
+        both = f"{AIRCRAFT_VCLASS} {HOLD_VCLASS}"
+        for i in range(N_EDGES):
             for j in range(N_EDGES):
-                if g.neighbours[c, j] < 0:
-                    continue  # nobody holds at a boundary edge: nothing lies beyond it
-                for k in range(N_EDGES):
-                    if k == j:
-                        continue
-                    hid = hold_edge_id(q, r, j, k)
-                    p0, p1 = g.midpoints[c, j], g.midpoints[c, k]
-                    bow = p0 + 0.5 * (p1 - p0) + 0.05 * (centre - (p0 + 0.5 * (p1 - p0)))
-                    self.edges.append(
-                        EdgeSpec(hid, junction_id(g, c, j), junction_id(g, c, k),
-                                 float(g.U[j, k]) * MILE_M, "hold", c, j, k, HOLD_VCLASS,
-                                 shape=(_m(p0), _m(bow), _m(p1)))
-                    )
-                    held_from.setdefault((c, j), []).append(hid)
-                    arriving.setdefault((c, k), []).append(hid)
+                if i == j:
+                    continue
+                eid = pair_edge_id(q, r, i, j)
+                self.edges.append(
+                    EdgeSpec(eid, junction_id(g, c, i), junction_id(g, c, j),
+                             float(g.U[i, j]) * MILE_M, "pair", c, i, j, both)
+                )
+                arriving.setdefault((c, j), []).append(eid)
+
+    def _uturn_edges(self, c: int, arriving: dict[tuple[int, int], list[str]]) -> None:
+        """The U-turns of cell ``c`` through its interior edges: two halves and a link."""
+        g = self.grid
+        q, r = g.coord(c)
+        centre = g.centres[c]
+        s_m = g.edge_miles * MILE_M
+        both = f"{AIRCRAFT_VCLASS} {HOLD_VCLASS}"
+        for i in range(N_EDGES):
+            if g.neighbours[c, i] < 0:
+                continue  # a U-turn through a boundary edge would leave the airspace
+            a, mid, b = uturn_edge_ids(q, r, i)
+            inward = centre - g.midpoints[c, i]
+            inward = inward / np.linalg.norm(inward)
+            side = np.array([-inward[1], inward[0]])
+            depth = 0.5 * g.edge_miles
+            va = g.midpoints[c, i] + depth * inward + 0.02 * g.edge_miles * side
+            vb = g.midpoints[c, i] + depth * inward - 0.02 * g.edge_miles * side
+            self.nodes[f"u{q}_{r}_{i}a"] = _m(va)
+            self.nodes[f"u{q}_{r}_{i}b"] = _m(vb)
+            half = 2.0 * s_m - L_LINK / 2.0
+            ji = junction_id(g, c, i)
+            self.edges += [
+                EdgeSpec(a, ji, f"u{q}_{r}_{i}a", half, "uturn_a", c, i, i, both),
+                EdgeSpec(mid, f"u{q}_{r}_{i}a", f"u{q}_{r}_{i}b", L_LINK, "uturn_m", c, i, i,
+                         both),
+                EdgeSpec(b, f"u{q}_{r}_{i}b", ji, half, "uturn_b", c, i, i, both),
+            ]
+            self.connections[a] = [mid]
+            self.connections[mid] = [b]
+            arriving.setdefault((c, i), []).append(b)
+
+    def _hold_edges(self, c: int, arriving: dict[tuple[int, int], list[str]],
+                    held_from: dict[tuple[int, int], list[str]]) -> None:
+        """The hold-timeout edges of cell ``c``, from each interior edge to every other."""
+        g = self.grid
+        q, r = g.coord(c)
+        centre = g.centres[c]
+        for j in range(N_EDGES):
+            if g.neighbours[c, j] < 0:
+                continue  # nobody holds at a boundary edge: nothing lies beyond it
+            for k in range(N_EDGES):
+                if k == j:
+                    continue
+                hid = hold_edge_id(q, r, j, k)
+                p0, p1 = g.midpoints[c, j], g.midpoints[c, k]
+                bow = p0 + 0.5 * (p1 - p0) + 0.05 * (centre - (p0 + 0.5 * (p1 - p0)))
+                self.edges.append(
+                    EdgeSpec(hid, junction_id(g, c, j), junction_id(g, c, k),
+                             float(g.U[j, k]) * MILE_M, "hold", c, j, k, HOLD_VCLASS,
+                             shape=(_m(p0), _m(bow), _m(p1)))
+                )
+                held_from.setdefault((c, j), []).append(hid)
+                arriving.setdefault((c, k), []).append(hid)
+
+    def _stubs(self) -> None:
+        """The entry and exit stubs of every boundary edge."""
+        g = self.grid
+        both = f"{AIRCRAFT_VCLASS} {HOLD_VCLASS}"
         for b in range(g.n_boundary):
             c, e = (int(x) for x in g.boundary[b])
             q, r = g.coord(c)
@@ -201,6 +213,12 @@ class NetworkSpec:
             # from the entry stub into the origin cell; never straight back out
             self.connections[iid] = [pair_edge_id(q, r, e, m) for m in range(N_EDGES) if m != e]
             self.connections[oid] = []
+
+    def _connect(self, arriving: dict[tuple[int, int], list[str]],
+                 held_from: dict[tuple[int, int], list[str]]) -> None:
+        """The legal successions: leaving through j enters the neighbour through
+        (j + 3) % 6 (or holds at j); at a boundary edge only the exit stub follows."""
+        g = self.grid
         for c in range(g.n_cells):
             for j in range(N_EDGES):
                 nb = int(g.neighbours[c, j])
@@ -214,9 +232,6 @@ class NetworkSpec:
                     succ += held_from.get((c, j), [])
                 for eid in arriving.get((c, j), []):
                     self.connections[eid] = list(succ)
-        missing = {e.id for e in self.edges} - set(self.connections)
-        if missing:  # pragma: no cover - construction invariant
-            raise AssertionError(f"edges without connection entries: {sorted(missing)[:5]}")
 
     def edge_table(self) -> pd.DataFrame:
         """One row per SUMO edge: id, cell (q, r), entry, exit, kind, length, nodes."""

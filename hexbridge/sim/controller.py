@@ -1,0 +1,379 @@
+"""The co-simulation: SUMO flies the aircraft, the hexbridge controller decides.
+
+SPEC sections 4 to 9. One :class:`Controller` per run; all run state lives on it
+and its parts (no module globals), so a process can run one simulation after another.
+
+Timing conventions (SUMO 1.28, checked by the tests):
+
+* after ``simulation.step`` to time ``T`` SUMO gives each vehicle's lane
+  position at ``T``; at constant speed ``v`` it reaches the end of its
+  current segment (a cell pair, or a hold move) at ``T + remaining / v``. The
+  controller acts at the start of the step during which that happens, so the
+  route of the next cell is set before SUMO moves the vehicle across;
+* every segment carries a stop at its end, set when the segment is entered, so
+  a vehicle can always be held there; the controller cancels it (or resumes the
+  stopped vehicle) when the next cell may be entered;
+* a held aircraft's move to a new exit (SPEC section 5) runs on a hold edge
+  that only the hold vehicle class may use; the controller switches the vehicle
+  to that class for the move and leaves it there (SUMO re-checks the whole
+  route, driven part included, against the class on every route change). Hold
+  edges carry a prohibitive global effort, so effort routing never picks one;
+* a vehicle added at ``T`` is placed at the end of its entry stub (the origin
+  midpoint) at ``T + step``: that is its entry time;
+* SUMO is advanced straight to the next step at which an aircraft needs SUMO's
+  state (a segment end within the step, a hold timeout, a neighbour's change, an
+  entry). Samples, and k_t updates when they need no position (fixed k_t, or a
+  range disc that covers the whole airspace), are done by the controller alone in
+  the steps in between, in the order stepping every second would do them
+  (``stepping="every"`` does; tests/test_speedups.py compares the two).
+
+Crossing times recorded are these continuous times, derived from SUMO's state.
+"""
+
+from __future__ import annotations
+
+import heapq
+import time as _time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..errors import InvariantError, RunError
+from ..model.config import Scenario
+from ..model.geometry import HexGrid, opposite
+from ..model.patternmap import PatternMap
+from ..model.traffic import OdSampler, Release, initial_releases
+from ..sumo.edges import (
+    EdgeIndex,
+    entry_stub_id,
+)
+from ..sumo.netgen import STUB_M
+from .clock import EventClock
+from .entry import EntryQueue
+from .fleet import EPS_T, Aircraft, RunResult, check_conservation, new_aircraft
+from .holding import GO, WAIT, Holding
+from .kt_schedule import KtSchedule
+from .occupancy import Occupancy
+from .planner import Planner
+from .recorder import Recorder
+from .vehicles import Vehicles
+
+
+def _install_sigint(ctl: Controller) -> Callable[[], None]:
+    """SIGINT asks the loop to stop at the next step boundary, so what was recorded is
+    consistent; a second SIGINT interrupts at once. Only possible in the main thread."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    previous = signal.getsignal(signal.SIGINT)
+
+    def handler(signum, frame):  # noqa: ARG001
+        if ctl._stop_requested:
+            raise KeyboardInterrupt
+        ctl._stop_requested = True
+
+    signal.signal(signal.SIGINT, handler)
+    return lambda: signal.signal(signal.SIGINT, previous)
+
+
+class Controller:
+    """The hexbridge controller coupled to one SUMO simulation through the vehicle kernel
+    (a :class:`hexbridge.sumo.adapter.SumoAdapter`, or a test double of it).
+
+    It alone decides the order of things in a step (k_t updates first, then every due
+    aircraft in creation order, then entries) and carries the parts' decisions out:
+    an aircraft that reaches its exit leaves the airspace, crosses into the neighbour
+    (and is replanned) or holds; a holder crosses, flies a replanned route or waits.
+    The parts decide the rest: :class:`Planner` (routes), :class:`Holding` (holds),
+    :class:`EntryQueue` (entries), :class:`KtSchedule` (k_t), :class:`Occupancy`
+    (free cells), :class:`EventClock` (time and the end of the run), :class:`Vehicles`
+    (SUMO's view of the fleet) and :class:`Recorder` (the tables' rows).
+    """
+
+    def __init__(self, sc: Scenario, sumo: Any, grid: HexGrid | None = None,
+                 check_invariants: bool = False, stepping: str = "event",
+                 progress: Callable[[float, int, int], None] | None = None):
+        self.sc = sc
+        self.sumo = sumo
+        self.grid = grid or sc.make_grid()
+        self.check = check_invariants
+        if stepping not in ("event", "every"):
+            raise ValueError(f"stepping must be 'event' or 'every', got {stepping!r}")
+        self.stepping = stepping
+        self.progress = progress
+        g = self.grid
+        self.dt = sc.flight.step_s
+        self.v = sc.speed_ms
+        self.pmap = PatternMap(g.n_cells)
+        self.timings = {"sumo_s": 0.0, "controller_s": 0.0, "routing_s": 0.0, "replans": 0,
+                        "routes_unchanged": 0, "sumo_steps": 0, "costs_reused": 0,
+                        "sumo_overruled": 0}
+        self.rec = Recorder(g, self.pmap, sc.routing.window_s)
+        self.edges = EdgeIndex(g)  # SUMO edge ids by (cell, i, j) and back, for speed
+        self.aircraft: list[Aircraft] = []
+        self.airborne: set[int] = set()
+        self.holders: set[int] = set()
+        self.veh = Vehicles(sumo, self.aircraft, self.airborne, check_invariants, self.dt)
+        self.planner = Planner(sc, g, self.pmap, sumo, self.edges, self.rec, self.timings,
+                               self.veh.to_hold_class)
+        self.closed = self.planner.closed
+        self.sampler = OdSampler(g, sc.seed, {int(c) for c in np.flatnonzero(self.closed)})
+        for rel in initial_releases(sc, g, self.sampler):
+            new_aircraft(self.aircraft, g, rel)
+        self.occ = Occupancy(g)
+        self.entries = EntryQueue(sc, self.aircraft, self.occ, self.airborne, self.holders)
+        self.n_arrived = 0
+        self.kt = KtSchedule(sc, g, self.aircraft, self.airborne, self.veh.positions, self.rec,
+                             check_invariants, stepping)
+        self.holding = Holding(sc, self.occ, self.holders, self.entries, self.rec)
+        self.clock = EventClock(sc, self.aircraft, self.airborne, self.holders, self.occ,
+                                self.entries, self.kt, stepping, self._sample)
+
+    # -- set-up helpers -----------------------------------------------------------
+    def setup_sumo(self) -> None:
+        """Vehicle type, global efforts (sumo router) and closed cells."""
+        self.veh.setup(self.v, self.edges.cell_edges(np.flatnonzero(self.closed)),
+                       self.planner.effort)
+
+    # -- movement -----------------------------------------------------------------
+    def _leave_cell(self, a: Aircraft, exit_edge: int, t: float, k: int) -> None:
+        """``a`` leaves its cell through ``exit_edge`` at ``t``: a traversal of the map."""
+        self.pmap.record(a.cell, a.entry, exit_edge, t)
+        self.rec.traversal(a, exit_edge, t)
+        self.occ.leave(a.cell, t, k)
+        self.entries.may_change = True
+
+    def _cross(self, a: Aircraft, t: float, k: int, road: str, stopped: bool) -> None:
+        """``a`` leaves its cell through ``a.exit`` at ``t`` into the neighbour."""
+        g = self.grid
+        j = a.exit
+        seg_end = a.seg[-1]
+        nb = self.occ.nb[a.cell][j]
+        self._leave_cell(a, j, t, k)
+        if self.check and self.occ.occupant[nb] >= 0:
+            raise InvariantError(f"capacity: {a.id} enters cell {g.coord(nb)} at t={t:.2f} "
+                                 f"occupied by {self.aircraft[self.occ.occupant[nb]].id}")
+        self.occ.take(nb, a.idx)
+        self.entries.may_change = True
+        a.cross_into(nb, opposite(j), t)
+        old_rest = a.seg[a.seg.index(road) + 1:]
+        res = self.planner.decide(a, t, "enter", road, self.veh.step_T, old_rest=old_rest)
+        if res is None:  # pragma: no cover - the graph is connected without exclusions
+            raise RunError(f"{a.id}: no route from cell {g.coord(nb)} to its destination")
+        plan, edges = res
+        a.exit = plan.exit_edge
+        a.phase = "fly"
+        if self.planner.route_by_model and not self.veh.set_route(a, road, old_rest, edges):
+            self.timings["routes_unchanged"] += 1
+        self.sumo.release_stop(a.id, seg_end, stopped)
+        self.veh.start_segment(a, edges, self.edges.n_edges(plan.crossings[0]))
+        self.clock.schedule(a, k, self.veh.length(a.seg) + (self.v * (t - k * self.dt)))
+
+    def _exit_airspace(self, a: Aircraft, t: float, k: int, stopped: bool) -> None:
+        self._leave_cell(a, a.exit, t, k)
+        self.sumo.release_stop(a.id, a.seg[-1], stopped)
+        a.arrive(t)
+        self.occ.last_progress_s = t
+        self.airborne.discard(a.idx)
+        self.holders.discard(a.idx)
+        self.entries.may_change = True
+        self.n_arrived += 1
+        if self.sc.traffic.kind == "constant" and t < self.sc.traffic.duration_s:
+            rel = Release(t, *self.sampler.draw())
+            b = new_aircraft(self.aircraft, self.grid, rel)
+            self.entries.enqueue(b)
+
+    def _reach_exit(self, a: Aircraft, t: float, k: int, road: str) -> None:
+        """``a`` reaches the midpoint of its exit edge at ``t`` (during step ``k``)."""
+        a.path_m += self.veh.length(a.seg)
+        if a.cell == a.dest_cell and a.exit == a.dest_edge:
+            self._exit_airspace(a, t, k, stopped=False)
+            return
+        nb = self.occ.nb[a.cell][a.exit]
+        if self.occ.is_free(nb, t):
+            self._cross(a, t, k, road, stopped=False)
+            return
+        self.holding.start(a, t)
+
+    def _try_release(self, a: Aircraft, k: int) -> None:
+        """Holder ``a`` at step ``k``: cross, fly a replanned route, or go on holding, as
+        the hold rules say (:class:`Holding`)."""
+        T = k * self.dt
+        action, excluded = self.holding.outcome(a, T)
+        if action == WAIT:
+            return
+        road, stopped = self.veh.holder_state(a, T)
+        if action == GO:
+            self.holding.end(a, T)
+            self._cross(a, T, k, road, stopped)
+            return
+        # hold timeout: replan from the same state with exclusions (SPEC section 5)
+        res = self.planner.decide(a, T, "hold_timeout", road, self.veh.step_T,
+                                  excluded=excluded, held=a.exit)
+        if res is None:
+            self.holding.no_plan(a, excluded)
+            return
+        plan, edges = res
+        self.holding.end(a, T)
+        s = self.sumo
+        if self.planner.route_by_model:
+            self.veh.to_hold_class(a)
+            s.set_route(a.id, [road, *edges])
+        s.release_stop(a.id, a.seg[-1], stopped)
+        a.exit = plan.exit_edge
+        a.phase = "holdmove"
+        self.veh.start_segment(a, edges, 1)
+        self.clock.schedule(a, k, self.veh.length(a.seg))
+
+    def _enter(self, a: Aircraft, k: int, t_enter: float) -> None:
+        g = self.grid
+        if self.check and self.occ.occupant[a.origin_cell] >= 0:
+            raise InvariantError(f"capacity: {a.id} enters its origin cell "
+                                 f"{g.coord(a.origin_cell)} at t={t_enter:.2f} while occupied "
+                                 f"by {self.aircraft[self.occ.occupant[a.origin_cell]].id}")
+        self.occ.enter_airspace(a.origin_cell, a.idx, t_enter, k)
+        self.entries.may_change = True
+        self.clock.touched.add(a.idx)
+        a.enter(t_enter)
+        self.airborne.add(a.idx)
+        mid = g.midpoints[a.origin_cell, a.origin_edge]
+        self.veh.entrants[a.idx] = (float(mid[0]), float(mid[1]))
+        self.kt.start(a, t_enter)
+        q, r = g.coord(a.origin_cell)
+        stub = entry_stub_id(q, r, a.origin_edge)
+        if self.planner.effort is not None:
+            # SUMO routes from the vehicle's first edge: insert on a placeholder, reroute
+            self.sumo.add_vehicle(a.id, [stub, *self.planner.placeholder_edges(a, t_enter)],
+                                  STUB_M)
+        res = self.planner.decide(a, t_enter, "enter", stub, self.veh.step_T)
+        if res is None:
+            raise RunError(f"{a.id}: no route from its origin {g.coord(a.origin_cell)} edge "
+                           f"{a.origin_edge} to its destination")
+        plan, edges = res
+        if self.planner.effort is None:
+            self.sumo.add_vehicle(a.id, [stub, *edges], STUB_M)
+        elif self.planner.route_by_model:  # SUMO's choice overruled (Planner._sumo_choice)
+            self.sumo.set_route(a.id, [stub, *edges])
+        a.exit = plan.exit_edge
+        a.phase = "fly"
+        self.veh.start_segment(a, edges, self.edges.n_edges(plan.crossings[0]))
+        # at k+1 it stands at the origin midpoint
+        self.clock.schedule(a, k + 1, self.veh.length(a.seg))
+
+    def _sample(self, T: float) -> None:
+        self.rec.sample(T, [self.aircraft[i].kt for i in self.airborne], len(self.airborne),
+                        self.entries.n_waiting, len(self.holders), self.n_arrived)
+
+    # -- main loop ----------------------------------------------------------------
+    def run(self) -> RunResult:
+        """Run to the end: complete, gridlock, stalled, max_time or interrupted (SIGINT)."""
+        wall0 = _time.perf_counter()
+        k = 0
+        status, message = "complete", ""
+        self._stop_requested = False
+        restore = _install_sigint(self)
+        try:
+            while True:
+                t0 = _time.perf_counter()
+                end = self._end_of_run(k)
+                if end is not None:
+                    status, message = end
+                    self._sample(k * self.dt)
+                    break
+                k = self._advance(k, t0)
+        except KeyboardInterrupt:  # a second SIGINT, or one outside the main thread
+            status = "interrupted"
+            message = "interrupted by the user (SIGINT) in the middle of a step"
+        finally:
+            restore()
+        return self._result(status, k * self.dt, _time.perf_counter() - wall0, message)
+
+    def _end_of_run(self, k: int) -> tuple[str, str] | None:
+        """(status, message) when the run ends at step ``k``. End conditions (and
+        samples) describe the state at its start, before the events of (T, T + dt]."""
+        if self._stop_requested:  # SIGINT: stop cleanly at this step boundary
+            return "interrupted", "interrupted by the user (SIGINT)"
+        if self.clock.all_done():
+            return "complete", ""
+        stop = self.clock.stop_reason(k * self.dt)
+        if stop is not None:
+            return stop
+        if k >= self.clock.max_step:
+            return "max_time", f"reached end.max_time_s = {self.sc.end.max_time_s:g}"
+        return None
+
+    def _advance(self, k: int, t0: float) -> int:
+        """Do step ``k`` and advance SUMO to the next step that needs it; returns it."""
+        T = k * self.dt
+        if k % self.clock.sample_every == 0:
+            self._sample(T)
+        self.veh.new_step(T)
+        self._step(k)
+        if self.check:
+            check_conservation(T, len(self.aircraft), self.entries, self.airborne,
+                               self.n_arrived, self.occ)
+        if self.progress is not None:
+            self.progress(T, self.n_arrived, len(self.aircraft))
+        k_next = self.clock.next_step(k)
+        if k_next > k + 1:
+            self.clock.virtual_steps(k, k_next)
+        t1 = _time.perf_counter()
+        self.timings["controller_s"] += t1 - t0
+        self.timings["sumo_steps"] += 1
+        self.sumo.step_to(k_next * self.dt)
+        self.timings["sumo_s"] += _time.perf_counter() - t1
+        return k_next
+
+    def _step(self, k: int) -> None:
+        T = k * self.dt
+        every = self.stepping == "every"
+        self.occ.new_step(k)
+        due = self.clock.due(k)
+        # k_t updates first: every aircraft sees the same positions at T
+        due_kt = [self.aircraft[i] for i in due if self.aircraft[i].next_kt_s <= T + EPS_T]
+        if due_kt:
+            self.kt.update_due(due_kt, T)
+        # then movement, in creation order; a holder next to a cell that changes during
+        # this step is looked at in this step too if its turn has not passed yet
+        queue = list(due)
+        heapq.heapify(queue)
+        queued = set(due)
+        while queue:
+            idx = heapq.heappop(queue)
+            a = self.aircraft[idx]
+            if idx not in self.airborne:
+                continue
+            before = len(self.occ.changed_now)
+            self._move(a, k, T, every)
+            if not every and len(self.occ.changed_now) != before:
+                for h in self.occ.holders_next_to(self.occ.changed_now, self.aircraft):
+                    if h > idx and h not in queued:
+                        queued.add(h)
+                        self.clock.touched.add(h)
+                        heapq.heappush(queue, h)
+        self.entries.admit(k, self._enter)
+
+    def _move(self, a: Aircraft, k: int, T: float, every: bool) -> None:
+        if a.phase == "hold":
+            # a holder's outcome depends only on its neighbours' occupancy and its
+            # timeout, so it is looked at when those change (every step if asked)
+            nbs = self.occ.nbsets[a.cell]
+            if (every or k >= a.wake_step or not nbs.isdisjoint(self.occ.changed_prev)
+                    or not nbs.isdisjoint(self.occ.changed_now)):
+                self._try_release(a, k)
+            return
+        if a.due_step > k:
+            return
+        road = self.veh.road(a, T)
+        rem = self.veh.remaining(a, road)
+        if rem > self.v * self.dt + 1e-6:
+            self.clock.schedule(a, k, rem)
+            return
+        self._reach_exit(a, T + rem / self.v, k, road)
+
+    def _result(self, status: str, end_s: float, wall_s: float, message: str) -> RunResult:
+        return self.rec.result(status, end_s, wall_s, message, self.aircraft, self.holders,
+                               dict(self.timings))
