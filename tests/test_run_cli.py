@@ -197,3 +197,25 @@ def test_bad_input_is_one_line_naming_the_key(tmp_path, hexbridge_cache, files, 
     assert not (marker.is_file() and json.loads(marker.read_text()).get("complete"))
     if out.exists():
         assert not list(out.glob("*.parquet")), "tables written for a rejected scenario"
+
+
+def test_window_inf_is_no_discounting(tmp_path, hexbridge_cache):
+    """The README's `--set routing.window_s=inf` ("no discounting") runs, and gives the
+    tables of `--set routing.view=none` exactly (it used to crash in the cost cache)."""
+    outs = {}
+    for name, setting in (("inf", "routing.window_s=inf"), ("none", "routing.view=none")):
+        out = tmp_path / name
+        p = hexbridge_run(str(REPO / "scenarios" / "demo.toml"), "--set", setting, "--out",
+                          str(out), "--no-progress", cwd=tmp_path)
+        assert p.returncode == 0, p.stderr
+        outs[name] = out
+    for table in ("aircraft", "traversals", "decisions", "timeseries", "kt", "holds"):
+        a = pd.read_parquet(outs["inf"] / f"{table}.parquet")
+        b = pd.read_parquet(outs["none"] / f"{table}.parquet")
+        if table == "timeseries":
+            # the windowed entropy follows routing.window_s (500 s in the view = none
+            # run); with W = inf it is the cumulative entropy
+            assert (a["entropy_windowed"] == a["entropy"]).all()
+            a, b = a.drop(columns="entropy_windowed"), b.drop(columns="entropy_windowed")
+        pd.testing.assert_frame_equal(a, b, check_exact=True, obj=table)
+    assert len(pd.read_parquet(outs["inf"] / "decisions.parquet")) > 100

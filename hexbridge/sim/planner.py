@@ -66,11 +66,20 @@ class Planner:
                                        sc.routing.min_arc_cost, sc.speed_ms, sc.flight.step_s)
 
     # -- costs --------------------------------------------------------------------
+    def _view_kind(self) -> str:
+        """``windowed``, ``decayed`` or ``cumulative``: a window of W = inf keeps every
+        traversal, so it is the cumulative view ("no discounting", as view = none)."""
+        ro = self.ro
+        if ro.view == "windowed" and math.isinf(ro.window_s):
+            return "cumulative"
+        return {"windowed": "windowed", "decayed": "decayed"}.get(ro.view, "cumulative")
+
     def routing_view(self, now: float) -> np.ndarray:
         ro = self.ro
-        if ro.view == "windowed":  # read-only, used before the map changes again
+        kind = self._view_kind()
+        if kind == "windowed":  # read-only, used before the map changes again
             return self.pmap.windowed(now, ro.window_s, copy=False)
-        if ro.view == "decayed":
+        if kind == "decayed":
             return self.pmap.decayed(now, ro.tau_s)
         return self.pmap.cumulative(copy=False)
 
@@ -80,10 +89,10 @@ class Planner:
         changed since: 42% of the paper run's decisions (the decayed view changes with
         every ``now`` and is always computed)."""
         view = self.routing_view(now)
-        ro = self.ro
-        if ro.view == "decayed":
+        kind = self._view_kind()
+        if kind == "decayed":
             return view, self.cost_array(now, kt, view)
-        key = (self.pmap.windowed_version(now, ro.window_s) if ro.view == "windowed"
+        key = (self.pmap.windowed_version(now, self.ro.window_s) if kind == "windowed"
                else len(self.pmap), kt)
         cached = self._cost_cache
         if cached is not None and cached[0] == key:
