@@ -177,11 +177,12 @@ BAD_TYPE = 'name = "x"\n[kt]\nrange_miles = "far"\n'
         ({}, [str(DEMO), "--set", "flight.step_s=100"], "flight.step_s"),
         ({}, [str(DEMO), "--set", "holding.max_in_airspace=-1"], "holding.max_in_airspace"),
         ({}, [str(DEMO), "--seed", "-3"], "--seed"),
+        ({}, [str(DEMO), "--set", "kt.mode", "fixed"], "--set takes KEY=VALUE"),
     ],
     ids=["missing-file", "malformed-toml", "unknown-key", "bad-type", "set-unknown-key",
          "set-unknown-section", "set-bad-value", "set-bad-choice", "set-no-equals",
          "out-of-range-rings", "out-of-range-window", "infinite-time", "step-too-long",
-         "negative-limit", "negative-seed"],
+         "negative-limit", "negative-seed", "set-value-as-a-second-word"],
 )
 def test_bad_input_is_one_line_naming_the_key(tmp_path, hexbridge_cache, files, args, needle):
     for name, text in files.items():

@@ -37,7 +37,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:
+        # `--set kt.mode fixed`: the value went astray; say what --set takes
+        loose = [v for v in getattr(args, "set", None) or [] if "=" not in v]
+        if loose:
+            print(f"hexbridge {args.command}: error: --set takes KEY=VALUE in one word, e.g. "
+                  f"--set {loose[0]}={extra[0]}; got --set {loose[0]} {extra[0]}",
+                  file=sys.stderr)
+            return 2
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
     try:
         return int(args.func(args) or 0)
     except CliError as exc:
