@@ -70,7 +70,8 @@ RUNS = [f"{c}-s{s}" for c in ("fixed0", "fixed3") for s in (1, 2, 3)]
 TIMEOUT_S = 300.0
 
 
-def _start(study: Path, out: Path, cwd: Path, gate: Path | None = None) -> subprocess.Popen:
+def _start(study: Path, out: Path, cwd: Path, gate: Path | None = None,
+           sigint_ignored: bool = False) -> subprocess.Popen:
     env = dict(os.environ)
     if gate is not None:
         env["HEXBRIDGE_DRILL_GATE"] = str(gate)
@@ -79,7 +80,10 @@ def _start(study: Path, out: Path, cwd: Path, gate: Path | None = None) -> subpr
     return subprocess.Popen(
         [sys.executable, "-m", "hexbridge.cli", "study", str(study), "--workers", "2",
          "--out", str(out), "--no-progress"],
-        cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        # as a background job of a shell script starts it: SIGINT ignored, inherited
+        preexec_fn=(lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if sigint_ignored
+        else None)
 
 
 def _finish(proc: subprocess.Popen) -> tuple[int, str, str]:
@@ -326,3 +330,34 @@ def test_worker_killed_on_both_attempts_is_recorded_and_resumed(tmp_path, sumo_h
     assert t2["reused"].sum() == 5 and not t2.loc[first.run, "reused"]
     print(f"DRILL twice, second invocation: ran {first.run} ({m2['status']}, "
           f"{m2['aircraft']} aircraft), kept 5 unchanged, {time.time() - t1:.1f} s")
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+def test_sigint_stops_a_study_started_with_sigint_ignored(tmp_path, sumo_home):
+    """A study started in the background of a script inherits SIGINT ignored; SIGINT
+    still stops it (exit 130), the table lists the finished run as finished and the runs
+    in flight as not_run, and the next invocation runs only those."""
+    study, out = _study(tmp_path)
+    gate = Gate(tmp_path / "gate")
+    proc = gate.proc = _start(study, out, tmp_path, gate.path, sigint_ignored=True)
+    held = gate.wait("both workers to hold a run",
+                     lambda: (h := gate.held()) and len({x.pid for x in h}) >= 2 and h)
+    a = held[0]
+    gate.release(a)
+    gate.wait(f"{a.run} to finish and be collected", lambda: a.run in _finished(out) and (
+        out / "study.parquet").is_file() and (_table(out).loc[a.run, "status"] in FINAL))
+    gate.wait("the next runs to be held", lambda: len(gate.held()) >= 2)
+    proc.send_signal(signal.SIGINT)
+    rc, stdout, stderr = _finish(proc)
+    assert rc == 130, stdout + stderr
+    assert "interrupted" in stderr
+    t = _table(out)
+    assert t.loc[a.run, "status"] in FINAL
+    stopped = t[t["status"] == "not_run"]
+    assert len(stopped) == len(RUNS) - len(_finished(out)) >= 2
+    assert set(stopped.index).isdisjoint(_finished(out))
+    # the next invocation (no gate) runs exactly the runs that did not finish
+    rc2, stdout2, _ = _finish(_start(study, out, tmp_path))
+    assert rc2 == 0
+    assert _summary(stdout2) == (len(stopped), len(RUNS) - len(stopped))

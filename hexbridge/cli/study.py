@@ -8,6 +8,7 @@ through callbacks and return values.
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -106,11 +107,15 @@ def _run(st, args):
                      for c in st.configs for s in st.seeds) if out.is_dir() else 0
         bar = tqdm(total=n_total, initial=reused, unit="run", desc=st.name, file=sys.stderr,
                    dynamic_ncols=True, mininterval=0.5)
+    # Ctrl-C stops the study (KeyboardInterrupt) even when it was started with SIGINT
+    # ignored, as a background job of a script is: `hexbridge run` does the same
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         res = run_study(st, out, workers=workers, scheduler=args.scheduler, progress=progress)
     except StudyError as exc:
         raise CliError(str(exc)) from None
     finally:
+        signal.signal(signal.SIGINT, old)
         if bar is not None:
             bar.close()
     c = res.counts()

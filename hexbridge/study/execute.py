@@ -215,6 +215,17 @@ def reusable_row(st: Study, study_dir: Path, config: str, seed: int) -> dict[str
             "run_dir": str(d.resolve())}
 
 
+def _stopped_row(st: Study, sdir: Path, key: tuple[str, int], row: dict[str, Any]
+                 ) -> dict[str, Any]:
+    """The row of a run not collected when the study stopped: what its folder says. A run
+    that finished (in this invocation: it was not reusable when the study started) is
+    listed as finished; the others are ``not_run`` and run on the next call."""
+    on_disk = reusable_row(st, sdir, *key)
+    if on_disk is not None:
+        return {**on_disk, "reused": False, "code": code_fingerprint()}
+    return {**row, "status": "not_run", "error": "the study was stopped"}
+
+
 def _previous_rows(study_dir: Path) -> dict[tuple[str, int], dict[str, Any]]:
     """Task wall time and code fingerprint of the runs in an existing study table."""
     try:
@@ -392,7 +403,7 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
         finally:
             for k, r in rows.items():
                 if r["status"] == "pending":
-                    rows[k] = {**r, "status": "not_run", "error": "the study was stopped"}
+                    rows[k] = _stopped_row(st, sdir, k, r)
             write_table()
     finally:
         if client is not None:
