@@ -321,3 +321,19 @@ def test_report_side_by_side(two_studies, tmp_path):
     # the limited twin never has more than 2 aircraft in the airspace
     ts = pd.read_parquet(lim / "runs" / "windowed-s1" / "timeseries.parquet")
     assert ts["in_airspace"].max() <= 2
+
+
+def test_calibration_warns_when_the_fit_cannot_tell():
+    """An exactly determined fit, a k_max above the largest k_t tried and a k_max on the
+    fit's bound each get a warning; a well-posed fit gets none."""
+    from hexbridge.report.calibrate import Fit, fit_warnings
+
+    ok = Fit(6.0, 0.0005, 15.0, 0.1, 9)
+    assert fit_warnings(ok, [0, 1, 2, 3, 4, 5, 6], 12.0) == ()
+    three = Fit(5.0, 0.0005, 15.0, 0.0, 3)
+    assert len(fit_warnings(three, [0, 3, 6], 12.0)) == 1
+    assert "exactly determined" in fit_warnings(three, [0, 3, 6], 12.0)[0]
+    high = Fit(12.0, 0.01, 3.0, 1.0, 9)  # the 5-seed calibration of docs/studies.md
+    w = fit_warnings(high, [0, 1, 2, 3, 4, 5, 6], 12.0)
+    assert len(w) == 2 and "above the largest k_t tried (6)" in w[0] and "upper bound" in w[1]
+    assert fit_warnings(None, [0, 6], 12.0) == ()

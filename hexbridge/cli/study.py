@@ -175,6 +175,8 @@ def _fit(study_dir: Path) -> None:
               f"{f.intercept:.4g})))  (rho in aircraft per sq mi)")
     else:
         print(f"calibration fit: none ({cal.fit_message})")
+    for w in cal.warnings:
+        print(f"  warning: {w}")
     print(f"  best k_t per volume  {cal.files['best']}")
     if "toml" in cal.files:
         print(f"  [kt] snippet         {cal.files['toml']}")

@@ -78,6 +78,28 @@ class CalibrationResult:
     fit: Fit | None
     fit_message: str
     files: dict[str, Path] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()  # what the fit cannot tell (fit_warnings)
+
+
+def fit_warnings(fit: Fit | None, kt_values: Any, k_upper: float) -> tuple[str, ...]:
+    """What a fit cannot tell, one sentence each: an exactly determined fit (as many
+    densities as its 3 parameters: it passes through every point), a k_max above the
+    largest k_t tried (the sweep does not reach the curve's ceiling), a k_max on the
+    fit's upper bound ``k_upper``."""
+    if fit is None:
+        return ()
+    out = []
+    if fit.n_points <= 3:
+        out.append(f"the fit is exactly determined: {fit.n_points} densities for 3 "
+                   f"parameters, so it passes through every point; add volumes or seeds")
+    top = float(max(kt_values))
+    if fit.k_max > top * (1 + 1e-9):
+        out.append(f"k_max = {fit.k_max:.4g} is above the largest k_t tried ({top:g}): the "
+                   f"sweep does not reach the curve's ceiling")
+    if fit.k_max >= k_upper * (1 - 1e-6):
+        out.append(f"k_max sits on the fit's upper bound ({k_upper:g}): the data do not "
+                   f"pin it")
+    return tuple(out)
 
 
 def sigmoid(rho: Any, k: float, a: float, b: float) -> Any:
@@ -288,7 +310,9 @@ def write_calibration(study_dir: str | Path, out: str | Path | None = None) -> C
     runs = run_measures(st, d)
     sweep = sweep_table(runs)
     best = best_kt(sweep, area)
-    fit, msg = fit_sigmoid(best["rho"], best["best_kt"], 2.0 * max(st.calibration.kt_values))
+    k_upper = 2.0 * max(st.calibration.kt_values)
+    fit, msg = fit_sigmoid(best["rho"], best["best_kt"], k_upper)
+    warn = fit_warnings(fit, st.calibration.kt_values, k_upper)
     outd = Path(out) if out is not None else d / "calibration"
     outd.mkdir(parents=True, exist_ok=True)
     files = {"runs": outd / "runs.csv", "sweep": outd / "sweep.csv", "best": outd / "best_kt.csv"}
@@ -299,10 +323,12 @@ def write_calibration(study_dir: str | Path, out: str | Path | None = None) -> C
         files["toml"] = outd / "kt-fit.toml"
         atomic_write_text(files["toml"], fit.toml(
             f"fitted by hexbridge {__version__} calibrate from {d} ({fit.n_points} densities, "
-            f"seeds {', '.join(map(str, st.seeds))}; rmse {fit.rmse:.3g})"))
+            f"seeds {', '.join(map(str, st.seeds))}; rmse {fit.rmse:.3g})"
+            + "".join(f"\nwarning: {w}" for w in warn)))
     files["figure"] = _figure(sweep, best, fit, area, outd / "calibration.png")
     fit_html = (f"<pre>{html.escape(fit.toml())}</pre>" if fit is not None
                 else f"<p>no fit: {html.escape(msg)}</p>")
+    fit_html += "".join(f"<p><b>warning:</b> {html.escape(w)}</p>" for w in warn)
     page = "\n".join([
         "<!DOCTYPE html><html><head><meta charset='utf-8'><title>hexbridge calibration</title>"
         "<style>body{font-family:system-ui,sans-serif;margin:1.5em}table{border-collapse:"
@@ -319,4 +345,4 @@ def write_calibration(study_dir: str | Path, out: str | Path | None = None) -> C
         "<h2>Sweep</h2>", html_table(sweep), "</body></html>"])
     files["html"] = outd / "report.html"
     atomic_write_text(files["html"], page)
-    return CalibrationResult(runs, sweep, best, fit, msg, files)
+    return CalibrationResult(runs, sweep, best, fit, msg, files, warn)
