@@ -65,6 +65,8 @@ def test_run_exits_zero_and_prints_a_summary(demo_run):
     ac = pd.read_parquet(out / "aircraft.parquet")
     n_arr = int((ac["status"] == "arrived").sum())
     assert f"{n_arr}/{len(ac)} arrived" in text
+    # both wall times, named: the command's and run.json's (the loop alone)
+    assert f"{marker['wall_s']:.2f} s of it the simulation loop (run.json wall_s)" in text
     assert str(out) in lines[-1]
     assert "Traceback" not in proc.stderr
 
