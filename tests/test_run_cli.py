@@ -222,3 +222,19 @@ def test_window_inf_is_no_discounting(tmp_path, hexbridge_cache):
             a, b = a.drop(columns="entropy_windowed"), b.drop(columns="entropy_windowed")
         pd.testing.assert_frame_equal(a, b, check_exact=True, obj=table)
     assert len(pd.read_parquet(outs["inf"] / "decisions.parquet")) > 100
+
+
+def test_gui_without_a_display_is_one_line_at_once(tmp_path, hexbridge_cache):
+    """No DISPLAY: one line saying so and what to do, before sumo-gui retries for a
+    minute (it used to print about 60 s of FXApp::openDisplay retries)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY",
+                                                            "COLUMNS")}
+    proc = subprocess.run([sys.executable, "-m", "hexbridge.cli", "run", str(DEMO), "--gui",
+                           "--out", str(tmp_path / "out"), "--no-progress"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=60, env=env)
+    assert proc.returncode == 2
+    err = proc.stderr.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hexbridge run: error: --gui needs a display")
+    assert "xvfb-run" in err[0]
+    marker = tmp_path / "out" / "run.json"
+    assert not (marker.is_file() and json.loads(marker.read_text()).get("complete"))

@@ -59,6 +59,17 @@ def sumo_binary(name: str) -> str:
     return sumolib.checkBinary(name)
 
 
+def no_display() -> str | None:
+    """Why sumo-gui cannot open a window here (one sentence), or None: with neither
+    DISPLAY nor WAYLAND_DISPLAY set, sumo-gui retries to open a display for about a
+    minute and then fails with "Could not connect"."""
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return None
+    return ("--gui needs a display, and none is set (DISPLAY and WAYLAND_DISPLAY are "
+            "empty): run without --gui, or under a virtual display with xvfb-run -a "
+            "hexbridge run ... --gui")
+
+
 class SumoAdapter:
     """A narrow facade over libsumo/traci for the hexbridge controller.
 
@@ -87,6 +98,8 @@ class SumoAdapter:
         """Start SUMO with command line ``args`` (without the binary). With ``error_log``
         SUMO writes its errors there, and a failure carries SUMO's own message."""
         binary = sumo_binary("sumo-gui" if self.gui else "sumo")
+        if "sumo-gui" in os.path.basename(binary) and (why := no_display()) is not None:
+            raise SumoError(why)
         self.error_log = error_log
         if error_log:
             args = [*args, "--error-log", error_log]
