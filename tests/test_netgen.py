@@ -657,3 +657,22 @@ def test_failed_regeneration_keeps_no_partial_files(tmp_path, monkeypatch):
         generate_network(2, 2.5, out, netconvert=fake)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     assert netgen.network_matches(out, 1, 2.5) and not netgen.network_matches(out, 2, 2.5)
+
+
+def test_cli_never_writes_silently_into_a_folder(tmp_path, capsys):
+    """No default --out (the committed sumo_net/ cannot be rewritten by accident); a
+    non-empty folder without a network is refused unless --force; a network folder is
+    replaced, and the command says so."""
+    with pytest.raises(SystemExit):
+        cli.main(["netgen", "--rings", "1"])
+    assert "--out" in capsys.readouterr().err
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    (busy / "notes.txt").write_text("mine")
+    code, err = _run_cli(["--rings", "1", "--out", str(busy)], capsys)
+    _assert_clean_failure(code, err, busy, "--out", "not empty", "--force")
+    assert sorted(p.name for p in busy.iterdir()) == ["notes.txt"]
+    code, _ = _run_cli(["--rings", "1", "--out", str(busy), "--force"], capsys)
+    assert code == 0 and (busy / "hex.net.xml").is_file() and (busy / "notes.txt").is_file()
+    assert cli.main(["netgen", "--rings", "1", "--out", str(busy)]) == 0  # a network: replaced
+    assert "replaced the network in" in capsys.readouterr().out

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 
 from ..errors import NetgenError
 from .common import CliError
@@ -13,20 +14,30 @@ def add_commands(sub) -> None:
     ng = sub.add_parser("netgen", help="generate the SUMO network of a hex airspace")
     ng.add_argument("--rings", type=int, default=5, help="rings around the centre cell (>= 1)")
     ng.add_argument("--edge-miles", type=float, default=2.5, help="hexagon edge length, miles")
-    ng.add_argument("--out", default="sumo_net", help="output folder (default sumo_net)")
+    ng.add_argument("--out", required=True,
+                    help="output folder (required: there is no default, so the committed "
+                         "sumo_net/ is never rewritten by accident)")
+    ng.add_argument("--force", action="store_true",
+                    help="write into a non-empty folder that holds no hexbridge network")
     ng.set_defaults(func=_cmd_netgen)
 
 
 def _cmd_netgen(args: argparse.Namespace) -> int:
-    from ..sumo.netgen import generate_network
+    from ..sumo.netgen import META_FILE, generate_network
 
     if args.rings < 1:
         raise CliError(f"--rings must be >= 1, got {args.rings}")
     if not (math.isfinite(args.edge_miles) and args.edge_miles > 0):
         raise CliError(f"--edge-miles must be a finite number > 0, got {args.edge_miles}")
+    out = Path(args.out)
+    replaced = out.is_dir() and (out / META_FILE).is_file()
+    if out.is_dir() and any(out.iterdir()) and not replaced and not args.force:
+        raise CliError(f"--out {out}: the folder is not empty and holds no hexbridge network "
+                       f"(no {META_FILE}); give an empty or new folder, or --force")
     try:
         path = generate_network(args.rings, args.edge_miles, args.out)
     except NetgenError as exc:
         raise CliError(str(exc)) from None
-    print(f"wrote {path} ({args.rings} rings, {args.edge_miles} mi edges)")
+    what = "replaced the network in" if replaced else "wrote"
+    print(f"{what} {path} ({args.rings} rings, {args.edge_miles} mi edges)")
     return 0
