@@ -238,3 +238,29 @@ def test_gui_without_a_display_is_one_line_at_once(tmp_path, hexbridge_cache):
     assert "xvfb-run" in err[0]
     marker = tmp_path / "out" / "run.json"
     assert not (marker.is_file() and json.loads(marker.read_text()).get("complete"))
+
+
+def test_out_replaces_a_run_and_refuses_other_folders(tmp_path, hexbridge_cache):
+    """--out into an older run folder leaves none of its files (a summary.xml from a run
+    with output.summary = true is gone after one without); a non-empty folder that holds
+    no run is refused in one line, and written into with --force, its files kept."""
+    out = tmp_path / "run"
+    p1 = hexbridge_run(str(DEMO), "--set", "output.summary=true", "--out", str(out),
+                       "--no-progress", cwd=tmp_path)
+    assert p1.returncode == 0, p1.stderr
+    assert (out / "summary.xml").is_file()
+    p2 = hexbridge_run(str(DEMO), "--out", str(out), "--no-progress", cwd=tmp_path)
+    assert p2.returncode == 0, p2.stderr
+    assert not (out / "summary.xml").exists()
+    assert json.loads((out / "run.json").read_text())["complete"] is True
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me")
+    p3 = hexbridge_run(str(DEMO), "--out", str(mine), "--no-progress", cwd=tmp_path)
+    assert p3.returncode == 2
+    err = p3.stderr.strip().splitlines()
+    assert len(err) == 1 and "not empty" in err[0] and "--force" in err[0], p3.stderr
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
+    p4 = hexbridge_run(str(DEMO), "--out", str(mine), "--force", "--no-progress", cwd=tmp_path)
+    assert p4.returncode == 0, p4.stderr
+    assert (mine / "notes.txt").read_text() == "keep me" and (mine / "run.json").is_file()

@@ -20,7 +20,10 @@ def add_commands(sub) -> None:
     r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key, e.g. --set kt.mode=fixed (repeatable)")
-    r.add_argument("--out", default=None, help="run folder (default runs/<scenario>-s<seed>)")
+    r.add_argument("--out", default=None, help="run folder (default runs/<scenario>-s<seed>); "
+                   "an earlier run there is replaced, any other non-empty folder refused")
+    r.add_argument("--force", action="store_true",
+                   help="write into a non-empty folder that holds no hexbridge run")
     r.add_argument("--gui", action="store_true", help="run through traci in sumo-gui")
     r.add_argument("--net", default=None, metavar="DIR",
                    help="use the network in DIR (from hexbridge netgen) instead of the cache")
@@ -72,7 +75,8 @@ def _cmd_run(args) -> int:
     t0 = time.perf_counter()
     try:
         res, out = run_scenario(sc, out, gui=args.gui, check_invariants=args.check_invariants,
-                                stepping=args.stepping, progress=progress, net_dir=args.net)
+                                stepping=args.stepping, progress=progress, net_dir=args.net,
+                                force=args.force)
     except (SumoError, RunError, NetgenError) as exc:
         raise CliError(str(exc)) from None
     finally:

@@ -26,7 +26,7 @@ from ..errors import InvariantError, RunError, SumoError
 from ..model import costs as costs_mod
 from ..model import router as router_mod
 from ..model.config import Scenario, dump_toml
-from ..outputs import RESOLVED_CONFIG, RUN_MARKER, atomic_write_text, write_marker
+from ..outputs import RESOLVED_CONFIG, RUN_MARKER, TABLES, atomic_write_text, write_marker
 from ..sumo.adapter import SumoAdapter, sumo_options, sumo_version
 from ..sumo.netgen import NET_FILE, generate_network, network_matches
 from ..sumo.replay import write_routes, write_sumocfg
@@ -63,12 +63,45 @@ def default_run_dir(sc: Scenario) -> Path:
     return Path("runs") / f"{sc.name}-s{sc.seed}"
 
 
+# every file a run writes in its folder (SUMO's optional outputs included)
+RUN_OUTPUTS = frozenset({RUN_MARKER, RESOLVED_CONFIG, *(f"{t}.parquet" for t in TABLES),
+                         "tripinfo.xml", "statistics.xml", "vehroutes.xml", "summary.xml",
+                         "fcd.xml", "routes.rou.xml", "run.sumocfg", NET_FILE,
+                         "sumo-errors.log"})
+
+
+def _is_run_output(name: str) -> bool:
+    """A run's output, or an atomic-write temporary of one (".NAME.xxxx")."""
+    return name in RUN_OUTPUTS or (name.startswith(".") and
+                                   name[1:].rsplit(".", 1)[0] in RUN_OUTPUTS)
+
+
+def _prepare_run_folder(out: Path, force: bool) -> None:
+    """Create ``out``, or clear the outputs of the run it holds; refuse a non-empty folder
+    that holds no run unless ``force``."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        names = [p.name for p in out.iterdir()]
+    except OSError as exc:
+        raise RunError(f"--out {out}: cannot create the run folder ({exc.strerror})") from None
+    if names and not force and not any(_is_run_output(n) for n in names):
+        raise RunError(f"--out {out}: the folder is not empty and holds no hexbridge run "
+                       f"(no {RUN_MARKER}); give an empty or new folder, or --force")
+    for n in names:
+        if _is_run_output(n) and (out / n).is_file():
+            (out / n).unlink()
+
+
 def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
                  gui: bool = False, check_invariants: bool = False, stepping: str = "event",
                  progress: Callable[[float, int, int], None] | None = None,
                  net_dir: str | os.PathLike[str] | None = None,
-                 copy_net: bool | None = None) -> tuple[RunResult, Path]:
+                 copy_net: bool | None = None, force: bool = False) -> tuple[RunResult, Path]:
     """Run one scenario in SUMO and write its run folder. Returns the result and folder.
+
+    A folder that holds an earlier run is cleared of that run's outputs first (no stale
+    file is left beside the new ones); any other non-empty folder is refused unless
+    ``force``, and then only the run's own outputs are written (other files stay).
 
     Raises :class:`SumoError` if SUMO fails, :class:`RunError` if the controller cannot
     go on; in both cases the folder is marked incomplete. A KeyboardInterrupt ends the
@@ -77,13 +110,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     out = Path(out_dir) if out_dir is not None else default_run_dir(sc)
     # the test suite turns the checks on for every run through the environment
     check_invariants = check_invariants or os.environ.get("HEXBRIDGE_CHECK_INVARIANTS") == "1"
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise RunError(f"--out {out}: cannot create the run folder ({exc.strerror})") from None
-    marker = out / RUN_MARKER
-    if marker.exists():
-        marker.unlink()
+    _prepare_run_folder(out, force)
     net, net_rel = _run_network(sc, out, net_dir, copy_net)
     _write_resolved(sc, out, net)
     adapter = SumoAdapter(gui=gui)
