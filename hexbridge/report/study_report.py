@@ -556,7 +556,11 @@ def fig_kt(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path:
         if len(kt):
             ax2.plot(_hours(kt.index), kt.to_numpy(), color=colours[cfg], lw=1.3)
         ax2.set_ylabel("mean k_t", fontsize=8, color=colours[cfg])
-        ax2.set_ylim(bottom=0)
+        # a margin below 0, so that a k_t of 0 (fixed k_t = 0) is a visible line, not the
+        # axis itself; at least 0 to 0.5, so that a constant is not blown up to the axis
+        vals = kt.to_numpy(float) if len(kt) else np.array([])
+        hi = max(float(np.nanmax(vals)) if np.isfinite(vals).any() else 0.0, 0.5)
+        ax2.set_ylim(-0.06 * hi, 1.08 * hi)
         ax.set_title(cfg, fontsize=9)
         ax.tick_params(labelsize=7)
         ax2.tick_params(labelsize=7)
