@@ -381,6 +381,6 @@ def test_random_ties_are_uniform_over_the_tied_exits():
 
 @pytest.mark.parametrize("bad", [1.0, -0.1, math.nan, True, "0.5"])
 def test_bad_tie_draw_is_refused(bad):
-    grid, router = GRIDS[1], ROUTERS[1]
+    router = ROUTERS[1]
     with pytest.raises(ValueError, match="tie_draw"):
         router.plan(np.ones((7, 6, 6)), 0, 0, 0, tie_draw=bad)

@@ -264,3 +264,24 @@ def test_out_replaces_a_run_and_refuses_other_folders(tmp_path, hexbridge_cache)
     p4 = hexbridge_run(str(DEMO), "--out", str(mine), "--force", "--no-progress", cwd=tmp_path)
     assert p4.returncode == 0, p4.stderr
     assert (mine / "notes.txt").read_text() == "keep me" and (mine / "run.json").is_file()
+
+
+def test_calibration_fit_file_is_taken_by_run(tmp_path, hexbridge_cache):
+    """The kt-fit.toml that hexbridge calibrate writes is taken as it is by
+    `hexbridge run --overrides`, also by a scenario that has a [kt] table of its own,
+    and --set still wins over it."""
+    from hexbridge.report.calibrate import Fit
+
+    fit = tmp_path / "kt-fit.toml"
+    fit.write_text(Fit(3.5, 0.002, 4.0, 0.1, 9).toml("fitted\nwarning: a test"))
+    out = tmp_path / "out"
+    p = hexbridge_run(str(DEMO), "--overrides", str(fit), "--set", "kt.intercept=5.0",
+                      "--out", str(out), "--no-progress", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    kt = tomllib.loads((out / "config.resolved.toml").read_text())["kt"]
+    assert (kt["k_max"], kt["slope"], kt["intercept"]) == (3.5, 0.002, 5.0)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[kt]\nk_maxx = 1.0\n")
+    p2 = hexbridge_run(str(DEMO), "--overrides", str(bad), "--out", str(tmp_path / "o2"),
+                       "--no-progress", cwd=tmp_path)
+    assert p2.returncode == 2 and "kt.k_maxx" in p2.stderr

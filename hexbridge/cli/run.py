@@ -22,6 +22,9 @@ def add_commands(sub) -> None:
                    help="override a scenario key, e.g. --set kt.mode=fixed (repeatable)")
     r.add_argument("--out", default=None, help="run folder (default runs/<scenario>-s<seed>); "
                    "an earlier run there is replaced, any other non-empty folder refused")
+    r.add_argument("--overrides", action="append", default=[], metavar="FILE",
+                   help="a TOML file of sections whose keys override the scenario's, e.g. "
+                        "the kt-fit.toml of hexbridge calibrate (applied before --set)")
     r.add_argument("--force", action="store_true",
                    help="write into a non-empty folder that holds no hexbridge run")
     r.add_argument("--gui", action="store_true", help="run through traci in sumo-gui")
@@ -35,11 +38,15 @@ def add_commands(sub) -> None:
     r.set_defaults(func=_cmd_run)
 
 
-def load_cli_scenario(path: str, sets: list[str], seed: int | None):
-    from ..model.config import ConfigError, load_scenario, parse_override
+def load_cli_scenario(path: str, sets: list[str], seed: int | None,
+                      files: list[str] | tuple[str, ...] = ()):
+    from ..model.config import ConfigError, load_overrides, load_scenario, parse_override
 
     try:
-        overrides = dict(parse_override(s) for s in sets)
+        overrides: dict = {}
+        for f in files:  # --overrides FILE, before any --set
+            overrides.update(load_overrides(f))
+        overrides.update(parse_override(s) for s in sets)
         if seed is not None and seed < 0:
             raise ConfigError(f"--seed: must be an integer >= 0, got {seed}")
         return load_scenario(path, overrides, seed=seed)
@@ -51,7 +58,7 @@ def _cmd_run(args) -> int:
     from ..outputs import FINAL_STATUSES
     from ..sim.run import default_run_dir, run_scenario
 
-    sc = load_cli_scenario(args.scenario, args.set, args.seed)
+    sc = load_cli_scenario(args.scenario, args.set, args.seed, args.overrides)
     out = Path(args.out) if args.out else default_run_dir(sc)
     bar = None
     if not args.no_progress:

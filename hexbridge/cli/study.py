@@ -179,7 +179,8 @@ def _fit(study_dir: Path) -> None:
         print(f"  warning: {w}")
     print(f"  best k_t per volume  {cal.files['best']}")
     if "toml" in cal.files:
-        print(f"  [kt] snippet         {cal.files['toml']}")
+        print(f"  [kt] snippet         {cal.files['toml']}  (hexbridge run SCENARIO "
+              f"--overrides {cal.files['toml']})")
     print(f"  figure               {cal.files['figure']}")
     print(f"  report               {cal.files['html']}")
 

@@ -551,6 +551,19 @@ def load_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{p}: not valid TOML ({exc})") from None
 
 
+def load_overrides(path: str | Path) -> dict[str, Any]:
+    """Dotted-key overrides from a TOML file of sections, e.g. the ``[kt]`` table that
+    ``hexbridge calibrate`` writes (``kt-fit.toml``): ``{"kt.k_max": ..., ...}``. The keys
+    are checked when the scenario is validated."""
+    out: dict[str, Any] = {}
+    for key, value in load_toml(path).items():
+        if isinstance(value, Mapping):
+            out.update({f"{key}.{k}": v for k, v in value.items()})
+        else:
+            out[key] = value
+    return out
+
+
 def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None,
                   seed: int | None = None) -> Scenario:
     """Load, override and validate a scenario file."""

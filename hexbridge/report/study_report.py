@@ -969,8 +969,8 @@ def _html_figures(datas: Sequence[StudyData], figs: Sequence[Mapping[str, Any]])
     row("statuses", "How the runs ended (complete, gridlock, stalled, max_time; failed runs "
                     "are left out of every statistic)")
     row("traffic", "Aircraft in the airspace over time (mean over the finished runs; after a "
-                   "complete run ends it counts 0, a gridlocked, stalled or timed-out run keeps its "
-                   "last value); dashed: aircraft waiting to enter")
+                   "complete run ends it counts 0, a gridlocked, stalled or timed-out run keeps "
+                   "its last value); dashed: aircraft waiting to enter")
     row("entropy", "Airspace entropy over time")
     row("kt", "Mean k_t of the aircraft in the airspace beside the traffic")
     parts.append("<h3>Pattern maps (one run per configuration: its lowest finished seed; "
