@@ -452,6 +452,9 @@ def _exclusions(ix: RunIndex) -> None:
                               f"does not exclude {g.coord(n)}, occupied then")
 
 
+# -- entries (SPEC 5) -------------------------------------------------------------------
+
+
 def check_entries(ix: RunIndex) -> None:
     """SPEC 5: entrants queue first come first served per origin, never take a cell an
     airborne aircraft is holding for, respect ``max_in_airspace``."""
@@ -471,12 +474,12 @@ def check_entries(ix: RunIndex) -> None:
                 continue
             if waiting_before is not None and waiting_before.release_s < a.entry_s - dt - tol:
                 raise ix.fail("entry", a.id, c, a.entry_s,
-                                f"entered before {waiting_before.id}, released earlier "
-                                f"and still waiting")
+                              f"entered before {waiting_before.id}, released earlier "
+                              f"and still waiting")
             if a.entry_s < last_entry - tol:
                 raise ix.fail("entry", a.id, c, a.entry_s,
-                                "entered before an aircraft released earlier at the same "
-                                "origin (first come, first served)")
+                              "entered before an aircraft released earlier at the same "
+                              "origin (first come, first served)")
             last_entry = a.entry_s
     # holders go first
     targets: dict[int, list[int]] = {}
@@ -491,8 +494,8 @@ def check_entries(ix: RunIndex) -> None:
         for k in targets.get(a.origin_cell, []):
             if h_start[k] < T + dt - tol and h_end[k] > T + tol:
                 raise ix.fail("entry", a.id, a.origin_cell, a.entry_s,
-                                f"entered while {ix.t['holds']['aircraft_id'].iat[k]} "
-                                f"was holding to enter the cell")
+                              f"entered while {ix.t['holds']['aircraft_id'].iat[k]} "
+                              f"was holding to enter the cell")
     limit = ix.sc.holding.max_in_airspace
     if limit:
         entered = sorted((a for a in ix.order if a.status != "waiting"),
@@ -504,10 +507,13 @@ def check_entries(ix: RunIndex) -> None:
             inside = n - int(np.searchsorted(exits, T + dt + tol, "right"))
             if inside >= limit:
                 raise ix.fail("entry", a.id, a.origin_cell, a.entry_s,
-                                f"entered with {inside} aircraft in the airspace, "
-                                f"max_in_airspace is {limit}")
+                              f"entered with {inside} aircraft in the airspace, "
+                              f"max_in_airspace is {limit}")
 
-# -- flight ------------------------------------------------------------------------
+
+# -- flight (SPEC 6) --------------------------------------------------------------------
+
+
 def check_flight(ix: RunIndex) -> None:
     """SPEC 6: a crossing lasts at least its flown distance (edge-midpoint distances,
     ``4 s`` for a U-turn, hold-timeout moves included) over the speed plus its holds;
@@ -534,18 +540,21 @@ def check_flight(ix: RunIndex) -> None:
             slack = tol + nseg_x * LEN_TOL_M / (ix.v_mps * MILE_M)
             if x.exit_s - x.enter_s < need - slack:
                 raise ix.fail("flight", a.id, x.cell, x.exit_s,
-                                f"crossing {x.entry}->{x.exit} took "
-                                f"{x.exit_s - x.enter_s:.3f} s, needs {need:.3f} s "
-                                f"({dist:.4f} mi at {ix.sc.flight.speed_mph:g} mph + "
-                                f"{held_s:.3f} s holding)")
+                              f"crossing {x.entry}->{x.exit} took "
+                              f"{x.exit_s - x.enter_s:.3f} s, needs {need:.3f} s "
+                              f"({dist:.4f} mi at {ix.sc.flight.speed_mph:g} mph + "
+                              f"{held_s:.3f} s holding)")
         if a.status == "arrived":
             got = float(paths[a.row])
             if abs(got - total) > LEN_TOL_M * max(nseg, 1) / MILE_M + 1e-9:
                 raise ix.fail("flight", a.id, a.dest_cell, a.exit_s,
-                                f"path_miles {got:.6f}, its crossings add up to "
-                                f"{total:.6f}")
+                              f"path_miles {got:.6f}, its crossings add up to "
+                              f"{total:.6f}")
 
-# -- timeseries, pattern map -----------------------------------------------------
+
+# -- timeseries (SPEC 9), pattern map (SPEC 2, 8) ---------------------------------------
+
+
 def check_timeseries(ix: RunIndex) -> None:
     """SPEC 9: the timeseries counts (in the airspace, arrived, waiting, holding)
     agree with the aircraft and holds tables at every sample and at the last."""
@@ -554,7 +563,7 @@ def check_timeseries(ix: RunIndex) -> None:
     if not len(ts):
         if any(a.status != "waiting" for a in ix.order):
             raise ix.fail("conservation", None, None, None,
-                            "aircraft entered but the timeseries is empty")
+                          "aircraft entered but the timeseries is empty")
         return
     tol, dt = ix.tol, ix.dt
     t = col(ts, "t_s").astype(float)
@@ -573,8 +582,8 @@ def check_timeseries(ix: RunIndex) -> None:
     if bad.size:
         k = int(bad[0])
         raise ix.fail("conservation", None, None, t[k],
-                        f"in_airspace {int(inside[k])}, the aircraft table gives "
-                        f"{int(lo[k])}..{int(hi[k])}")
+                      f"in_airspace {int(inside[k])}, the aircraft table gives "
+                      f"{int(lo[k])}..{int(hi[k])}")
     if "arrived" in ts.columns:
         arr = col(ts, "arrived").astype(np.int64)
         lo = np.searchsorted(exits, t - tol, "left")
@@ -583,8 +592,8 @@ def check_timeseries(ix: RunIndex) -> None:
         if bad.size:
             k = int(bad[0])
             raise ix.fail("conservation", None, None, t[k],
-                            f"arrived {int(arr[k])}, the aircraft table gives "
-                            f"{int(lo[k])}..{int(hi[k])}")
+                          f"arrived {int(arr[k])}, the aircraft table gives "
+                          f"{int(lo[k])}..{int(hi[k])}")
     last = ts.iloc[-1]
     T = float(last["t_s"])
     n_arr = sum(a.status == "arrived" for a in ix.order)
@@ -596,25 +605,26 @@ def check_timeseries(ix: RunIndex) -> None:
     w_hi = sum(a.status == "waiting" and a.release_s <= T - dt + tol for a in ix.order)
     if "arrived" in ts.columns and int(last["arrived"]) != n_arr:
         raise ix.fail("conservation", None, None, T,
-                        f"last timeseries row: arrived {int(last['arrived'])}, aircraft "
-                        f"table {n_arr}")
+                      f"last timeseries row: arrived {int(last['arrived'])}, aircraft "
+                      f"table {n_arr}")
     if int(last["in_airspace"]) != n_in:
         raise ix.fail("conservation", None, None, T,
-                        f"last timeseries row: in_airspace {int(last['in_airspace'])}, "
-                        f"aircraft table {n_in}")
+                      f"last timeseries row: in_airspace {int(last['in_airspace'])}, "
+                      f"aircraft table {n_in}")
     if not w_lo <= int(last["waiting"]) <= w_hi:
         raise ix.fail("conservation", None, None, T,
-                        f"last timeseries row: waiting {int(last['waiting'])}, aircraft "
-                        f"table {w_lo}..{w_hi} released and not entered")
+                      f"last timeseries row: waiting {int(last['waiting'])}, aircraft "
+                      f"table {w_lo}..{w_hi} released and not entered")
     if "holding" in ts.columns and int(last["holding"]) != ix.currently_holding:
         raise ix.fail("conservation", None, None, T,
-                        f"last timeseries row: holding {int(last['holding'])}, the aircraft "
-                        f"and holds tables give {ix.currently_holding}")
+                      f"last timeseries row: holding {int(last['holding'])}, the aircraft "
+                      f"and holds tables give {ix.currently_holding}")
     last_exit = max((x.exit_s for a in ix.order for x in a.crossings
                      if x.exit >= 0), default=-math.inf)
     if last_exit > T + dt + tol:
         raise ix.fail("conservation", None, None, last_exit,
-                        f"a traversal after the last timeseries row ({T:.3f} s)")
+                      f"a traversal after the last timeseries row ({T:.3f} s)")
+
 
 def check_pattern_map(ix: RunIndex) -> None:
     """SPEC 2, 8: the traversals fed to a :class:`PatternMap` give the cumulative
@@ -651,10 +661,13 @@ def check_pattern_map(ix: RunIndex) -> None:
         got = float(last[name])
         if not math.isclose(got, val, rel_tol=1e-9, abs_tol=1e-9):
             raise ix.fail("pattern map", None, None, T,
-                            f"{name} {got!r} in the last timeseries row, the traversals "
-                            f"give {val!r}")
+                          f"{name} {got!r} in the last timeseries row, the traversals "
+                          f"give {val!r}")
 
-# -- k_t ---------------------------------------------------------------------------
+
+# -- k_t (SPEC 7) -----------------------------------------------------------------------
+
+
 def check_kt(ix: RunIndex) -> None:
     """SPEC 7: the k_t history follows the update period and the curve (or the fixed
     value); each decision used the aircraft's current k_t."""
@@ -669,30 +682,30 @@ def check_kt(ix: RunIndex) -> None:
         if a.status == "waiting":
             if rows:
                 raise ix.fail("k_t", a.id, a.origin_cell, rows[0][0],
-                                "never entered but has k_t updates")
+                              "never entered but has k_t updates")
             continue
         rows.sort(key=lambda r: r[0])
         if not rows or abs(rows[0][0] - a.entry_s) > tol:
             raise ix.fail("k_t", a.id, a.origin_cell, a.entry_s,
-                            "no k_t set on entering the airspace")
+                          "no k_t set on entering the airspace")
         # entrants admitted at the last step stand at their origin a step later
         end = a.exit_s if a.status == "arrived" else ix.t_last + dt
         for n, (t, k, rho) in enumerate(rows):
             due = a.entry_s + n * upd
             if not (due - tol <= t <= due + dt + tol) or t > end + tol:
                 raise ix.fail("k_t", a.id, None, t,
-                                f"k_t update {n} at {t:.3f} s, due at {due:.3f} s")
+                              f"k_t update {n} at {t:.3f} s, due at {due:.3f} s")
             if sc.kt.mode == "fixed":
                 if k != sc.kt.value:
                     raise ix.fail("k_t", a.id, None, t,
-                                    f"k_t {k!r} in fixed mode with value {sc.kt.value!r}")
+                                  f"k_t {k!r} in fixed mode with value {sc.kt.value!r}")
             elif not (rho > 0 and math.isclose(k, float(curve(rho)), rel_tol=1e-12,
                                                abs_tol=1e-15)):
                 raise ix.fail("k_t", a.id, None, t,
-                                f"k_t {k!r} is not the curve at rho = {rho!r}")
+                              f"k_t {k!r} is not the curve at rho = {rho!r}")
         if math.isfinite(end) and end - rows[-1][0] > upd + dt + tol:
             raise ix.fail("k_t", a.id, None, rows[-1][0] + upd,
-                            "k_t update missing before the exit")
+                          "k_t update missing before the exit")
         kt_hist[a.id] = ([r[0] for r in rows], [r[1] for r in rows])
     for aid, rows in by_ac.items():
         raise ix.fail("k_t", aid, None, rows[0][0], "not in the aircraft table")
@@ -708,10 +721,13 @@ def check_kt(ix: RunIndex) -> None:
         ok = {float(vals[m]) for m in (lo, hi) if m >= 0}
         if float(kv) not in ok:
             raise ix.fail("k_t", str(aid), int(ix.de.cell[k]), t,
-                            f"decision used k_t {float(kv)!r}, the aircraft's k_t was "
-                            f"{' or '.join(map(repr, sorted(ok))) or 'never set'}")
+                          f"decision used k_t {float(kv)!r}, the aircraft's k_t was "
+                          f"{' or '.join(map(repr, sorted(ok))) or 'never set'}")
 
-# -- decisions optimal -------------------------------------------------------------
+
+# -- decisions optimal (SPEC 3, 4, 5) ---------------------------------------------------
+
+
 def check_optimal(ix: RunIndex) -> None:
     """SPEC 3, 4, 5: every decision's ``path_cost`` is the optimum of the model's
     routing query rebuilt from the first ``map_records`` traversals, and its exit edge
@@ -758,12 +774,7 @@ def check_optimal(ix: RunIndex) -> None:
         t = float(ts[k])
         key = (m, t, float(kts[k]))
         if key != cache_key:
-            if ro.view == "windowed":
-                view = pm.windowed(t, ro.window_s)
-            elif ro.view == "decayed":
-                view = pm.decayed(t, ro.tau_s)
-            else:
-                view = pm.cumulative()
+            view = _view(pm, ro, t)
             C = costs_mod.cell_costs(U_cells, view, float(kts[k]), mac, closed)
             cache_key = key
         aid = str(ids[k])
@@ -775,23 +786,39 @@ def check_optimal(ix: RunIndex) -> None:
             first = costs_mod.hold_first_arc_costs(U_cells[c], view[c], float(kts[k]), i,
                                                    int(held[k]), mac)
             if next_cell and excl:  # excluded as the next cell only
-                for e in range(N_EDGES):
-                    if int(g.neighbours[c, e]) in excl:
-                        first[e] = math.inf
-                excl = ()
+                first, excl = _next_cell_only(ix, c, first, excl), ()
         plan = router.plan(C, c, i, a.dest_boundary, excluded=excl, first_arc_costs=first)
         if plan is None:
             raise ix.fail("decision", aid, c, t,
-                            f"{reason[k]} decision (exit {j}) where the model finds no path")
+                          f"{reason[k]} decision (exit {j}) where the model finds no path")
         if not math.isclose(float(pc[k]), plan.cost, rel_tol=COST_RTOL):
             raise ix.fail("decision", aid, c, t,
-                            f"{reason[k]} path_cost {float(pc[k])!r}, optimum {plan.cost!r} "
-                            f"(exit {plan.exit_edge}; decided {j})")
+                          f"{reason[k]} path_cost {float(pc[k])!r}, optimum {plan.cost!r} "
+                          f"(exit {plan.exit_edge}; decided {j})")
         if j != plan.exit_edge:  # a tie: the decided first arc must start an optimal path
             fac = C[c, i, :] if first is None else first
             _optimal_first_arc(ix, router, C, fac, a, c, j, excl, plan, t)
         if tied_col is not None:
             _tie(ix, aid, c, t, j, tuple(int(e) for e in tied_col[k]), plan.tied, lowest)
+
+
+def _view(pm: PatternMap, ro: Any, t: float) -> np.ndarray:
+    """The routing view of the pattern map at ``t`` (``routing.view``)."""
+    if ro.view == "windowed":
+        return pm.windowed(t, ro.window_s)
+    if ro.view == "decayed":
+        return pm.decayed(t, ro.tau_s)
+    return pm.cumulative()
+
+
+def _next_cell_only(ix: RunIndex, c: int, first: np.ndarray, excl: tuple[int, ...]
+                    ) -> np.ndarray:
+    """First-arc costs of cell ``c`` with the exits into the excluded cells barred."""
+    for e in range(N_EDGES):
+        if int(ix.g.neighbours[c, e]) in excl:
+            first[e] = math.inf
+    return first
+
 
 def _optimal_first_arc(ix: RunIndex, router: Router, C: np.ndarray, fac: np.ndarray,
                        a: Aircraft, c: int, j: int, excl: tuple[int, ...], plan: Any,
@@ -810,8 +837,9 @@ def _optimal_first_arc(ix: RunIndex, router: Router, C: np.ndarray, fac: np.ndar
         via = math.inf if rest is None else float(fac[j]) + rest.cost
     if not math.isclose(via, plan.cost, rel_tol=COST_RTOL):
         raise ix.fail("decision", aid, c, t,
-                        f"exit {j} starts a path of cost {via!r}, optimum "
-                        f"{plan.cost!r} through exit {plan.exit_edge}")
+                      f"exit {j} starts a path of cost {via!r}, optimum "
+                      f"{plan.cost!r} through exit {plan.exit_edge}")
+
 
 def _tie(ix: RunIndex, aid: str, c: int, t: float, j: int, recorded: tuple[int, ...],
          tied: tuple[int, ...], lowest: bool) -> None:
@@ -819,11 +847,10 @@ def _tie(ix: RunIndex, aid: str, c: int, t: float, j: int, recorded: tuple[int, 
     (the lowest under the lowest-edge rule)."""
     if recorded != tied:
         raise ix.fail("decision", aid, c, t,
-                        f"tied exits recorded {list(recorded)}, the query's are {list(tied)}")
+                      f"tied exits recorded {list(recorded)}, the query's are {list(tied)}")
     if j not in tied:
         raise ix.fail("decision", aid, c, t, f"exit {j} is not among the tied exits "
                                                f"{list(tied)}")
     if lowest and j != tied[0]:
         raise ix.fail("decision", aid, c, t, f"lowest-edge rule: took exit {j} of the "
                                                f"tied exits {list(tied)}")
-
