@@ -3,7 +3,11 @@
 :func:`check_tables` re-derives, from the Parquet tables of a run folder and the
 scenario, that the run obeyed the model of SPEC.md; the first broken invariant
 raises :class:`hexbridge.errors.InvariantError` with one line naming the
-invariant, the aircraft, the cell ``(q, r)`` and the time. Checked:
+invariant, the aircraft, the cell ``(q, r)`` and the time. The tables are indexed
+once (:func:`~hexbridge.verify.index.index_run`, a
+:class:`~hexbridge.verify.index.RunIndex`); each invariant below is one function of
+:mod:`hexbridge.verify.checks` reading that index only, run in the order of
+:data:`CHECKS` (entries after holding, the timeseries after flight). Checked:
 
 * conservation (SPEC 9): every aircraft of the release schedule is in
   ``aircraft.parquet`` once, with a valid status and consistent times; the last
