@@ -107,7 +107,8 @@ def _cmd_run(args) -> int:
     print(f"  mean travel     {mean_travel:.1f} s (arrived aircraft)")
     print(f"  mean entry delay {mean_delay:.1f} s (entered aircraft)")
     print(f"  final entropy   {ent:.3f} bits (cumulative map)")
-    print(f"  wall time       {wall:.2f} s from SUMO's start to the tables written; "
+    print(f"  wall time       {wall:.2f} s in run_scenario (folder, SUMO, tables, replay "
+          f"files); "
           f"{res.wall_s:.2f} s of it the simulation loop (run.json wall_s); "
           f"sim end t={res.end_s:,.0f} s")
     print(f"  results         {out}")
