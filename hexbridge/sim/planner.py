@@ -32,6 +32,14 @@ TIE_STREAM = 0x71E  # the tie draws' own random stream: [seed, TIE_STREAM]
 TIE_BATCH = 4096  # tie draws taken from the stream at a time (the same sequence)
 
 
+def _view_kind(view: str, window_s: float) -> str:
+    """``windowed``, ``decayed`` or ``cumulative``: a window of W = inf keeps every
+    traversal, so it is the cumulative view ("no discounting", as view = none)."""
+    if view == "windowed" and math.isinf(window_s):
+        return "cumulative"
+    return view if view in ("windowed", "decayed") else "cumulative"
+
+
 class Planner:
     """Routes of the fleet (see the module docstring)."""
 
@@ -59,6 +67,7 @@ class Planner:
         # SPEC section 5: hold-timeout exclusions apply to the next cell only, or to
         # the whole planning graph
         self._next_cell_scope = sc.holding.exclude_scope == "next-cell"
+        self._view_kind = _view_kind(sc.routing.view, sc.routing.window_s)
         self._cost_cache: tuple[tuple[int, float], np.ndarray] | None = None
         self.effort: EffortRouter | None = None
         if sc.routing.router == "sumo":
@@ -66,17 +75,9 @@ class Planner:
                                        sc.routing.min_arc_cost, sc.speed_ms, sc.flight.step_s)
 
     # -- costs --------------------------------------------------------------------
-    def _view_kind(self) -> str:
-        """``windowed``, ``decayed`` or ``cumulative``: a window of W = inf keeps every
-        traversal, so it is the cumulative view ("no discounting", as view = none)."""
-        ro = self.ro
-        if ro.view == "windowed" and math.isinf(ro.window_s):
-            return "cumulative"
-        return {"windowed": "windowed", "decayed": "decayed"}.get(ro.view, "cumulative")
-
     def routing_view(self, now: float) -> np.ndarray:
         ro = self.ro
-        kind = self._view_kind()
+        kind = self._view_kind
         if kind == "windowed":  # read-only, used before the map changes again
             return self.pmap.windowed(now, ro.window_s, copy=False)
         if kind == "decayed":
@@ -89,7 +90,7 @@ class Planner:
         changed since: 42% of the paper run's decisions (the decayed view changes with
         every ``now`` and is always computed)."""
         view = self.routing_view(now)
-        kind = self._view_kind()
+        kind = self._view_kind
         if kind == "decayed":
             return view, self.cost_array(now, kt, view)
         key = (self.pmap.windowed_version(now, self.ro.window_s) if kind == "windowed"
