@@ -15,6 +15,13 @@ docs is one the report computed:
 * the tests of each study (b against a: relative difference and Holm-adjusted p-values,
   Welch pooled, paired t and Wilcoxon per seed);
 * with two folders, the tests across them (the same configuration and seeds).
+
+    python benchmarks/study_tables.py --outcomes runs/studies/discounting \
+        runs/studies/discounting-previous ...
+
+prints instead, from each study folder's own study.parquet, one row per study: its
+runs by how they ended and the aircraft that never arrived (docs/studies.md, "The
+rule change in one table").
 """
 
 from __future__ import annotations
@@ -56,7 +63,8 @@ def summary_rows(summary: pd.DataFrame) -> list[str]:
             f"{int(r.stalled)} / {int(r.max_time)}"
             + (f" ({int(r.failed)})" if int(r.failed) else "")
             + f" | {int(r.arrived):,} ({never:,}, {100 * never / max(1, int(r.aircraft)):.1f}%)"
-              f" of {int(r.aircraft):,} | {_s(r.travel_mean_s)} ({_ci(r.travel_ci_lo_s, r.travel_ci_hi_s)})"
+              f" of {int(r.aircraft):,} | {_s(r.travel_mean_s)} "
+              f"({_ci(r.travel_ci_lo_s, r.travel_ci_hi_s)})"
               f" | {_s(r.travel_seed_mean_s)} ({_ci(r.travel_seed_ci_lo_s, r.travel_seed_ci_hi_s)})"
               f" | {_s(r.time_in_airspace_mean_s)} | {_s(r.entry_delay_mean_s)} | "
               f"{r.entropy_final:.1f} |")
@@ -75,11 +83,30 @@ def test_rows(tests: pd.DataFrame, study_col: bool = True) -> list[str]:
     return out
 
 
+def outcome_rows(study_dirs: list[Path]) -> list[str]:
+    out = ["| study | complete | gridlock | stalled | max_time | aircraft never arrived |",
+           "|---|---|---|---|---|---|"]
+    for d in study_dirs:
+        t = pd.read_parquet(d / "study.parquet")
+        c = t["status"].value_counts()
+        n_ac, n_arr = int(t["aircraft"].sum()), int(t["arrived"].sum())
+        out.append(f"| {d.name} | {c.get('complete', 0)} | {c.get('gridlock', 0)} | "
+                   f"{c.get('stalled', 0)} | {c.get('max_time', 0)} | {n_ac - n_arr:,} of "
+                   f"{n_ac:,} ({100 * (n_ac - n_arr) / max(1, n_ac):.1f}%) |")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("report_dirs", nargs="+", type=Path)
+    ap.add_argument("dirs", nargs="+", type=Path,
+                    help="report folders (or study folders with --outcomes)")
+    ap.add_argument("--outcomes", action="store_true",
+                    help="the run outcomes of study folders instead of a report's tables")
     args = ap.parse_args()
-    for d in args.report_dirs:
+    if args.outcomes:
+        print("\n".join(outcome_rows(args.dirs)))
+        return
+    for d in args.dirs:
         print(f"<!-- from {d} -->")
         print("\n".join(summary_rows(pd.read_csv(d / "summary.csv"))))
         print()
