@@ -429,6 +429,10 @@ def _prepare_folder(st: Study, sdir: Path) -> Path:
             from None
     sdir = sdir.resolve()
     atomic_write_text(sdir / STUDY_RESOLVED, dump_study(st))
+    if st.audit is not None:  # an audit's plan, for its report (hexbridge.study.audit)
+        from .audit import AUDIT_PLAN
+
+        atomic_write_text(sdir / AUDIT_PLAN, json.dumps(st.audit, indent=1) + "\n")
     return sdir
 
 

@@ -51,7 +51,7 @@ from ..model.config import (
 )
 from ..outputs import STUDY_RESOLVED
 
-STUDY_KINDS = ("comparison", "calibration")
+STUDY_KINDS = ("comparison", "calibration", "audit")
 SCHEDULER_SCHEMES = ("tcp", "tls", "inproc", "ws", "wss")
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}$")
 _TOP_KEYS = {
@@ -59,6 +59,8 @@ _TOP_KEYS = {
                    "reference", "configs"},
     "calibration": {"name", "kind", "description", "base", "base_overrides", "seeds",
                     "calibration"},
+    # an audit's resolved form (study.resolved.toml): its run configurations, inline base
+    "audit": {"name", "kind", "description", "base", "seeds", "configs"},
 }
 
 
@@ -97,6 +99,8 @@ class Study:
     description: str = ""
     calibration: CalibrationSpec | None = None
     source: str | None = None
+    # an audit's plan (hexbridge.study.audit): variants, studies, comparisons, runs, notes
+    audit: dict[str, Any] | None = field(default=None, hash=False, compare=False)
 
     @property
     def config_names(self) -> list[str]:
@@ -263,6 +267,10 @@ def study_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
     kind = data.get("kind", "comparison")
     if kind not in STUDY_KINDS:
         raise ConfigError(f"kind: must be one of {', '.join(STUDY_KINDS)}; got {kind!r}")
+    if kind == "audit" and "configs" not in data:
+        from .audit import audit_from_dict
+
+        return audit_from_dict(data, folder=folder, default_name=default_name, source=source)
     allowed = _TOP_KEYS[kind]
     extra = sorted(set(data) - allowed)
     if extra:
@@ -325,8 +333,10 @@ def study_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
 
 def load_study(path: str | Path) -> Study:
     """Read and validate a study file."""
+    from .audit import load_audit_toml
+
     p = Path(path)
-    data = load_toml(p)
+    data = load_audit_toml(p)
     return study_from_dict(data, folder=p.parent, default_name=p.stem, source=str(p.resolve()))
 
 

@@ -1,0 +1,275 @@
+"""Sensitivity audits: the comparison studies of SPEC section 9 under named variants.
+
+An audit file (``kind = "audit"``) names comparison studies and variants::
+
+    name = "audit"
+    kind = "audit"
+    seeds = 15                                    # default: the first study's seeds
+    comparisons = ["discounting.toml", "fixed-vs-adaptive.toml", "range.toml"]
+
+    [variants.baseline]                           # no overrides: the defaults
+
+    [variants.hold-whole-plan]
+    "holding.exclude_scope" = "whole-plan"
+
+``comparisons`` is a list of study files (relative to the audit file), or a table
+``[comparisons.NAME]`` of study files (a string) or inline study tables (``base``,
+``base_overrides``, ``configs``, ``reference``). Every study needs a ``reference``: its
+comparisons are each other configuration against it. All studies share one base scenario.
+
+How a variant combines with a study (one rule, applied everywhere): the variant's keys
+are applied on top of the study's ``base_overrides`` and the configuration's own table
+(the variant wins), except the keys a non-reference configuration sets in its own table
+to a value that differs from its reference's: those are what the comparison is about
+(``no-discount``'s ``routing.view = "none"``, ``fixed3``'s ``kt.mode`` and ``kt.value``,
+``rs15``'s ``kt.range_miles``) and the configuration keeps them. Every key the rule keeps
+or replaces is listed in the plan's ``notes`` (and in the report).
+
+Configurations whose resolved scenarios are equal (adaptive k_t, R_s = 50 mi, W = 500 s
+is in all three shipped studies) run once per variant. The audit compiles into one
+:class:`~hexbridge.study.spec.Study` of kind ``audit`` whose configurations are
+``<variant>+<configuration>``: the study executor runs, resumes and records it like any
+study. The plan (variants, studies, comparisons, which run serves which study's
+configuration under which variant, the notes) is ``Study.audit``, written to
+``STUDY_DIR/audit.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from ..model.config import ConfigError, apply_overrides, load_toml, scenario_from_dict
+from .spec import (
+    ConfigSpec,
+    Study,
+    _check_name,
+    _load_base,
+    _seeds,
+    flatten_overrides,
+    study_from_dict,
+)
+
+AUDIT_PLAN = "audit.json"
+AUDIT_KEYS = {"name", "kind", "description", "seeds", "comparisons", "variants"}
+BASELINE = "baseline"
+RUN_SEP = "+"  # run configuration = <variant>+<configuration>
+
+
+def _resolved(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    d = scenario_from_dict({**apply_overrides(base, over), "seed": 1, "name": "x"}).to_dict()
+    d.pop("seed", None)
+    d.pop("name", None)
+    return d
+
+
+def _at(resolved: Mapping[str, Any], key: str) -> Any:
+    sec, name = key.split(".", 1)
+    return resolved.get(sec, {}).get(name)
+
+
+def _load_comparisons(raw: Any, folder: Path) -> list[tuple[str, dict[str, Any], Path, str]]:
+    """(key for errors, study data, folder of relative paths, source) of every study."""
+    items: list[tuple[str, Any]]
+    if isinstance(raw, list):
+        items = [(f"comparisons[{k}]", v) for k, v in enumerate(raw)]
+    elif isinstance(raw, Mapping):
+        items = [(f"comparisons.{k}", {"name": k, **v} if isinstance(v, Mapping) else v)
+                 for k, v in raw.items()]
+    else:
+        raise ConfigError("comparisons: must list study files, e.g. [\"discounting.toml\"], "
+                          "or hold [comparisons.NAME] tables")
+    if not items:
+        raise ConfigError("comparisons: must name at least one study")
+    out = []
+    for key, v in items:
+        if isinstance(v, str):
+            p = Path(v) if Path(v).is_absolute() else folder / v
+            try:
+                data = load_toml(p)
+            except ConfigError as exc:
+                raise ConfigError(f"{key}: {exc}") from None
+            data.setdefault("name", p.stem)
+            out.append((key, data, p.parent, str(p.resolve())))
+        elif isinstance(v, Mapping):
+            out.append((key, dict(v), folder, ""))
+        else:
+            raise ConfigError(f"{key}: must be a study file path or a study table, got {v!r}")
+    return out
+
+
+def _variants(raw: Any) -> list[tuple[str, dict[str, Any]]]:
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, Mapping):
+        raise ConfigError("variants: must hold [variants.NAME] tables of overrides")
+    out: list[tuple[str, dict[str, Any]]] = []
+    for name, tbl in raw.items():
+        _check_name(f"variants.{name}", name)
+        if RUN_SEP in name:
+            raise ConfigError(f"variants.{name}: must not contain {RUN_SEP!r}")
+        over = flatten_overrides(tbl, f"variants.{name}")
+        if name == BASELINE and over:
+            raise ConfigError(f"variants.{BASELINE}: must have no overrides (it is the "
+                              f"defaults), got {', '.join(over)}")
+        if name != BASELINE and not over:
+            raise ConfigError(f"variants.{name}: has no overrides; only {BASELINE} has none")
+        out.append((name, over))
+    if BASELINE not in {n for n, _ in out}:
+        out.insert(0, (BASELINE, {}))
+    return out
+
+
+def _duplicate_variant(exc: ConfigError) -> ConfigError:
+    """tomllib's "Cannot declare ('variants', 'x') twice" as a one-line error naming it."""
+    m = re.search(r"Cannot declare \('variants', '([^']*)'\) twice(?: \(at (line \d+))?",
+                  str(exc))
+    if m:
+        where = f" ({m.group(2)})" if m.group(2) else ""
+        return ConfigError(f"variants.{m.group(1)}: duplicate variant name{where}")
+    return exc
+
+
+def load_audit_toml(path: Path) -> dict[str, Any]:
+    try:
+        return load_toml(path)
+    except ConfigError as exc:
+        raise _duplicate_variant(exc) from None
+
+
+def audit_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
+                    default_name: str = "audit", source: str | None = None) -> Study:
+    """Build and validate an audit (see the module docstring) as a Study of kind audit."""
+    folder = Path(folder)
+    extra = sorted(set(data) - AUDIT_KEYS)
+    if extra:
+        raise ConfigError(f"{extra[0]}: unknown key for an audit; allowed keys are "
+                          f"{', '.join(sorted(AUDIT_KEYS))}")
+    name = _check_name("name", data.get("name", default_name))
+    desc = data.get("description", "")
+    if not isinstance(desc, str):
+        raise ConfigError(f"description: must be a string, got {desc!r}")
+    if "comparisons" not in data:
+        raise ConfigError("comparisons: missing; list the study files, e.g. comparisons = "
+                          "[\"discounting.toml\", \"fixed-vs-adaptive.toml\", \"range.toml\"]")
+    variants = _variants(data.get("variants"))
+
+    studies = []  # (name, study, base, base_overrides, key)
+    base0: dict[str, Any] | None = None
+    base_key0 = ""
+    for key, sdata, sfolder, ssrc in _load_comparisons(data["comparisons"], folder):
+        if sdata.get("kind", "comparison") != "comparison":
+            raise ConfigError(f"{key}: must be a comparison study, got kind "
+                              f"{sdata.get('kind')!r}")
+        try:
+            st = study_from_dict(sdata, folder=sfolder, default_name=str(sdata.get("name")),
+                                 source=ssrc or None)
+        except ConfigError as exc:
+            raise ConfigError(f"{key}: {exc}") from None
+        if st.reference is None:
+            raise ConfigError(f"{key}: study {st.name} needs a reference configuration "
+                              f"(reference = \"...\"): its comparisons are each "
+                              f"configuration against it")
+        if st.name in {s[0] for s in studies}:
+            raise ConfigError(f"{key}: study name {st.name!r} is used twice")
+        base = _load_base(sdata["base"], sfolder)
+        base.pop("seed", None)
+        base_name = base.pop("name", "base")
+        norm = _resolved(base, {})
+        if base0 is None:
+            base0, base_key0 = {**norm, "name": base_name}, key
+        elif {k: v for k, v in base0.items() if k != "name"} != norm:
+            raise ConfigError(f"{key}: study {st.name} has another base scenario than "
+                              f"{base_key0}; an audit's studies must share one base")
+        bo = flatten_overrides(sdata.get("base_overrides", {}), f"{key}.base_overrides")
+        studies.append((st.name, st, bo, key))
+    assert base0 is not None
+    base_plain = {k: v for k, v in base0.items() if k != "name"}
+    seeds = _seeds(data["seeds"]) if "seeds" in data else studies[0][1].seeds
+
+    # each configuration: its overrides (study base_overrides + own) and protected keys
+    cfgs = []  # (study, config, eff overrides, protected keys, own keys)
+    comparisons = []
+    for sname, st, bo, _key in studies:
+        ref_res = _resolved(base_plain, {**bo, **st.config(st.reference).override_dict})
+        for c in st.configs:
+            own = c.override_dict
+            eff = {**bo, **own}
+            protected = set()
+            if c.name != st.reference:
+                res = _resolved(base_plain, eff)
+                protected = {k for k in own if "." in k and _at(res, k) != _at(ref_res, k)}
+                comparisons.append({"key": f"{sname}:{c.name}-vs-{st.reference}",
+                                    "study": sname, "a": st.reference, "b": c.name,
+                                    "label": f"{c.name} vs {st.reference}"})
+            cfgs.append((sname, c.name, eff, protected))
+
+    run_configs: list[ConfigSpec] = []
+    runs: dict[str, dict[str, str]] = {}
+    unique: dict[str, list[str]] = {}
+    notes: list[dict[str, Any]] = []
+    for vname, vover in variants:
+        try:
+            _resolved(base_plain, vover)
+        except ConfigError as exc:
+            raise ConfigError(f"variants.{vname}.{exc}") from None
+        groups: dict[str, str] = {}
+        used: set[str] = set()
+        runs[vname] = {}
+        unique[vname] = []
+        for sname, cname, eff, protected in cfgs:
+            over = dict(eff)
+            for k, v in vover.items():
+                if k in protected:
+                    notes.append({"variant": vname, "study": sname, "config": cname, "key": k,
+                                  "rule": "kept", "config_value": eff[k], "variant_value": v})
+                    continue
+                if k in eff and eff[k] != v:
+                    notes.append({"variant": vname, "study": sname, "config": cname, "key": k,
+                                  "rule": "replaced", "config_value": eff[k],
+                                  "variant_value": v})
+                over[k] = v
+            try:
+                res = _resolved(base_plain, over)
+            except ConfigError as exc:
+                raise ConfigError(f"variants.{vname}: with {sname}.{cname}: {exc}") from None
+            sig = json.dumps(res, sort_keys=True, default=str)
+            if sig not in groups:
+                uname = cname if cname not in used else f"{sname}.{cname}"
+                used.add(uname)
+                rc = _check_name(f"variants.{vname}", f"{vname}{RUN_SEP}{uname}")
+                groups[sig] = rc
+                unique[vname].append(uname)
+                run_configs.append(ConfigSpec(rc, tuple(over.items())))
+            runs[vname][f"{sname}:{cname}"] = groups[sig]
+    plan = {
+        "variants": [{"name": n, "overrides": o} for n, o in variants],
+        "studies": [{"name": s, "reference": st.reference, "configs": st.config_names,
+                     "description": st.description, "source": st.source or "",
+                     "base_overrides": bo} for s, st, bo, _k in studies],
+        "comparisons": comparisons,
+        "runs": runs,
+        "unique": unique,
+        "notes": notes,
+        "rule": COMBINE_RULE,
+    }
+    return Study(name=name, base={**base0}, seeds=tuple(seeds), configs=tuple(run_configs),
+                 kind="audit", reference=None, description=desc, source=source, audit=plan)
+
+
+COMBINE_RULE = (
+    "A variant's overrides are applied on top of each configuration: the study's "
+    "base_overrides and the configuration's own table, the variant winning, except the "
+    "keys a configuration other than the study's reference sets in its own table to a "
+    "value that differs from the reference's (the contrast the comparison is about, e.g. "
+    "no-discount's routing.view = \"none\"): those the configuration keeps. Where the "
+    "variant replaces a study's own setting, or a configuration keeps its key, the cell is "
+    "marked and the note lists it.")
+
+
+def is_audit_data(data: Mapping[str, Any]) -> bool:
+    """An audit file as written (with variants and comparisons), not its resolved form."""
+    return data.get("kind") == "audit" and ("comparisons" in data or "variants" in data)
