@@ -27,9 +27,10 @@ def add_commands(sub) -> None:
     st.set_defaults(func=_cmd_study)
 
     rp = sub.add_parser("report", help="tables, tests, figures and an HTML report of one study "
-                                       "folder, or of two side by side")
+                                       "folder, or of two side by side, or of an audit folder")
     rp.add_argument("study_dirs", nargs="+", metavar="STUDY_DIR",
-                    help="study folder(s) written by hexbridge study (one or two)")
+                    help="study folder(s) written by hexbridge study (one or two), or one "
+                         "audit folder")
     rp.add_argument("--out", default=None, help="report folder (default STUDY_DIR/report)")
     rp.add_argument("--reference", default=None,
                     help="test every configuration against this one (default: the study's "
@@ -85,6 +86,12 @@ def _run(st, args):
     where = args.scheduler or f"{workers} local worker{'s' if workers != 1 else ''}"
     print(f"study {st.name}: {len(st.configs)} configurations x {len(st.seeds)} seeds = "
           f"{n_total} runs on {where} -> {out}", file=sys.stderr)
+    if st.audit is not None:
+        n_cfg = sum(len(s["configs"]) for s in st.audit["studies"])
+        print(f"audit {st.name}: {len(st.audit['variants'])} variants x "
+              f"{len(st.audit['comparisons'])} comparisons; {n_cfg} configurations of "
+              f"{len(st.audit['studies'])} studies, shared ones run once per variant",
+              file=sys.stderr)
     bar = None
     counts: dict[str, int] = {}
 
@@ -144,7 +151,10 @@ def _cmd_study(args) -> int:
 
 def _report(dirs, out, reference) -> None:
     from ..report import write_report
+    from ..report.audit_report import is_audit_dir
 
+    if any(is_audit_dir(d) for d in dirs):
+        return _audit_report(dirs, out, reference)
     try:
         rep = write_report(dirs, out, reference=reference)
     except (ReportError, ConfigError) as exc:
@@ -153,6 +163,20 @@ def _report(dirs, out, reference) -> None:
     for p in rep.tables:
         print(f"  table   {p}")
     print(f"  figures {len(rep.figures)} in {rep.out / 'figures'}")
+
+
+def _audit_report(dirs, out, reference) -> None:
+    from ..report.audit_report import write_audit_report
+
+    if len(dirs) != 1 or reference is not None:
+        raise CliError(f"{dirs[0]}: an audit folder is reported alone, without --reference")
+    try:
+        rep = write_audit_report(dirs[0], out)
+    except (ReportError, ConfigError) as exc:
+        raise CliError(str(exc)) from None
+    print(f"audit report: {rep.html}")
+    print(f"  tables  {len(rep.tables)} CSV files in {rep.out}")
+    print(f"  figures {len(rep.figures)} forest plots in {rep.out / 'figures'}")
 
 
 def _cmd_report(args) -> int:
