@@ -290,3 +290,30 @@ def test_audit_report_equals_scipy_on_the_run_tables(tiny_audit, tmp_path):
     assert main(["report", str(out), "--out", str(tmp_path / "cli")]) == 0
     assert (tmp_path / "cli" / "report.html").is_file()
     assert main(["report", str(out), str(out)]) == 2
+
+
+@pytest.mark.sumo
+def test_more_seeds_run_only_the_new_seed_and_failed_runs_are_left_out(tiny_audit, tmp_path):
+    import shutil
+
+    from hexbridge.outputs import read_marker, write_marker
+    from hexbridge.report.audit_report import write_audit_report
+
+    path, out, _ = tiny_audit
+    d = tmp_path / "copy"
+    shutil.copytree(out, d)
+    res = run_study(load_study(path).with_seeds(4), d, workers=2)
+    assert (res.ran, res.reused) == (9, 27)
+    assert set(res.table.loc[~res.table["reused"], "seed"]) == {4}
+    # a run that failed is counted as failed and leaves its seed out of its cells
+    rd = d / "runs" / "limit6+none-s2"
+    write_marker(rd, {**read_marker(rd), "complete": False, "status": "error",
+                      "error": "drill"})
+    rep = write_audit_report(d, tmp_path / "rep")
+    oc = rep.outcomes.set_index("variant")
+    assert oc.loc["limit6", "failed"] == 1 and oc.loc["baseline", "failed"] == 0
+    t = rep.effects["travel"].set_index(["variant", "comparison"])
+    assert t.loc[("limit6", "disc:none-vs-w500"), "n_seeds"] == 3
+    assert t.loc[("limit6", "fixed:fixed3-vs-adaptive"), "n_seeds"] == 4
+    page = rep.html.read_text()
+    assert "&dagger;" in page and "keeps routing.view = &#x27;none&#x27;" in page
