@@ -88,6 +88,9 @@ class RunResult:
     timings: dict[str, float]
     holds: list[dict[str, Any]]
     message: str = ""
+    # the holds still going on at the end (holds' schema, end_s NaN): not in holds.parquet,
+    # but stops that never end in the replay file (routes.rou.xml)
+    open_holds: list[dict[str, Any]] = field(default_factory=list)
 
 
 def new_aircraft(aircraft: list[Aircraft], grid: HexGrid, rel: Release) -> Aircraft:

@@ -94,7 +94,21 @@ class Recorder:
         """The run's result: its end, its tables' rows and the timings."""
         rows = self.aircraft_rows(aircraft, holders, status, end_s)
         return RunResult(status, end_s, rows, self.traversals, self.decisions, self.timeseries,
-                         self.kt_rows, wall_s, timings, self.hold_rows, message)
+                         self.kt_rows, wall_s, timings, self.hold_rows, message,
+                         self.open_holds(aircraft, holders))
+
+    def open_holds(self, aircraft: Sequence[Aircraft],
+                   holders: Iterable[int]) -> list[dict[str, Any]]:
+        """The holds going on at the end, as rows of the holds table with ``end_s`` NaN
+        (the table itself has ended holds only)."""
+        rows = []
+        for k in sorted(holders):
+            a = aircraft[k]
+            q, r = self.grid.coord(a.cell)
+            rows.append({"aircraft_id": a.id, "q": q, "r": r, "cell": a.cell,
+                         "held_edge": a.held_edge, "start_s": a.hold_start,
+                         "end_s": math.nan, "edge_id": a.seg[-1]})
+        return rows
 
     def aircraft_rows(self, aircraft: Sequence[Aircraft], holders: Iterable[int], status: str,
                       end_s: float) -> list[dict[str, Any]]:

@@ -33,6 +33,9 @@ from ..sumo.replay import write_routes, write_sumocfg
 from .controller import Controller, RunResult
 from .tables import write_tables
 
+# a complete run lets SUMO go on for at most this many steps after its end, until the last
+# aircraft has flown its exit stub (_drain)
+DRAIN_STEPS = 100
 COPY_NET_MAX_BYTES = 32 * 2**20  # the 5-ring network is 7 MB, the 20-ring one 119 MB
 
 
@@ -119,8 +122,9 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     write_marker(out, info)
     res, grid = _simulate(sc, out, net, info, adapter, check_invariants, stepping, progress)
     tables = write_tables(res, out)
-    write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.end_s)
-    write_sumocfg(out, net_rel, sc.flight.step_s)
+    write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.holds, res.open_holds)
+    write_sumocfg(out, net_rel, sc.flight.step_s, None if res.status == "complete"
+                  else float(info.get("sumo_end_s", res.end_s)))
     if check_invariants:
         from ..verify.invariants import check_tables
 
@@ -201,6 +205,7 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
         res = ctl.run()
         if res.status == "complete":
             _drain(adapter, sc.flight.step_s)
+        info["sumo_end_s"] = adapter.time()  # the replay (run.sumocfg) ends here too
     except Exception as exc:
         adapter.close()
         known = isinstance(exc, (SumoError, RunError))
@@ -225,7 +230,7 @@ def _check_no_teleports(statistics: Path) -> None:
 
 def _drain(adapter: SumoAdapter, step_s: float) -> None:
     """Let the last aircraft finish their exit stubs so SUMO records their arrival."""
-    for _ in range(100):
+    for _ in range(DRAIN_STEPS):
         if adapter.expected_vehicles() == 0:
             return
         adapter.step_to(adapter.time() + step_s)
