@@ -13,14 +13,15 @@ Layers (each a package; tests/test_layers.py checks the arrows):
 * beside them :mod:`hexbridge.errors` (the user-facing errors) and
   :mod:`hexbridge.outputs` (the run and study folder layout), and the Python API
   (:mod:`hexbridge.api`): ``hexbridge.run``, ``hexbridge.load_run``,
-  ``hexbridge.run_study``, ``hexbridge.netgen``.
+  ``hexbridge.run_study``, ``hexbridge.make_report``, ``hexbridge.netgen``.
 """
 
 __version__ = "0.1.0"
 
 # the Python API (hexbridge.api, docs/api.md), imported on first use so that
 # ``import hexbridge`` stays light
-__all__ = ["Run", "__version__", "load_run", "netgen", "run", "run_study", "scenario"]
+__all__ = ["Run", "__version__", "load_run", "make_report", "netgen", "run", "run_study",
+           "scenario"]
 
 
 def __getattr__(name: str):
@@ -28,7 +29,8 @@ def __getattr__(name: str):
         from . import api
 
         exports = {"Run": api.Run, "load_run": api.load_run, "netgen": api.netgen,
-                   "run": api.run, "run_study": api.run_study, "scenario": api.scenario}
+                   "run": api.run, "run_study": api.run_study, "scenario": api.scenario,
+                   "make_report": api.make_report}
         if name in exports:
             return exports[name]
     raise AttributeError(f"module 'hexbridge' has no attribute {name!r}")

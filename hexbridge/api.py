@@ -1,8 +1,8 @@
 """The Python API: drive hexbridge from Python as the command line does from a shell.
 
-``hexbridge.run``, ``hexbridge.load_run``, ``hexbridge.run_study`` and
-``hexbridge.netgen`` (exposed by the package, imported on first use); see
-docs/api.md. Errors are those of :mod:`hexbridge.errors`, each one line (for bad
+``hexbridge.run``, ``hexbridge.load_run``, ``hexbridge.run_study``,
+``hexbridge.make_report`` and ``hexbridge.netgen`` (exposed by the package, imported on
+first use); see docs/api.md. Errors are those of :mod:`hexbridge.errors`, each one line (for bad
 input, naming the field).
 """
 
@@ -59,6 +59,10 @@ class Run:
     @property
     def message(self) -> str:
         return str(self.marker.get("message", ""))
+
+    def report(self, out: PathLike | None = None, *, animate: bool = False) -> Any:
+        """The run's report (:func:`make_report` of its folder)."""
+        return make_report(self.dir, out, animate=animate)
 
     def __getattr__(self, name: str) -> pd.DataFrame:
         if name in TABLES:
@@ -141,6 +145,35 @@ def run_study(study_or_path: Any, out: PathLike | None = None, *, seeds: int | N
         st = st.with_seeds(seeds)
     folder = Path(out) if out is not None else default_study_dir(st)
     return _run_study(st, folder, workers=workers, scheduler=scheduler, progress=progress)
+
+
+def make_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
+                out: PathLike | None = None, *, animate: bool = False, frame_s: float | None = None,
+                reference: str | None = None) -> Any:
+    """The report that ``hexbridge report`` writes, for a run folder or for one or two
+    study folders (default folder ``DIR/report``).
+
+    A run folder gives a :class:`hexbridge.report.run_report.RunReport` (``.html``,
+    ``.figures``, ``.animation`` with ``animate``: ``frame_s`` simulated seconds between
+    frames, by default a multiple of 10 s keeping it to 300 frames; ``.screenshots``: the
+    PNGs of ``RUN_DIR/screenshots``); study folders give a
+    :class:`hexbridge.report.Report` (``reference`` as ``--reference``). Raises
+    ReportError."""
+    from .errors import ReportError
+    from .report.run_report import is_run_dir, write_run_report
+
+    many = isinstance(dirs, (list, tuple))
+    paths = [Path(d) for d in dirs] if many else [Path(dirs)]
+    if len(paths) == 1 and is_run_dir(paths[0]):
+        if reference is not None:
+            raise ReportError("reference: for study folders; a run folder has no "
+                              "configurations")
+        return write_run_report(paths[0], out, animate=animate, frame_s=frame_s)
+    if animate:
+        raise ReportError(f"animate: for a run folder; {paths[0]} is not one")
+    from .report import write_report
+
+    return write_report(paths, out, reference=reference)
 
 
 def netgen(rings: int = 5, edge_miles: float = 2.5, out: PathLike = "sumo_net") -> Path:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from ..errors import CalibrationError, ConfigError, ReportError, StudyError
 from ..outputs import STUDY_TABLE
+from . import report_run as _report_run
 from .common import CliError, positive_int
 
 
@@ -27,13 +28,16 @@ def add_commands(sub) -> None:
     st.set_defaults(func=_cmd_study)
 
     rp = sub.add_parser("report", help="tables, tests, figures and an HTML report of one study "
-                                       "folder, or of two side by side")
-    rp.add_argument("study_dirs", nargs="+", metavar="STUDY_DIR",
-                    help="study folder(s) written by hexbridge study (one or two)")
-    rp.add_argument("--out", default=None, help="report folder (default STUDY_DIR/report)")
+                                       "folder, or of two side by side; or the figures and "
+                                       "HTML report of one run folder")
+    rp.add_argument("study_dirs", nargs="+", metavar="DIR",
+                    help="study folder(s) written by hexbridge study (one or two), or one "
+                         "run folder written by hexbridge run")
+    rp.add_argument("--out", default=None, help="report folder (default DIR/report)")
     rp.add_argument("--reference", default=None,
                     help="test every configuration against this one (default: the study's "
                          "reference, else every pair)")
+    _report_run.add_arguments(rp)
     rp.set_defaults(func=_cmd_report)
 
     cal = sub.add_parser("calibrate", help="fixed-k_t sweeps at constant traffic volumes and "
@@ -156,6 +160,12 @@ def _report(dirs, out, reference) -> None:
 
 
 def _cmd_report(args) -> int:
+    from ..report.run_report import is_run_dir
+
+    if len(args.study_dirs) == 1 and is_run_dir(args.study_dirs[0]):
+        return _report_run.report_run(args)
+    if args.animate:
+        raise CliError("--animate is for a run folder (written by hexbridge run)")
     if len(args.study_dirs) > 2:
         raise CliError(f"at most two study folders, got {len(args.study_dirs)}")
     _report([Path(d) for d in args.study_dirs], args.out, args.reference)

@@ -165,7 +165,8 @@ def load_study_data(study_dir: str | Path, label: str | None = None) -> StudyDat
     if not d.is_dir():
         raise ReportError(f"{d}: no such study folder")
     if not (d / STUDY_TABLE).is_file():
-        raise ReportError(f"{d}: not a study folder (no {STUDY_TABLE}); run hexbridge study")
+        raise ReportError(f"{d}: not a study folder (no {STUDY_TABLE}) nor a run folder (no "
+                          f"run.json); run hexbridge study or hexbridge run")
     try:
         st = read_study_dir(d)
     except ConfigError as exc:
