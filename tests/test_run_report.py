@@ -37,6 +37,16 @@ def gridlocked_run(tmp_path_factory, hex_net, sumo_home):
     return out
 
 
+def test_never_admitted_aircraft_have_no_time_in_airspace_nor_kt(gridlocked_run):
+    ac = pd.read_parquet(gridlocked_run / "aircraft.parquet")
+    never = ac["entry_s"].isna()
+    assert never.sum() > 0
+    assert ac.loc[never, "time_in_airspace_s"].isna().all()
+    assert ac.loc[never, "final_kt"].isna().all()
+    assert ac.loc[~never, "time_in_airspace_s"].notna().all()
+    assert ac.loc[~never, "final_kt"].notna().all()
+
+
 def _samples(run):
     ts = run.tables["timeseries"].drop_duplicates("t_s", keep="last").sort_values("t_s")
     return ts, ts["t_s"].to_numpy(float)

@@ -344,6 +344,12 @@ def test_tiny_calibration(tmp_path, sumo_home):
     assert res.ran == 6
     cal = write_calibration(tmp_path / "cal")
     assert len(cal.sweep) == 6 and set(cal.best["volume"]) == {1, 2, 3}
+    sw = cal.sweep
+    assert (sw["complete"] + sw["gridlock"] + sw["stalled"] + sw["max_time"]
+            == sw["runs_ok"]).all()
+    runs = pd.read_csv(cal.files["runs"])
+    done = runs[runs["ok"] & (runs["status"] == "complete")]
+    assert sw["complete"].sum() == len(done)
     area = scenario_from_dict({"grid": {"rings": 1}}).make_grid().reference_area
     assert cal.best["rho"].tolist() == pytest.approx([1 / area, 2 / area, 3 / area])
     assert set(cal.best["best_kt"]) <= {0.0, 3.0}

@@ -158,6 +158,7 @@ def sweep_table(runs: pd.DataFrame) -> pd.DataFrame:
         ci = t_interval(ok["time_mean_s"])
         rows.append({
             "volume": int(vol), "kt": float(kt), "runs": len(g), "runs_ok": len(ok),
+            "complete": int((ok["status"] == "complete").sum()),
             "gridlock": int((ok["status"] == "gridlock").sum()),
             "stalled": int((ok["status"] == "stalled").sum()),
             "max_time": int((ok["status"] == "max_time").sum()),

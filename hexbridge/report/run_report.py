@@ -303,59 +303,64 @@ def fig_holds(run: _Run, path: Path) -> Path:
 
 # -- the animation ----------------------------------------------------------------
 
-def _tracks(run: _Run) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def _tracks(run: _Run) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, float]]:
     """Per aircraft that entered: waypoint times and positions (x, y in miles), in time
-    order; positions between waypoints are linear in time."""
+    order (positions between waypoints are linear in time), and the time it left the
+    airspace (the run end if it did not)."""
     g = run.grid
     ac, tr = run.tables["aircraft"], run.tables["traversals"]
     holds, dec = run.tables["holds"], run.tables["decisions"]
     speed_mps = run.speed_mph / 3600.0  # miles per second
     end = run.end_s
-    trav = {a: df.sort_values("exit_s") for a, df in tr.groupby("aircraft_id")}
-    hold_by = {a: df.sort_values("start_s") for a, df in holds.groupby("aircraft_id")}
-    dec_by = {a: df for a, df in dec.groupby("aircraft_id")}
+    # plain lists per aircraft: pandas filters per cell stay took 17 s on a paper run
+    trav: dict[str, list[tuple]] = {}
+    for x in tr[["aircraft_id", "q", "r", "entry_edge", "exit_edge", "enter_s",
+                 "exit_s"]].itertuples(index=False):
+        trav.setdefault(x[0], []).append((g.index[(int(x[1]), int(x[2]))], int(x[3]),
+                                          float(x[5]), int(x[4]), float(x[6])))
+    hold_by: dict[str, list[tuple[float, float, int]]] = {}
+    for h in holds[["aircraft_id", "start_s", "end_s", "held_edge"]].itertuples(index=False):
+        hold_by.setdefault(h[0], []).append((float(h[1]), float(h[2]), int(h[3])))
+    stuck = set(ac.loc[ac["entry_s"].notna() & (ac["status"] != "arrived"), "aircraft_id"])
+    dec_by: dict[str, list[tuple[float, int, int]]] = {}
+    d = dec[dec["aircraft_id"].isin(stuck)]
+    for x in d[["aircraft_id", "t_s", "q", "r", "exit_edge"]].itertuples(index=False):
+        dec_by.setdefault(x[0], []).append((float(x[1]), g.index[(int(x[2]), int(x[3]))],
+                                            int(x[4])))
     out = {}
     for row in ac[ac["entry_s"].notna()].itertuples(index=False):
         aid = row.aircraft_id
-        pts: list[tuple[float, float, float]] = []
-        hs = hold_by.get(aid)
-        t_rows = trav.get(aid)
-        stays = []  # (cell, entry_edge, enter_s, exit_edge or None, exit_s)
-        if t_rows is not None:
-            for x in t_rows.itertuples(index=False):
-                stays.append((g.index[(int(x.q), int(x.r))], int(x.entry_edge),
-                              float(x.enter_s), int(x.exit_edge), float(x.exit_s)))
-        if row.status != "arrived":  # the open stay at the end
+        hs = sorted(hold_by.get(aid, ()))
+        stays = sorted(trav.get(aid, []), key=lambda x: x[4])
+        if aid in stuck:  # the open stay at the end: its cell from the last crossing
             if stays:
                 c, _e, _s, ex, t_ex = stays[-1]
                 cell, entry = int(g.neighbours[c, ex]), (ex + 3) % 6
             else:
                 cell = g.index[(int(row.origin_q), int(row.origin_r))]
                 entry, t_ex = int(row.origin_edge), float(row.entry_s)
-            d = dec_by.get(aid)
-            nxt = None
-            if d is not None:
-                d = d[(d["t_s"] >= t_ex - 1e-9) & (d["cell"] == cell)] if "cell" in d else d
-                if len(d):
-                    nxt = int(d.sort_values("t_s")["exit_edge"].iloc[-1])
+            # heading for the exit its last decision in that cell chose
+            ds = [x for x in dec_by.get(aid, ()) if x[1] == cell and x[0] >= t_ex - 1e-9]
+            nxt = max(ds)[2] if ds else None
             stays.append((cell, entry, t_ex, nxt, math.nan))
+        pts: list[tuple[float, float, float]] = []
         for cell, entry, t_in, ex, t_out in stays:
-            pts.append((t_in, *g.midpoints[cell, entry]))
-            last_xy = g.midpoints[cell, entry]
-            if hs is not None:
-                inside = hs[(hs["start_s"] >= t_in - 1e-9) &
-                            (hs["start_s"] <= (t_out if np.isfinite(t_out) else end) + 1e-9)]
-                for h in inside.itertuples(index=False):
-                    xy = g.midpoints[cell, int(h.held_edge)]
-                    pts.append((float(h.start_s), *xy))
-                    pts.append((float(h.end_s), *xy))
-                    last_xy = xy
+            xy = g.midpoints[cell, entry]
+            pts.append((t_in, float(xy[0]), float(xy[1])))
+            t_last = t_out if np.isfinite(t_out) else end
+            for h_start, h_end, h_edge in hs:
+                if t_in - 1e-9 <= h_start <= t_last + 1e-9:
+                    xy = g.midpoints[cell, h_edge]
+                    pts.append((h_start, float(xy[0]), float(xy[1])))
+                    pts.append((h_end, float(xy[0]), float(xy[1])))
             if np.isfinite(t_out):
-                pts.append((t_out, *g.midpoints[cell, ex]))
+                xy = g.midpoints[cell, ex]
+                pts.append((t_out, float(xy[0]), float(xy[1])))
             elif ex is not None:
                 xy = g.midpoints[cell, ex]
-                t0 = pts[-1][0]
-                pts.append((t0 + float(np.hypot(*(xy - last_xy))) / speed_mps, *xy))
+                t0, x0, y0 = pts[-1]
+                pts.append((t0 + math.hypot(xy[0] - x0, xy[1] - y0) / speed_mps,
+                            float(xy[0]), float(xy[1])))
         arr = np.array(sorted(pts, key=lambda p: p[0]), dtype=float)
         t_end = float(row.exit_s) if row.status == "arrived" else end
         out[aid] = (arr[:, 0], arr[:, 1], arr[:, 2], t_end)

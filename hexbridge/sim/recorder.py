@@ -136,9 +136,11 @@ class Recorder:
                 else (max(0.0, end_s - a.release_s) if a.release_s <= end_s else math.nan),
                 "path_miles": a.path_m / MILE_M, "cells": a.cells, "holds": a.holds,
                 "hold_s": hold_s, "status": st, "released": a.release_s <= end_s + EPS_T,
+                # NaN (null) for an aircraft never admitted: it was never in the airspace
+                # and never had a k_t of its own (these were 0.0 before)
                 "time_in_airspace_s": ((a.exit_s if a.status == "arrived" else end_s) - a.entry_s)
-                if not math.isnan(a.entry_s) else 0.0,
+                if not math.isnan(a.entry_s) else math.nan,
                 "origin_boundary": a.origin, "dest_boundary": a.dest,
-                "final_kt": a.kt,
+                "final_kt": a.kt if not math.isnan(a.entry_s) else math.nan,
             })
         return rows
