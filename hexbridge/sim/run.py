@@ -93,6 +93,27 @@ def _prepare_run_folder(out: Path, force: bool) -> None:
     for n in names:
         if _is_run_output(n) and (out / n).is_file():
             (out / n).unlink()
+    _clear_run_report(out)
+
+
+# what `hexbridge report RUN_DIR` writes into RUN_DIR/report (hexbridge.report.run_report)
+RUN_REPORT_FILES = ("report.html", "animation.gif", *(f"figures/{f}.png" for f in (
+    "traffic", "kt", "entropy", "histograms", "holds", "pattern")))
+
+
+def _clear_run_report(out: Path) -> None:
+    """The report of the run a folder held describes that run: remove its files (and the
+    folders they leave empty), nothing else."""
+    rep = out / "report"
+    if not (rep / "report.html").is_file():
+        return
+    for f in RUN_REPORT_FILES:
+        (rep / f).unlink(missing_ok=True)
+    for d in (rep / "figures", rep):
+        try:
+            d.rmdir()
+        except OSError:
+            pass
 
 
 def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
