@@ -1,5 +1,6 @@
 """Reports of finished studies: summary tables with 95% intervals, tests, figures, one
-HTML page (:mod:`.study_report`), and the k_t calibration (:mod:`.calibrate`).
+HTML page (:mod:`.study_report`), the report of one run folder (:mod:`.run_report`),
+and the k_t calibration (:mod:`.calibrate`).
 
 This layer reads tables and the study folder layout only (:mod:`hexbridge.outputs`,
 :mod:`hexbridge.study.spec`): no Dask, no SUMO, no simulation.
@@ -7,6 +8,7 @@ This layer reads tables and the study folder layout only (:mod:`hexbridge.output
 
 from ..errors import CalibrationError, ReportError
 from .calibrate import CalibrationResult, Fit, fit_sigmoid, sigmoid, write_calibration
+from .run_report import RunReport, is_run_dir, write_run_report
 from .study_report import (
     Interval,
     Report,
@@ -26,6 +28,7 @@ from .study_report import (
 
 __all__ = [
     "CalibrationError", "CalibrationResult", "Fit", "Interval", "Report", "ReportError",
+    "RunReport", "is_run_dir", "write_run_report",
     "StudyData", "comparison_table", "cross_comparison_table", "fit_sigmoid", "holm",
     "load_study_data", "mean_series", "paired_tests", "pattern_counts", "sigmoid",
     "summary_table", "t_interval", "welch_test", "write_calibration", "write_report",

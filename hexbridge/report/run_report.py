@@ -1,6 +1,6 @@
 """The report of one run folder: figures (PNG) and one self-contained HTML page.
 
-``hexbridge report RUN_DIR`` (and :func:`hexbridge.api.report`). Everything is read
+``hexbridge report RUN_DIR`` (and :func:`hexbridge.api.make_report`). Everything is read
 from the run folder's own tables (``aircraft``, ``traversals``, ``timeseries``, ``kt``,
 ``holds``, ``decisions``), ``run.json`` and ``config.resolved.toml``; nothing reaches
 into a simulation. The figures reuse the study report's helpers
@@ -113,7 +113,7 @@ def _load(run_dir: Path) -> _Run:
     marker = read_marker(run_dir)
     if marker is None or not (run_dir / RESOLVED_CONFIG).is_file():
         raise ReportError(f"{run_dir}: not a run folder (no {RUN_MARKER} or {RESOLVED_CONFIG})")
-    if not marker.get("tables_written"):
+    if not marker.get("tables_written") and not (run_dir / "aircraft.parquet").is_file():
         raise ReportError(f"{run_dir}: the run wrote no tables (status "
                           f"{marker.get('status', 'unknown')}); run it again")
     try:
