@@ -18,6 +18,22 @@ def add_arguments(rp) -> None:
                          "slower, see docs)")
 
 
+def is_for_runs(args) -> bool:
+    """Whether ``hexbridge report``'s arguments are a run folder's (raises CliError for a
+    run folder given with others, and for --animate without one)."""
+    from ..report.run_report import is_run_dir
+
+    runs = [is_run_dir(d) for d in args.study_dirs]
+    if runs == [True]:
+        return True
+    if any(runs):
+        raise CliError("a run folder is reported on its own: give one run folder, or one "
+                       "or two study folders")
+    if args.animate:
+        raise CliError("--animate is for a run folder (written by hexbridge run)")
+    return False
+
+
 def report_run(args) -> int:
     from ..report.run_report import write_run_report
 

@@ -160,12 +160,8 @@ def _report(dirs, out, reference) -> None:
 
 
 def _cmd_report(args) -> int:
-    from ..report.run_report import is_run_dir
-
-    if len(args.study_dirs) == 1 and is_run_dir(args.study_dirs[0]):
+    if _report_run.is_for_runs(args):  # a run folder: hexbridge/cli/report_run.py
         return _report_run.report_run(args)
-    if args.animate:
-        raise CliError("--animate is for a run folder (written by hexbridge run)")
     if len(args.study_dirs) > 2:
         raise CliError(f"at most two study folders, got {len(args.study_dirs)}")
     _report([Path(d) for d in args.study_dirs], args.out, args.reference)
