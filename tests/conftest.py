@@ -71,3 +71,57 @@ def hexbridge_cache(tmp_path_factory, sumo_home):
         os.environ.pop("HEXBRIDGE_CACHE", None)
     else:
         os.environ["HEXBRIDGE_CACHE"] = old
+
+
+XVFB_INSTALL = ("apt-get install xvfb (Debian/Ubuntu), or run under a display, or deselect "
+                "these tests with -m 'not gui'")
+
+
+@pytest.fixture(scope="session")
+def x_display(tmp_path_factory):
+    """An X display for sumo-gui: ``$DISPLAY`` when set, else a private Xvfb server
+    started for the session (on a free display number, ``Xvfb -displayfd``: it writes
+    the number once it accepts connections, so no waiting on a clock). A machine with
+    neither fails the test and says what to install."""
+    import select
+    import shutil
+    import subprocess
+
+    if os.environ.get("DISPLAY"):
+        yield os.environ["DISPLAY"]
+        return
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        pytest.fail(f"the gui tests need an X display and DISPLAY is not set; Xvfb is not "
+                    f"installed: {XVFB_INSTALL}", pytrace=False)
+    log = tmp_path_factory.mktemp("xvfb") / "xvfb.log"
+    r, w = os.pipe()
+    with open(log, "wb") as fh:
+        proc = subprocess.Popen([xvfb, "-displayfd", str(w), "-screen", "0", "1280x1024x24",
+                                 "-nolisten", "tcp"], pass_fds=(w,), stdout=fh, stderr=fh)
+    os.close(w)
+    number = b""
+    try:
+        while not number.endswith(b"\n"):  # the display number, then a newline
+            ready, _, _ = select.select([r], [], [], 60.0)  # a guard against a hang only
+            chunk = os.read(r, 16) if ready else b""
+            if not chunk:
+                break
+            number += chunk
+    finally:
+        os.close(r)
+    if not number.strip().isdigit():
+        proc.kill()
+        proc.wait()
+        pytest.fail(f"Xvfb did not start: {log.read_text(errors='replace')[-500:]}",
+                    pytrace=False)
+    yield f":{number.strip().decode()}"
+    proc.terminate()
+    proc.wait(timeout=30)
+
+
+@pytest.fixture
+def gui_env(x_display, monkeypatch):
+    """DISPLAY set to :func:`x_display` for one test (and its subprocesses)."""
+    monkeypatch.setenv("DISPLAY", x_display)
+    return x_display

@@ -11,6 +11,13 @@ import time
 from pathlib import Path
 
 from ..errors import NetgenError, RunError, SumoError
+from ..sumo.gui import (
+    DEFAULT_EVERY_S,
+    SCREENSHOT_DIR,
+    check_delay,
+    check_every,
+    is_screenshot,
+)
 from .common import CliError
 
 
@@ -27,7 +34,18 @@ def add_commands(sub) -> None:
                         "the kt-fit.toml of hexbridge calibrate (applied before --set)")
     r.add_argument("--force", action="store_true",
                    help="write into a non-empty folder that holds no hexbridge run")
-    r.add_argument("--gui", action="store_true", help="run through traci in sumo-gui")
+    r.add_argument("--gui", action="store_true",
+                   help="run through traci in sumo-gui (needs a display; started at once, "
+                        "closed at the end)")
+    r.add_argument("--gui-delay", default=None, metavar="MS",
+                   help="with --gui: wait MS milliseconds after every simulation step, to "
+                        "watch the traffic move (default 0)")
+    r.add_argument("--screenshot", nargs="?", const=True, default=None, metavar="DIR",
+                   help="with --gui: save PNG pictures of the sumo-gui view into DIR "
+                        "(default RUN_DIR/screenshots), named t<seconds>s.png")
+    r.add_argument("--every", default=None, metavar="S",
+                   help=f"with --screenshot: one picture every S seconds of simulated time "
+                        f"(default {DEFAULT_EVERY_S:g})")
     r.add_argument("--net", default=None, metavar="DIR",
                    help="use the network in DIR (from hexbridge netgen) instead of the cache")
     r.add_argument("--check-invariants", action="store_true",
@@ -36,6 +54,35 @@ def add_commands(sub) -> None:
                    help=argparse.SUPPRESS)
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_run)
+
+
+def _float(text: str | None, default: float) -> float | str:
+    """``text`` as a number (a word stays a word, for the check's one-line error)."""
+    if text is None:
+        return default
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _gui_options(args) -> dict:
+    """run_scenario's sumo-gui keywords from --gui-delay, --screenshot and --every."""
+    if not args.gui:
+        for opt, value in (("--screenshot", args.screenshot), ("--gui-delay", args.gui_delay)):
+            if value is not None:
+                raise CliError(f"{opt}: needs --gui (it is a sumo-gui option); run with "
+                               f"--gui under a display, e.g. xvfb-run -a hexbridge run ... "
+                               f"--gui {opt}")
+    if args.every is not None and args.screenshot is None:
+        raise CliError("--every: needs --screenshot (it is the interval between pictures)")
+    try:
+        delay = check_delay(_float(args.gui_delay, 0.0))
+        every = check_every(_float(args.every, DEFAULT_EVERY_S))
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    return {"gui_delay_ms": delay, "screenshots": args.screenshot,
+            "screenshot_every_s": every}
 
 
 def load_cli_scenario(path: str, sets: list[str], seed: int | None,
@@ -58,6 +105,7 @@ def _cmd_run(args) -> int:
     from ..outputs import FINAL_STATUSES
     from ..sim.run import default_run_dir, run_scenario
 
+    gui_opts = _gui_options(args)
     sc = load_cli_scenario(args.scenario, args.set, args.seed, args.overrides)
     out = Path(args.out) if args.out else default_run_dir(sc)
     bar = None
@@ -83,7 +131,7 @@ def _cmd_run(args) -> int:
     try:
         res, out = run_scenario(sc, out, gui=args.gui, check_invariants=args.check_invariants,
                                 stepping=args.stepping, progress=progress, net_dir=args.net,
-                                force=args.force)
+                                force=args.force, **gui_opts)
     except (SumoError, RunError, NetgenError) as exc:
         raise CliError(str(exc)) from None
     finally:
@@ -111,5 +159,9 @@ def _cmd_run(args) -> int:
           f"files); "
           f"{res.wall_s:.2f} s of it the simulation loop (run.json wall_s); "
           f"sim end t={res.end_s:,.0f} s")
+    if args.screenshot is not None:
+        folder = out / SCREENSHOT_DIR if args.screenshot is True else Path(args.screenshot)
+        n = sum(1 for p in folder.iterdir() if is_screenshot(p.name)) if folder.is_dir() else 0
+        print(f"  screenshots     {n} in {folder}")
     print(f"  results         {out}")
     return 0 if res.status in FINAL_STATUSES else 130

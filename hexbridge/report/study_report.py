@@ -811,7 +811,9 @@ def html_table(df: pd.DataFrame, cols: Sequence[str] | None = None,
            headers: Mapping[str, str] | None = None) -> str:
     cols = list(cols or df.columns)
     headers = dict(headers or {})
-    head = "".join(f"<th>{html.escape(headers.get(c, c))}</th>" for c in cols)
+    # a header may wrap at its spaces and after its underscores (narrow windows)
+    head = "".join(f"<th>{html.escape(headers.get(c, c)).replace('_', '_<wbr>')}</th>"
+                   for c in cols)
     body = []
     for _, row in df.iterrows():
         cells = []
@@ -842,8 +844,11 @@ color:#222;max-width:1500px}
 h1{font-size:1.4em}h2{font-size:1.15em;margin-top:1.6em;border-bottom:1px solid #ccc}
 h3{font-size:1em}
 table{border-collapse:collapse;font-size:.8em;margin:.5em 0}
-th,td{border:1px solid #ccc;padding:2px 6px;text-align:right;white-space:nowrap}
-th{background:#f0f0f0}td:first-child,td:nth-child(2){text-align:left}
+th,td{border:1px solid #ccc;padding:2px 4px;text-align:right;white-space:nowrap}
+th{background:#f0f0f0;white-space:normal;vertical-align:bottom}
+td:first-child,td:nth-child(2){text-align:left}
+code{overflow-wrap:anywhere}
+@media (max-width:900px){body{margin:.8em}}
 .cols{display:grid;grid-template-columns:repeat(var(--n),minmax(0,1fr));gap:1em}
 img{max-width:100%;height:auto;border:1px solid #eee}
 figure{margin:0}figcaption{font-size:.8em;color:#555}
@@ -900,14 +905,19 @@ def _html_summary(summary: pd.DataFrame, n: int, travel_png: Path) -> list[str]:
                                                      strict=True)]
     s["travel_seed_ci"] = [_ci(lo, hi) for lo, hi in zip(s["travel_seed_ci_lo_s"],
                                                           s["travel_seed_ci_hi_s"], strict=True)]
-    cols = ["study", "config", "runs", "runs_ok", "complete", "gridlock", "stalled", "max_time",
-            "failed", "aircraft",
-            "never_arrived", "never_entered", "travel_mean_s", "travel_ci", "travel_seed_mean_s",
-            "travel_seed_ci", "n_seeds", "entry_delay_mean_s", "entry_delay_all_mean_s",
-            "time_in_airspace_mean_s", "entropy_final", "entropy_weighted_final",
-            "entropy_windowed_final"]
-    if n == 1:
-        cols.remove("study")
+    # three narrow tables rather than one of 23 columns: each fits an 800 px window
+    groups = [
+        ("Runs and aircraft", ["runs", "runs_ok", "complete", "gridlock", "stalled",
+                               "max_time", "failed", "aircraft", "never_arrived",
+                               "never_entered"]),
+        ("Travel time of the arrived aircraft", ["travel_mean_s", "travel_ci",
+                                                 "travel_seed_mean_s", "travel_seed_ci",
+                                                 "n_seeds"]),
+        ("Delays and order", ["entry_delay_mean_s", "entry_delay_all_mean_s",
+                              "time_in_airspace_mean_s", "entropy_final",
+                              "entropy_weighted_final", "entropy_windowed_final"]),
+    ]
+    keys = ["config"] if n == 1 else ["study", "config"]
     heads = {"travel_mean_s": "travel mean (pooled, s)", "travel_ci": "95% CI (pooled)",
              "travel_seed_mean_s": "travel mean (per seed, s)",
              "travel_seed_ci": "95% CI (per seed)", "entry_delay_mean_s": "entry delay (s)",
@@ -915,7 +925,10 @@ def _html_summary(summary: pd.DataFrame, n: int, travel_png: Path) -> list[str]:
              "time_in_airspace_mean_s": "time in airspace (s)",
              "entropy_final": "entropy (bits)", "entropy_weighted_final": "weighted entropy",
              "entropy_windowed_final": "windowed entropy"}
-    parts += ["<h2>Summary per configuration</h2>", html_table(s, cols, heads), "<dl>"]
+    parts.append("<h2>Summary per configuration</h2>")
+    for title, cols in groups:
+        parts += [f"<h3>{html.escape(title)}</h3>", html_table(s, keys + cols, heads)]
+    parts.append("<dl>")
     parts += [f"<dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd>" for k, v in SUMMARY_LEGEND]
     parts.append("</dl>")
     parts.append(f"<figure>{html_img(travel_png, 'mean travel time')}<figcaption>Mean travel time "
@@ -928,9 +941,15 @@ def _html_summary(summary: pd.DataFrame, n: int, travel_png: Path) -> list[str]:
 def _html_tests(datas: Sequence[StudyData], tests: pd.DataFrame,
                 cross: pd.DataFrame | None) -> list[str]:
     parts: list[str] = []
-    tcols = ["a", "b", "n_a", "n_b", "mean_a_s", "mean_b_s", "diff_s", "rel_diff", "welch_t",
-             "welch_p", "welch_p_holm", "n_paired", "paired_rel_diff", "paired_t", "paired_p",
-             "paired_p_holm", "wilcoxon_p"]
+    # two narrow tables per comparison (pooled: Welch; per seed: paired, Wilcoxon)
+    welch = ["a", "b", "n_a", "n_b", "mean_a_s", "mean_b_s", "diff_s", "rel_diff", "welch_t",
+             "welch_p", "welch_p_holm"]
+    paired = ["a", "b", "n_paired", "paired_rel_diff", "paired_t", "paired_p",
+              "paired_p_holm", "wilcoxon_p"]
+
+    def both(t: pd.DataFrame) -> str:
+        return html_table(t, welch, theads) + html_table(t, paired, theads)
+
     theads = {"mean_a_s": "mean a (s)", "mean_b_s": "mean b (s)", "diff_s": "b - a (s)",
               "rel_diff": "b/a - 1", "welch_p_holm": "welch_p (Holm)", "n_paired": "seeds",
               "paired_rel_diff": "per-seed b/a - 1", "paired_p_holm": "paired_p (Holm)"}
@@ -946,11 +965,11 @@ def _html_tests(datas: Sequence[StudyData], tests: pd.DataFrame,
         parts.append(f"<h3>{html.escape(d.label)}"
                      + (f" (against {html.escape(ref)})" if ref and len(t)
                         and (t["a"] == ref).all() else " (every pair)") + "</h3>")
-        parts.append(html_table(t, tcols, theads) if len(t) else "<p>no pair to test</p>")
+        parts.append(both(t) if len(t) else "<p>no pair to test</p>")
     if cross is not None and len(cross):
         parts.append(f"<h3>{html.escape(datas[1].label)} against {html.escape(datas[0].label)}"
                      f" (same configuration, same seeds)</h3>")
-        parts.append(html_table(cross, tcols, theads))
+        parts.append(both(cross))
     return parts
 
 

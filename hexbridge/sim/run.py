@@ -10,6 +10,7 @@ the run in sumo-gui, the Parquet tables, and ``run.json`` written last (its
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import time as _time
@@ -27,6 +28,7 @@ from ..model import costs as costs_mod
 from ..model import router as router_mod
 from ..model.config import Scenario, dump_toml
 from ..outputs import RESOLVED_CONFIG, RUN_MARKER, TABLES, atomic_write_text, write_marker
+from ..sumo import gui as gui_mod
 from ..sumo.adapter import SumoAdapter, sumo_options, sumo_version
 from ..sumo.netgen import NET_FILE, generate_network, network_matches
 from ..sumo.replay import write_routes, write_sumocfg
@@ -67,7 +69,7 @@ def default_run_dir(sc: Scenario) -> Path:
 RUN_OUTPUTS = frozenset({RUN_MARKER, RESOLVED_CONFIG, *(f"{t}.parquet" for t in TABLES),
                          "tripinfo.xml", "statistics.xml", "vehroutes.xml", "summary.xml",
                          "fcd.xml", "routes.rou.xml", "run.sumocfg", NET_FILE,
-                         "sumo-errors.log"})
+                         "sumo-errors.log", gui_mod.SETTINGS_FILE})
 
 
 def _is_run_output(name: str) -> bool:
@@ -90,14 +92,29 @@ def _prepare_run_folder(out: Path, force: bool) -> None:
     for n in names:
         if _is_run_output(n) and (out / n).is_file():
             (out / n).unlink()
+    if any(_is_run_output(n) for n in names):  # an earlier run's sumo-gui pictures too
+        shots = out / gui_mod.SCREENSHOT_DIR
+        gui_mod.clear_screenshots(shots)
+        with contextlib.suppress(OSError):
+            shots.rmdir()  # if empty
 
 
 def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
                  gui: bool = False, check_invariants: bool = False, stepping: str = "event",
                  progress: Callable[[float, int, int], None] | None = None,
                  net_dir: str | os.PathLike[str] | None = None,
-                 copy_net: bool | None = None, force: bool = False) -> tuple[RunResult, Path]:
+                 copy_net: bool | None = None, force: bool = False,
+                 gui_delay_ms: float = 0.0,
+                 screenshots: str | os.PathLike[str] | bool | None = None,
+                 screenshot_every_s: float = gui_mod.DEFAULT_EVERY_S,
+                 ) -> tuple[RunResult, Path]:
     """Run one scenario in SUMO and write its run folder. Returns the result and folder.
+
+    ``gui`` runs it in sumo-gui (through traci; it needs a display), started at once and
+    closed at the end, ``gui_delay_ms`` between simulation steps. ``screenshots`` (a
+    folder, or True for ``RUN_DIR/screenshots``; only with ``gui``) saves PNG pictures
+    of the view every ``screenshot_every_s`` seconds of simulated time; they change
+    nothing in the run.
 
     A folder that holds an earlier run is cleared of that run's outputs first (no stale
     file is left beside the new ones); any other non-empty folder is refused unless
@@ -108,16 +125,39 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     run with status ``interrupted`` and everything recorded is written.
     """
     out = Path(out_dir) if out_dir is not None else default_run_dir(sc)
+    if not gui and (screenshots or gui_delay_ms):
+        opt = "--screenshot" if screenshots else "--gui-delay"
+        raise RunError(f"{opt}: needs --gui (it is a sumo-gui option)")
+    try:
+        gui_delay_ms = gui_mod.check_delay(gui_delay_ms)
+        if screenshots:
+            gui_mod.check_every(screenshot_every_s)
+    except ValueError as exc:
+        raise RunError(str(exc)) from None
+    if screenshots is True:
+        screenshots = out / gui_mod.SCREENSHOT_DIR
     # the test suite turns the checks on for every run through the environment
     check_invariants = check_invariants or os.environ.get("HEXBRIDGE_CHECK_INVARIANTS") == "1"
     _prepare_run_folder(out, force)
     net, net_rel = _run_network(sc, out, net_dir, copy_net)
     _write_resolved(sc, out, net)
     adapter = SumoAdapter(gui=gui)
+    gui_args: list[str] = []
+    if gui:
+        gui_args = gui_mod.gui_options(gui_mod.write_settings(out), gui_delay_ms,
+                                       screenshots=bool(screenshots))
+        if screenshots:
+            try:
+                adapter.take_screenshots(gui_mod.ScreenshotPlan(
+                    screenshots, screenshot_every_s, sc.flight.step_s))
+            except OSError as exc:
+                raise RunError(f"--screenshot {screenshots}: cannot create the folder "
+                               f"({exc.strerror})") from None
     info: dict[str, Any] = {"complete": False, "scenario": sc.name, "seed": sc.seed,
                             "started": _time.time()}
     write_marker(out, info)
-    res, grid = _simulate(sc, out, net, info, adapter, check_invariants, stepping, progress)
+    res, grid = _simulate(sc, out, net, info, adapter, check_invariants, stepping, progress,
+                          gui_args)
     tables = write_tables(res, out)
     write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.end_s)
     write_sumocfg(out, net_rel, sc.flight.step_s)
@@ -139,6 +179,11 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
         "wall_s": res.wall_s, "timings": res.timings, "aircraft": int(len(ac)),
         "arrived": int((ac["status"] == "arrived").sum()) if len(ac) else 0,
     })
+    if adapter.shots is not None:  # sumo-gui's pictures of the run (--screenshot)
+        plan = adapter.shots
+        info["screenshots"] = {"folder": str(plan.folder),
+                               "every_s": plan.every_steps * plan.step_s,
+                               "files": [p.name for p in plan.written if p.is_file()]}
     write_marker(out, info)
     return res, out
 
@@ -181,7 +226,8 @@ def _write_resolved(sc: Scenario, out: Path, net: Path) -> None:
 
 def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter: SumoAdapter,
               check_invariants: bool, stepping: str,
-              progress: Callable[[float, int, int], None] | None) -> tuple[RunResult, Any]:
+              progress: Callable[[float, int, int], None] | None,
+              gui_args: list[str]) -> tuple[RunResult, Any]:
     """SUMO and the controller, start to finish; a failure marks the folder as failed."""
     outputs = {
         "tripinfo-output": str(out / "tripinfo.xml"),
@@ -194,7 +240,7 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
         outputs["fcd-output"] = str(out / "fcd.xml")
     try:
         adapter.start(sumo_options(str(net), sc.flight.step_s, outputs, sc.seed),
-                      error_log=str(out / "sumo-errors.log"))
+                      error_log=str(out / "sumo-errors.log"), gui_args=gui_args)
         ctl = Controller(sc, adapter, check_invariants=check_invariants, stepping=stepping,
                          progress=progress)
         ctl.setup_sumo()

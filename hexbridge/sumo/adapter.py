@@ -12,6 +12,8 @@ one run at a time and closes it on exit.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import os
 from collections.abc import Sequence
@@ -25,6 +27,7 @@ from .edges import (
     VTYPE_SPEED_DEV,
     VTYPE_SPEED_FACTOR,
 )
+from .gui import VIEW, ScreenshotPlan
 
 STOP_FOREVER_S = 1.0e7  # a pre-emptive stop lasts until the controller releases it
 
@@ -92,19 +95,28 @@ class SumoAdapter:
         self.exc = api.TraCIException
         self.started = False
         self._lane_len: dict[str, float] = {}
+        self.shots: ScreenshotPlan | None = None  # sumo-gui screenshots (--screenshot)
 
     # -- lifecycle --------------------------------------------------------------
-    def start(self, args: Sequence[str], error_log: str | None = None) -> None:
-        """Start SUMO with command line ``args`` (without the binary). With ``error_log``
+    def start(self, args: Sequence[str], error_log: str | None = None,
+              gui_args: Sequence[str] = ()) -> None:
+        """Start SUMO with command line ``args`` (without the binary), and ``gui_args``
+        too if it is sumo-gui (:func:`hexbridge.sumo.gui.gui_options`). With ``error_log``
         SUMO writes its errors there, and a failure carries SUMO's own message."""
         binary = sumo_binary("sumo-gui" if self.gui else "sumo")
-        if "sumo-gui" in os.path.basename(binary) and (why := no_display()) is not None:
-            raise SumoError(why)
+        if "sumo-gui" in os.path.basename(binary):
+            if (why := no_display()) is not None:
+                raise SumoError(why)
+            args = [*args, *gui_args]
         self.error_log = error_log
         if error_log:
             args = [*args, "--error-log", error_log]
         try:
-            self.api.start([binary, *args])
+            if self.gui:  # traci prints " Retrying in 1 seconds" while sumo-gui opens
+                with contextlib.redirect_stdout(io.StringIO()):
+                    self.api.start([binary, *args])
+            else:
+                self.api.start([binary, *args])
         except Exception as exc:  # libsumo raises TraCIException or FatalTraCIError
             try:
                 self.api.close()  # flushes SUMO's message log
@@ -163,8 +175,30 @@ class SumoAdapter:
     def time(self) -> float:
         return float(self.simulation.getTime())
 
+    def take_screenshots(self, plan: ScreenshotPlan) -> None:
+        """Screenshots of sumo-gui's view while the run goes (see :mod:`.gui`)."""
+        if not self.gui:
+            raise SumoError("screenshots need sumo-gui (--gui)")
+        self.shots = plan
+
     def step_to(self, t: float) -> None:
-        """Advance to time ``t`` (one or several steps in one call)."""
+        """Advance to time ``t`` (one or several steps in one call). With a screenshot
+        plan, the advance stops at the step before each screenshot time to request it
+        (sumo-gui takes it at the end of the next step): the same steps either way."""
+        plan = self.shots
+        if plan is not None:
+            dt = plan.step_s
+            k_to = round(t / dt)
+            while plan.next_step <= k_to:
+                k = plan.next_step
+                if k - 1 > round(self.time() / dt):
+                    self._step((k - 1) * dt)
+                self.api.gui.screenshot(VIEW, str(plan.path(k)))
+                plan.written.append(plan.path(k))
+                plan.next_step += plan.every_steps
+        self._step(t)
+
+    def _step(self, t: float) -> None:
         try:
             self.simulation.step(t)
         except self.exc as exc:
