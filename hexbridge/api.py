@@ -91,20 +91,26 @@ def scenario(scenario_or_path: ScenarioLike, seed: int | None = None,
 def run(scenario_or_path: ScenarioLike, seed: int | None = None,
         overrides: Mapping[str, Any] | None = None, *, out: PathLike | None = None,
         check_invariants: bool = False, net_dir: PathLike | None = None,
-        gui: bool = False,
+        gui: bool = False, gui_delay_ms: float = 0.0,
+        screenshots: PathLike | bool | None = None, screenshot_every_s: float = 300.0,
         progress: Callable[[float, int, int], None] | None = None) -> Run:
     """Run one scenario in SUMO and return it with its tables as DataFrames.
 
     ``out`` is the run folder (default ``runs/<name>-s<seed>``, as ``hexbridge run``);
-    ``progress(t_s, arrived, total)`` is called after every controller step. Raises
-    ConfigError (bad scenario), SumoError or RunError (the folder is marked as failed).
+    ``progress(t_s, arrived, total)`` is called after every controller step. ``gui``
+    runs it in sumo-gui (needs a display), waiting ``gui_delay_ms`` after every step;
+    ``screenshots`` (a folder, or True for ``<out>/screenshots``) saves a PNG of the
+    view every ``screenshot_every_s`` simulated seconds (as ``--gui``, ``--gui-delay``,
+    ``--screenshot``, ``--every``). Raises ConfigError (bad scenario), SumoError or
+    RunError (the folder is marked as failed).
     """
     from .sim.run import default_run_dir, run_scenario
 
     sc = scenario(scenario_or_path, seed, overrides)
     res, folder = run_scenario(sc, out if out is not None else default_run_dir(sc), gui=gui,
                                check_invariants=check_invariants, progress=progress,
-                               net_dir=net_dir)
+                               net_dir=net_dir, gui_delay_ms=gui_delay_ms,
+                               screenshots=screenshots, screenshot_every_s=screenshot_every_s)
     return Run(folder, sc, read_marker(folder) or {}, load_tables(folder), res)
 
 

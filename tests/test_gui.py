@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -188,3 +189,23 @@ def test_a_new_run_removes_the_old_screenshots(tmp_path, hexbridge_cache):
     (out / "screenshots" / "t000900s.png").write_bytes(b"x")
     run_scenario(sc, out)
     assert not (out / "screenshots").exists()
+
+
+@pytest.mark.gui
+@pytest.mark.sumo
+def test_the_readme_xvfb_run_command(tmp_path, hexbridge_cache):
+    """The README's `xvfb-run -a hexbridge run scenarios/demo.toml --gui --screenshot
+    --every 300`, as written (xvfb-run gives it a display of its own)."""
+    xvfb_run = shutil.which("xvfb-run")
+    if xvfb_run is None:
+        pytest.fail("the README's gui example needs xvfb-run: apt-get install xvfb (or "
+                    "deselect with -m 'not gui')", pytrace=False)
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "COLUMNS")}
+    hexbridge = Path(sys.executable).with_name("hexbridge")
+    proc = subprocess.run([xvfb_run, "-a", str(hexbridge), "run", str(DEMO), "--gui",
+                           "--screenshot", "--every", "300", "--no-progress"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr
+    run = tmp_path / "runs" / "demo-s1"
+    assert json.loads((run / "run.json").read_text())["status"] == "complete"
+    assert (run / "screenshots" / "t000300s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
