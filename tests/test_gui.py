@@ -137,9 +137,15 @@ def test_gui_delay_reaches_sumo_gui(gui_env, tmp_path, hexbridge_cache, monkeypa
     sc = load_scenario(DEMO, {"end.max_time_s": 60.0})
     res, _ = run_scenario(sc, tmp_path / "run", gui=True, gui_delay_ms=7)
     assert res.status == "max_time"
-    run_scenario(sc, tmp_path / "run", gui=True)
+    # the Python API's screenshots into a folder of one's own, every 20 s
+    _, out = run_scenario(sc, tmp_path / "run", gui=True, screenshots=tmp_path / "shots",
+                          screenshot_every_s=20)
     assert [(float(d), s, q) for d, s, q in seen] == [(7.0, "true", "true"),
                                                      (0.0, "true", "true")]
+    end = int(_sumo_end_s(out / "statistics.xml"))
+    want = [f"t{t:06d}s.png" for t in range(20, end + 1, 20)]
+    assert len(want) >= 2 and sorted(p.name for p in (tmp_path / "shots").iterdir()) == want
+    assert not (out / "screenshots").exists()
 
 
 @pytest.mark.sumo
