@@ -107,7 +107,7 @@ def test_screenshots_are_pictures_of_the_grid(demo_runs):
         img = np.asarray(Image.open(shots / name).convert("RGB")).astype(int)
         h, w, _ = img.shape
         assert w >= 400 and h >= 300, name
-        colours = np.unique(img.reshape(-1, 3), axis=0)
+        colours = np.unique((img[..., 0] << 16) | (img[..., 1] << 8) | img[..., 2])
         assert len(colours) > 2, name
         grey = (img.max(axis=2) - img.min(axis=2) < 16) & (img.max(axis=2) < 160)
         grey[int(h * 0.9):, : int(w * 0.3)] = False  # the scale bar, bottom left
