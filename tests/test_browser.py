@@ -57,3 +57,44 @@ def test_the_checker_finds_what_is_wrong(tmp_path):
     ok = tmp_path / "ok.html"
     ok.write_text("<!DOCTYPE html><html><body><table><tr><td>1</td></tr></table></body></html>")
     assert check_report_page(ok) == []
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory, sumo_home):
+    """One demo run folder, with a PNG in screenshots/ as the gui run would leave."""
+    import hexbridge
+
+    d = tmp_path_factory.mktemp("browser-run") / "demo-s1"
+    run = hexbridge.run(str(DEMO), seed=1, out=d)
+    shots = run.dir / "screenshots"
+    shots.mkdir()
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(2, 2))
+    ax.plot([0, 1], [0, 1], color="tab:red")
+    fig.savefig(shots / "t000300s.png")
+    plt.close(fig)
+    return run.dir
+
+
+@pytest.mark.sumo
+def test_the_run_report_in_a_browser(demo_run, tmp_path):
+    from hexbridge.report.run_report import write_run_report
+
+    rep = write_run_report(demo_run, tmp_path / "report", animate=True)
+    assert check_report_page(rep.html) == []
+
+
+@pytest.mark.sumo
+def test_the_audit_report_in_a_browser(tmp_path, sumo_home):
+    from hexbridge.cli import main
+    from hexbridge.report.audit_report import write_audit_report
+    from tests.test_audit import write_audit
+
+    out = tmp_path / "out"
+    assert main(["study", str(write_audit(tmp_path)), "--seeds", "2", "--workers", "2",
+                 "--out", str(out), "--no-progress"]) == 0
+    assert check_report_page(write_audit_report(out).html) == []

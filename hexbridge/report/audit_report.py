@@ -352,7 +352,9 @@ def write_audit_report(audit_dir: str | Path, out: str | Path | None = None) -> 
 # -- HTML -------------------------------------------------------------------------
 
 AUDIT_CSS = CSS + """
-td.cell{text-align:left;font-size:.95em;line-height:1.25}
+td.cell{text-align:left;font-size:.95em;line-height:1.25;white-space:normal;min-width:8em}
+td:first-child{white-space:normal}
+table.wrap td{white-space:normal;overflow-wrap:anywhere}
 td.up-sig{background:#f4a582}td.up{background:#fde0d2}
 td.down-sig{background:#92c5de}td.down{background:#deebf7}
 td.na{background:#f7f7f7;color:#888}
@@ -383,10 +385,24 @@ def _cell_html(r: Mapping[str, Any]) -> str:
             f"{_pct(r['pooled_effect'])}, Welch p {_p(r['welch_p_holm'])}</span></td>")
 
 
-def _main_table(data: AuditData, df: pd.DataFrame, outcomes: pd.DataFrame | None) -> str:
-    comps = data.plan["comparisons"]
+def _main_tables(data: AuditData, df: pd.DataFrame, outcomes: pd.DataFrame | None) -> str:
+    """The main table, one part per study (its comparisons across), so that a page of
+    three studies' comparisons stays readable on a narrow screen; the run outcomes
+    follow as their own part."""
+    studies: dict[str, list[Mapping[str, Any]]] = {}
+    for c in data.plan["comparisons"]:
+        studies.setdefault(c["study"], []).append(c)
+    parts = [f"<h3>{html.escape(st)}</h3>" + _main_table(data, df, comps, None)
+             for st, comps in studies.items()]
+    if outcomes is not None:
+        parts.append("<h3>Run outcomes</h3>" + _main_table(data, df, [], outcomes))
+    return "\n".join(parts)
+
+
+def _main_table(data: AuditData, df: pd.DataFrame, comps: Sequence[Mapping[str, Any]],
+                outcomes: pd.DataFrame | None) -> str:
     head = "<th>variant</th>" + "".join(
-        f"<th>{html.escape(c['study'])}<br>{html.escape(c['label'])}</th>" for c in comps)
+        f"<th>{html.escape(c['label'])}</th>" for c in comps)
     if outcomes is not None:
         head += ("<th>complete / gridlock / stalled / max_time (failed)</th>"
                  "<th>never arrived</th>")
@@ -416,10 +432,10 @@ def _robust_html(rb: pd.DataFrame) -> str:
                     f"<td>{html.escape(r.direction_changes_under) or '&ndash;'}</td>"
                     f"<td>{html.escape(r.significance_changes_under) or '&ndash;'}</td>"
                     f"<td>{html.escape(r.no_result_under) or '&ndash;'}</td></tr>")
-    return ("<table><thead><tr><th>comparison</th><th>baseline</th><th>same under every "
-            "variant</th><th>direction changes under</th><th>significance changes under</th>"
-            "<th>no result under</th></tr></thead><tbody>" + "".join(rows)
-            + "</tbody></table>")
+    return ("<table class='wrap'><thead><tr><th>comparison</th><th>baseline</th><th>same "
+            "under every variant</th><th>direction changes under</th>"
+            "<th>significance changes under</th><th>no result under</th></tr></thead>"
+            "<tbody>" + "".join(rows) + "</tbody></table>")
 
 
 def _html(data: AuditData, effects: Mapping[str, pd.DataFrame], outcomes: pd.DataFrame,
@@ -464,7 +480,7 @@ def _html(data: AuditData, effects: Mapping[str, pd.DataFrame], outcomes: pd.Dat
     for m, df in effects.items():
         parts.append(f"<h2>{titles[m]}</h2>")
         parts.append(legend)
-        parts.append(_main_table(data, df, outcomes if m == "travel" else None))
+        parts.append(_main_tables(data, df, outcomes if m == "travel" else None))
         if m == "travel":
             parts.append("<p class='note'>Run outcomes per variant: shares of all its runs "
                          "(every configuration and seed) that ended complete, gridlocked, "
@@ -483,7 +499,8 @@ def _html(data: AuditData, effects: Mapping[str, pd.DataFrame], outcomes: pd.Dat
     notes = plan.get("notes", [])
     parts.append(f"<h2>Notes: variants and the studies' own settings ({len(notes)})</h2>")
     if notes:
-        parts.append("<table><thead><tr><th>variant</th><th>study</th><th>configuration</th>"
+        parts.append("<table class='wrap'><thead><tr><th>variant</th><th>study</th>"
+                     "<th>configuration</th>"
                      "<th>key</th><th>rule</th><th>configuration's value</th>"
                      "<th>variant's value</th></tr></thead><tbody>")
         for n in notes:
@@ -497,8 +514,8 @@ def _html(data: AuditData, effects: Mapping[str, pd.DataFrame], outcomes: pd.Dat
     oc = outcomes.copy()
     cols = ["variant", "runs", "runs_ok", *STATUSES, "failed", "aircraft", "never_arrived",
             "never_arrived_share"]
-    parts.append("<table><thead><tr>" + "".join(f"<th>{c}</th>" for c in cols)
-                 + "</tr></thead><tbody>")
+    parts.append("<table><thead><tr>" + "".join(f"<th>{c.replace('_', '_<wbr>')}</th>"
+                                                 for c in cols) + "</tr></thead><tbody>")
     for r in oc.itertuples(index=False):
         vals = [getattr(r, c) for c in cols]
         vals[-1] = f"{100 * vals[-1]:.1f}%" if np.isfinite(vals[-1]) else "-"
@@ -506,11 +523,14 @@ def _html(data: AuditData, effects: Mapping[str, pd.DataFrame], outcomes: pd.Dat
                      + "</tr>")
     parts.append("</tbody></table>")
     failed = data.runs[~data.runs["ok"]]
-    parts.append(f"<h2>Runs</h2><details><summary>{len(data.runs)} runs, {len(failed)} not "
-                 f"finished (every run in audit-runs.csv)</summary><table><thead><tr>"
-                 "<th>run</th><th>seed</th><th>status</th><th>error</th></tr></thead><tbody>")
-    for r in failed.itertuples(index=False):
-        parts.append(f"<tr><td>{html.escape(r.config)}</td><td>{r.seed}</td>"
-                     f"<td>{html.escape(r.status)}</td><td>{html.escape(r.error)}</td></tr>")
-    parts.append("</tbody></table></details></body></html>")
+    parts.append(f"<h2>Runs</h2><p>{len(data.runs)} runs, {len(failed)} not finished "
+                 "(every run in audit-runs.csv)</p>")
+    if len(failed):  # a table only when there is a row to show
+        parts.append("<table><thead><tr><th>run</th><th>seed</th><th>status</th>"
+                     "<th>error</th></tr></thead><tbody>")
+        for r in failed.itertuples(index=False):
+            parts.append(f"<tr><td>{html.escape(r.config)}</td><td>{r.seed}</td>"
+                         f"<td>{html.escape(r.status)}</td><td>{html.escape(r.error)}</td></tr>")
+        parts.append("</tbody></table>")
+    parts.append("</body></html>")
     return "\n".join(parts)
