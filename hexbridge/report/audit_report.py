@@ -516,8 +516,8 @@ def _html(data: AuditData, effects: Mapping[str, pd.DataFrame], outcomes: pd.Dat
             "never_arrived_share"]
     parts.append("<table><thead><tr>" + "".join(f"<th>{c.replace('_', '_<wbr>')}</th>"
                                                  for c in cols) + "</tr></thead><tbody>")
-    for r in oc.itertuples(index=False):
-        vals = [getattr(r, c) for c in cols]
+    for r in oc[cols].to_dict("records"):
+        vals = [r[c] for c in cols]
         vals[-1] = f"{100 * vals[-1]:.1f}%" if np.isfinite(vals[-1]) else "-"
         parts.append("<tr>" + "".join(f"<td>{html.escape(str(x))}</td>" for x in vals)
                      + "</tr>")
