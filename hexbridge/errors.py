@@ -7,7 +7,8 @@ importing the layer that raises them: ``ConfigError`` (scenario and study files,
 :mod:`hexbridge.sumo.netgen`), ``SumoError`` (SUMO itself, :mod:`hexbridge.sumo`),
 ``RunError`` and ``InvariantError`` (a run, :mod:`hexbridge.sim`; the checker of
 :mod:`hexbridge.verify` raises ``InvariantError`` too), ``StudyError``,
-``ReportError`` and ``CalibrationError``.
+``ReportError`` and ``CalibrationError``; ``FolderLocked`` (another process writes in
+the folder) and ``OutputWriteError`` (a run's file could not be written).
 """
 
 from __future__ import annotations
@@ -45,6 +46,16 @@ class CalibrationError(RuntimeError):
     """A calibration cannot be made; the message is one line."""
 
 
+class FolderLocked(RuntimeError):
+    """Another process writes in this run or study folder (:mod:`hexbridge.folderlock`);
+    the message names the folder and that process."""
+
+
+class OutputWriteError(RunError):
+    """A file of the run could not be written (disk full, file too large, read-only);
+    the message names the file and the errno."""
+
+
 # what the command line reports as one line (exit status 2) instead of a traceback
 USER_ERRORS = (ConfigError, NetgenError, SumoError, RunError, StudyError, ReportError,
-               CalibrationError)
+               CalibrationError, FolderLocked)

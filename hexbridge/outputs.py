@@ -7,6 +7,8 @@ checker, the report and the calibration read them.
 
 from __future__ import annotations
 
+import errno as _errno
+import hashlib
 import json
 import os
 import tempfile
@@ -100,7 +102,9 @@ def atomic_path(path: Path) -> Iterator[str]:
         yield tmp
         os.chmod(tmp, _umask_mode())  # mkstemp makes 0600 files
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
+        if isinstance(exc, OSError) and (not exc.filename or exc.filename == tmp):
+            exc.filename = str(path)  # name the file meant, not its temporary
         try:
             os.unlink(tmp)
         except OSError:
@@ -136,6 +140,82 @@ def read_marker(run_dir: Path) -> dict[str, Any] | None:
         return json.loads((Path(run_dir) / RUN_MARKER).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
+
+
+# -- checksums of a run's files -----------------------------------------------------
+# run.json's "files": {name: {"size": bytes, "sha256": hex}} for every table and SUMO
+# output the run wrote; a finished run whose files no longer match is damaged
+FILES_KEY = "files"
+HASH = "sha256"
+
+
+def file_record(path: Path) -> dict[str, Any]:
+    """Size and SHA-256 of a file."""
+    with open(path, "rb") as fh:
+        digest = hashlib.file_digest(fh, HASH).hexdigest()
+        size = os.fstat(fh.fileno()).st_size
+    return {"size": size, HASH: digest}
+
+
+def record_files(run_dir: Path, names: Iterator[str] | list[str]) -> dict[str, dict[str, Any]]:
+    """The ``files`` record of run.json for the named files of ``run_dir`` (those that
+    exist), in name order."""
+    d = Path(run_dir)
+    return {n: file_record(d / n) for n in sorted(set(names)) if (d / n).is_file()}
+
+
+def damaged_files(run_dir: str | os.PathLike[str], marker: dict[str, Any] | None
+                  ) -> list[str]:
+    """What no longer matches the ``files`` record of a run's ``run.json``, one entry per
+    file (``aircraft.parquet: 512 bytes, run.json recorded 20,480 (truncated?)``); empty
+    if everything matches, or if the run.json has no record (runs made before the record
+    existed are taken as they are)."""
+    rec = (marker or {}).get(FILES_KEY)
+    if not isinstance(rec, dict):
+        return []
+    d = Path(run_dir)
+    out = []
+    for name, want in rec.items():
+        p = d / name
+        try:
+            size = p.stat().st_size
+        except FileNotFoundError:
+            out.append(f"{name}: missing")
+            continue
+        except OSError as exc:
+            out.append(f"{name}: cannot read ({exc.strerror})")
+            continue
+        try:
+            want_size, want_hash = int(want["size"]), str(want[HASH])
+        except (KeyError, TypeError, ValueError):
+            out.append(f"{name}: run.json's record of it is unreadable")
+            continue
+        if size != want_size:
+            how = "truncated?" if size < want_size else "appended to?"
+            out.append(f"{name}: {size:,} bytes, run.json recorded {want_size:,} ({how})")
+            continue
+        try:
+            got = file_record(p)[HASH]
+        except OSError as exc:
+            out.append(f"{name}: cannot read ({exc.strerror})")
+            continue
+        if got != want_hash:
+            out.append(f"{name}: contents changed (its {HASH} differs from run.json's)")
+    return out
+
+
+# -- write failures -----------------------------------------------------------------
+
+NO_SPACE_ERRNOS = frozenset(e for e in (getattr(_errno, n, None) for n in
+                                        ("ENOSPC", "EFBIG", "EDQUOT")) if e is not None)
+
+
+def errno_text(exc: OSError) -> str:
+    """``[Errno 28] No space left on device (ENOSPC)``."""
+    code = exc.errno
+    name = _errno.errorcode.get(code, "") if code is not None else ""
+    msg = os.strerror(code) if code is not None else str(exc)
+    return f"[Errno {code}] {msg}" + (f" ({name})" if name else "")
 
 
 def is_complete(run_dir: Path) -> bool:

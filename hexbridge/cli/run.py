@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..errors import NetgenError, RunError, SumoError
+from ..errors import FolderLocked, NetgenError, RunError, SumoError
 from .common import CliError
 
 
@@ -84,7 +84,7 @@ def _cmd_run(args) -> int:
         res, out = run_scenario(sc, out, gui=args.gui, check_invariants=args.check_invariants,
                                 stepping=args.stepping, progress=progress, net_dir=args.net,
                                 force=args.force)
-    except (SumoError, RunError, NetgenError) as exc:
+    except (SumoError, RunError, NetgenError, FolderLocked) as exc:
         raise CliError(str(exc)) from None
     finally:
         signal.signal(signal.SIGINT, old)

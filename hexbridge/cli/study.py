@@ -12,7 +12,7 @@ import signal
 import sys
 from pathlib import Path
 
-from ..errors import CalibrationError, ConfigError, ReportError, StudyError
+from ..errors import CalibrationError, ConfigError, FolderLocked, ReportError, StudyError
 from ..outputs import STUDY_TABLE
 from .common import CliError, positive_int
 
@@ -77,9 +77,13 @@ def _load(args):
 
 
 def _run(st, args):
+    from ..folderlock import holder_text, lock_holder
     from ..study import default_study_dir, run_study
 
     out = Path(args.out) if args.out else default_study_dir(st)
+    if lock_holder(out) is not None:  # in use: the one line, before the study's header
+        raise CliError(f"{out}: in use by {holder_text(out)}; nothing was written (wait for "
+                       f"it to finish, or use another folder)")
     workers = args.workers or os.cpu_count() or 1
     n_total = len(st.configs) * len(st.seeds)
     where = args.scheduler or f"{workers} local worker{'s' if workers != 1 else ''}"
@@ -91,6 +95,11 @@ def _run(st, args):
     def progress(done: int, total: int, row: dict) -> None:
         nonlocal bar
         counts[row["status"]] = counts.get(row["status"], 0) + 1
+        if bar is None and not args.no_progress:  # made at the first run: kept runs known
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, initial=done - 1, unit="run", desc=st.name,
+                       file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
         if bar is not None:
             bar.update(1)
             bar.set_postfix_str(" ".join(f"{k}={v}" for k, v in sorted(counts.items())))
@@ -98,21 +107,16 @@ def _run(st, args):
             msg = f"  {row['config']} seed {row['seed']}: error: {row['error']}"
             (bar.write(msg, file=sys.stderr) if bar is not None else print(msg, file=sys.stderr))
 
-    if not args.no_progress:
-        from tqdm import tqdm
+    def notify(line: str) -> None:
+        print(f"  {line}", file=sys.stderr)
 
-        from ..study import reusable_row
-
-        reused = sum(reusable_row(st, out, c.name, s) is not None
-                     for c in st.configs for s in st.seeds) if out.is_dir() else 0
-        bar = tqdm(total=n_total, initial=reused, unit="run", desc=st.name, file=sys.stderr,
-                   dynamic_ncols=True, mininterval=0.5)
     # Ctrl-C stops the study (KeyboardInterrupt) even when it was started with SIGINT
     # ignored, as a background job of a script is: `hexbridge run` does the same
     old = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
-        res = run_study(st, out, workers=workers, scheduler=args.scheduler, progress=progress)
-    except StudyError as exc:
+        res = run_study(st, out, workers=workers, scheduler=args.scheduler, progress=progress,
+                        notify=notify)
+    except (StudyError, FolderLocked) as exc:
         raise CliError(str(exc)) from None
     finally:
         signal.signal(signal.SIGINT, old)
@@ -150,6 +154,12 @@ def _report(dirs, out, reference) -> None:
     except (ReportError, ConfigError) as exc:
         raise CliError(str(exc)) from None
     print(f"report: {rep.html}")
+    for d in rep.studies:
+        for line in d.damaged:
+            print(f"  refused {d.dir}: run {line}")
+        if d.study_running and d.pending:
+            print(f"  still running: {d.dir}: {d.pending} runs not finished yet "
+                  f"({d.running} running now), left out of this report")
     for p in rep.tables:
         print(f"  table   {p}")
     print(f"  figures {len(rep.figures)} in {rep.out / 'figures'}")

@@ -40,6 +40,7 @@ from ..outputs import (
     STUDY_TABLE,
     atomic_write_bytes,
     atomic_write_text,
+    damaged_files,
     is_finished,
     read_marker,
     study_run_dir,
@@ -149,6 +150,11 @@ class StudyData:
     runs: pd.DataFrame  # study.parquet, plus ok (bool) and note
     aircraft: pd.DataFrame  # every aircraft of the ok runs, with config and seed
     timeseries: dict[tuple[str, int], pd.DataFrame] = field(default_factory=dict)
+    # the study still running (its folder locked by a writer): True, False, None = unknown
+    study_running: bool | None = False
+    running: int = 0  # runs being run now (their folders locked)
+    pending: int = 0  # runs not finished yet of a study still running (running included)
+    damaged: list[str] = field(default_factory=list)  # "run: file: what is wrong"
 
     @property
     def configs(self) -> list[str]:
@@ -174,14 +180,30 @@ def load_study_data(study_dir: str | Path, label: str | None = None) -> StudyDat
         runs = pd.read_parquet(d / STUDY_TABLE)
     except (OSError, ValueError) as exc:
         raise ReportError(f"{d / STUDY_TABLE}: cannot read ({exc})") from None
+    from ..folderlock import is_locked
+
     runs = runs.copy()
     oks, notes, ac_parts = [], [], []
     ts: dict[tuple[str, int], pd.DataFrame] = {}
+    # a study still running: its table lists the runs not collected yet as "pending";
+    # nothing here takes a lock (a reader never makes a writer fail)
+    study_running = is_locked(d)
+    n_running = n_pending = 0
+    damaged: list[str] = []
     for row in runs.itertuples(index=False):
         rd = study_run_dir(d, row.config, row.seed)
         m = read_marker(rd) or {}
         ok = is_finished(m) and row.status in FINAL_STATUSES
         note = ""
+        if row.status == "pending":
+            n_pending += 1
+            n_running += bool(is_locked(rd))
+            note = "still running" if study_running else "not finished"
+        if ok:
+            bad = damaged_files(rd, m)
+            if bad:  # refused: its files are not what the run wrote
+                ok, note = False, "damaged: " + "; ".join(bad)
+                damaged.append(f"{row.config}-s{row.seed}: " + "; ".join(bad))
         if ok:
             try:
                 ac = pd.read_parquet(rd / "aircraft.parquet")
@@ -207,7 +229,9 @@ def load_study_data(study_dir: str | Path, label: str | None = None) -> StudyDat
     aircraft = (pd.concat(ac_parts, ignore_index=True) if ac_parts else
                 pd.DataFrame(columns=["config", "seed", "status", "entry_s", "travel_s",
                                       "entry_delay_s", "time_in_airspace_s"]))
-    return StudyData(label or st.name, d, st, runs, aircraft, ts)
+    return StudyData(label or st.name, d, st, runs, aircraft, ts,
+                     study_running=study_running, running=n_running,
+                     pending=n_pending if study_running is not False else 0, damaged=damaged)
 
 
 # -- tables -----------------------------------------------------------------------
@@ -671,6 +695,7 @@ class Report:
     summary: pd.DataFrame
     tests: pd.DataFrame
     cross_tests: pd.DataFrame | None
+    studies: list[StudyData] = field(default_factory=list)
 
 
 
@@ -763,7 +788,7 @@ def write_report(study_dirs: Sequence[str | Path], out: str | Path | None = None
     page = _html(datas, summary, tests_df, cross, runs, travel_png, per_study_figs)
     html_path = outd / "report.html"
     atomic_write_text(html_path, page)
-    return Report(outd, html_path, tables, figures, summary, tests_df, cross)
+    return Report(outd, html_path, tables, figures, summary, tests_df, cross, datas)
 
 
 # -- HTML -------------------------------------------------------------------------
@@ -877,6 +902,15 @@ def _html_head(datas: Sequence[StudyData]) -> list[str]:
         parts.append(f"<p><b>{html.escape(d.label)}</b>: {html.escape(st.description)} "
                      f"&mdash; {len(st.configs)} configurations x {len(st.seeds)} seeds "
                      f"({html.escape(seeds)}); {ok} of {len(d.runs)} runs finished.</p>")
+        if d.study_running and d.pending:
+            parts.append(f"<p class='note'><b>Still running:</b> the study was running when "
+                         f"this report was written; {d.pending} runs were not finished yet "
+                         f"({d.running} of them running) and are left out.</p>")
+        if d.damaged:
+            parts.append(f"<p class='note'><b>Refused:</b> {len(d.damaged)} finished runs whose "
+                         f"files no longer match their run.json (left out; the next "
+                         f"<code>hexbridge study</code> runs them again): "
+                         + "; ".join(html.escape(x) for x in d.damaged) + "</p>")
         codes = code_versions(d)
         if len(codes) > 1:
             parts.append(f"<p class='note'><b>Warning:</b> the runs of {html.escape(d.label)} "

@@ -10,7 +10,9 @@ the run in sumo-gui, the Parquet tables, and ``run.json`` written last (its
 
 from __future__ import annotations
 
+import errno
 import os
+import re
 import shutil
 import time as _time
 import xml.etree.ElementTree as ET
@@ -22,11 +24,21 @@ import numpy as np
 import scipy
 
 from .. import __version__
-from ..errors import InvariantError, RunError, SumoError
+from ..errors import InvariantError, OutputWriteError, RunError, SumoError
+from ..folderlock import LOCK_FILE, FolderLock, acquire, probe_write
 from ..model import costs as costs_mod
 from ..model import router as router_mod
 from ..model.config import Scenario, dump_toml
-from ..outputs import RESOLVED_CONFIG, RUN_MARKER, TABLES, atomic_write_text, write_marker
+from ..outputs import (
+    FILES_KEY,
+    RESOLVED_CONFIG,
+    RUN_MARKER,
+    TABLES,
+    atomic_write_text,
+    errno_text,
+    record_files,
+    write_marker,
+)
 from ..sumo.adapter import SumoAdapter, sumo_options, sumo_version
 from ..sumo.netgen import NET_FILE, generate_network, network_matches
 from ..sumo.replay import write_routes, write_sumocfg
@@ -76,18 +88,47 @@ def _is_run_output(name: str) -> bool:
                                    name[1:].rsplit(".", 1)[0] in RUN_OUTPUTS)
 
 
-def _prepare_run_folder(out: Path, force: bool) -> None:
-    """Create ``out``, or clear the outputs of the run it holds; refuse a non-empty folder
-    that holds no run unless ``force``."""
+# what run.json's "files" records: the tables and every file SUMO or the run wrote
+# (run.json itself, the lock and SUMO's error log excepted)
+CHECKED_OUTPUTS = RUN_OUTPUTS - {RUN_MARKER, "sumo-errors.log"}
+
+
+def _refuse_foreign_folder(out: Path, force: bool) -> None:
+    """Refuse a non-empty folder that holds no run unless ``force`` (before anything is
+    written in it, the lock file included)."""
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        names = [p.name for p in out.iterdir()]
+        names = [p.name for p in out.iterdir() if p.name != LOCK_FILE] if out.is_dir() else []
     except OSError as exc:
-        raise RunError(f"--out {out}: cannot create the run folder ({exc.strerror})") from None
+        raise RunError(f"--out {out}: cannot read the run folder ({exc.strerror})") from None
     if names and not force and not any(_is_run_output(n) for n in names):
         raise RunError(f"--out {out}: the folder is not empty and holds no hexbridge run "
                        f"(no {RUN_MARKER}); give an empty or new folder, or --force")
-    for n in names:
+
+
+def _lock_run_folder(out: Path, force: bool) -> FolderLock:
+    """Create ``out`` and take its lock (one writer per folder); a folder that cannot be
+    written is a one-line RunError here, before anything else is done."""
+    _refuse_foreign_folder(out, force)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        lock = acquire(out, "hexbridge run")
+    except OSError as exc:
+        raise RunError(f"--out {out}: cannot create the run folder ({errno_text(exc)})") \
+            from None
+    try:
+        probe_write(out)
+    except OSError as exc:
+        lock.release()
+        raise RunError(f"--out {out}: cannot write in the run folder ({errno_text(exc)})") \
+            from None
+    return lock
+
+
+def _prepare_run_folder(out: Path, force: bool) -> None:
+    """Clear the outputs of the run ``out`` holds (its lock held); refuse a non-empty
+    folder that holds no run unless ``force``."""
+    _refuse_foreign_folder(out, force)
+    for n in [p.name for p in out.iterdir()]:
         if _is_run_output(n) and (out / n).is_file():
             (out / n).unlink()
 
@@ -110,17 +151,68 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     out = Path(out_dir) if out_dir is not None else default_run_dir(sc)
     # the test suite turns the checks on for every run through the environment
     check_invariants = check_invariants or os.environ.get("HEXBRIDGE_CHECK_INVARIANTS") == "1"
-    _prepare_run_folder(out, force)
+    with _lock_run_folder(out, force):
+        _prepare_run_folder(out, force)
+        info: dict[str, Any] = {"complete": False, "scenario": sc.name, "seed": sc.seed,
+                                "started": _time.time()}
+        try:
+            return _run_locked(sc, out, info, gui, check_invariants, stepping, progress,
+                               net_dir, copy_net)
+        except OSError as exc:
+            # a file of the run could not be written (disk full, file too large, ...):
+            # one line naming it; run.json stays "complete = false" (if even that cannot
+            # be rewritten, the one written at the start says so)
+            err = OutputWriteError(_write_error_text(out, exc))
+            info.update({"complete": False, "status": "error", "error": str(err)})
+            try:
+                write_marker(out, info)
+            except OSError:
+                pass
+            raise err from None
+
+
+class _Writing:
+    """Names the file being written in an OSError that does not name one (a failed
+    write() of an open file carries only the errno)."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, typ, exc, tb) -> None:
+        if isinstance(exc, OSError) and not exc.filename:
+            exc.filename = str(self.path)
+
+
+def _write_error_text(out: Path, exc: OSError) -> str:
+    """``cannot write aircraft.parquet in runs/demo-s1: [Errno 27] File too large (EFBIG)``"""
+    p = Path(exc.filename) if exc.filename else None
+    if p is None:
+        return f"cannot write in {out}: {errno_text(exc)}"
+    where = p.name if p.parent.resolve() == out.resolve() else str(p)
+    return f"cannot write {where} in {out}: {errno_text(exc)}"
+
+
+def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
+                check_invariants: bool, stepping: str,
+                progress: Callable[[float, int, int], None] | None,
+                net_dir: str | os.PathLike[str] | None,
+                copy_net: bool | None) -> tuple[RunResult, Path]:
+    """The run, its run folder locked and cleared."""
     net, net_rel = _run_network(sc, out, net_dir, copy_net)
-    _write_resolved(sc, out, net)
+    with _Writing(out / RESOLVED_CONFIG):
+        _write_resolved(sc, out, net)
     adapter = SumoAdapter(gui=gui)
-    info: dict[str, Any] = {"complete": False, "scenario": sc.name, "seed": sc.seed,
-                            "started": _time.time()}
-    write_marker(out, info)
+    with _Writing(out / RUN_MARKER):
+        write_marker(out, info)
     res, grid = _simulate(sc, out, net, info, adapter, check_invariants, stepping, progress)
     tables = write_tables(res, out)
-    write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.end_s)
-    write_sumocfg(out, net_rel, sc.flight.step_s)
+    with _Writing(out / "routes.rou.xml"):
+        write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.end_s)
+    with _Writing(out / "run.sumocfg"):
+        write_sumocfg(out, net_rel, sc.flight.step_s)
     if check_invariants:
         from ..verify.invariants import check_tables
 
@@ -138,8 +230,11 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
         "status": res.status, "message": res.message, "end_s": res.end_s,
         "wall_s": res.wall_s, "timings": res.timings, "aircraft": int(len(ac)),
         "arrived": int((ac["status"] == "arrived").sum()) if len(ac) else 0,
+        # size and checksum of every table and output: damage is found later
+        FILES_KEY: record_files(out, [n for n in CHECKED_OUTPUTS]),
     })
-    write_marker(out, info)
+    with _Writing(out / RUN_MARKER):
+        write_marker(out, info)
     return res, out
 
 
@@ -159,7 +254,8 @@ def _run_network(sc: Scenario, out: Path, net_dir: str | os.PathLike[str] | None
     if copy_net is None:  # self-contained run folders, unless the network is large
         copy_net = net.stat().st_size <= COPY_NET_MAX_BYTES
     if copy_net:
-        shutil.copyfile(net, out / NET_FILE)
+        with _Writing(out / NET_FILE):
+            shutil.copyfile(net, out / NET_FILE)
         return net, NET_FILE
     return net, os.path.relpath(net, out)
 
@@ -203,13 +299,57 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
             _drain(adapter, sc.flight.step_s)
     except Exception as exc:
         adapter.close()
+        if isinstance(exc, OSError):
+            raise
         known = isinstance(exc, (SumoError, RunError))
         info.update({"status": "error",
                      "error": str(exc) if known else f"{type(exc).__name__}: {exc}"})
-        write_marker(out, info)
+        try:
+            write_marker(out, info)
+        except OSError:  # a full disk: the run.json of the start says incomplete
+            pass
         raise
     adapter.close()
+    for path in outputs.values():
+        _check_sumo_output(Path(path))
     return res, ctl.grid
+
+
+_CLOSING_TAG = re.compile(rb"</[A-Za-z_][\w.:-]*>\s*$")
+
+
+def _check_sumo_output(path: Path) -> None:
+    """SUMO stops writing an output without a word when a write fails (a full disk, the
+    file size limit): the file then ends before its closing tag. Raise OSError naming the
+    file, with the errno a write at that size gets now (ENOSPC, EFBIG, ...)."""
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            fh.seek(max(0, size - 256))
+            tail = fh.read()
+    except FileNotFoundError:
+        raise OSError(errno.ENOENT, "SUMO did not write it", str(path)) from None
+    if _CLOSING_TAG.search(tail):
+        return
+    probe = path.parent / f".{path.name}.probe-{os.getpid()}"
+    code = None
+    try:  # the same write again, at the size where SUMO's output stopped
+        with open(probe, "wb") as fh:
+            fh.seek(max(0, size))
+            fh.write(b"\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+    except OSError as exc:
+        code = exc.errno
+    finally:
+        try:
+            probe.unlink()
+        except OSError:
+            pass
+    if code is None:
+        raise RunError(f"SUMO's {path.name} in {path.parent} is cut short ({size:,} bytes, "
+                       f"no closing tag) though a write there succeeds now")
+    raise OSError(code, os.strerror(code), str(path))
 
 
 def _check_no_teleports(statistics: Path) -> None:

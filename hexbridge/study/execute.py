@@ -23,7 +23,8 @@ from typing import Any
 import pandas as pd
 
 from .. import __version__
-from ..errors import ConfigError, NetgenError, StudyError
+from ..errors import ConfigError, FolderLocked, NetgenError, StudyError
+from ..folderlock import acquire, probe_write
 from ..model.config import Scenario, apply_overrides, load_toml, scenario_from_dict
 from ..outputs import (
     NET_DIR,
@@ -34,6 +35,8 @@ from ..outputs import (
     STUDY_TABLE,
     atomic_write_parquet,
     atomic_write_text,
+    damaged_files,
+    errno_text,
     is_finished,
     read_marker,
     study_run_dir,
@@ -136,6 +139,9 @@ def run_task(task: RunTask) -> dict[str, Any]:
 
         try:
             res, _out = run_scenario(sc, task.run_dir, net_dir=task.net_dir, copy_net=False)
+        except FolderLocked as exc:  # another process writes there: leave its folder alone
+            return _row(task, error=f"FolderLocked: {exc}", wall_s=time.perf_counter() - t0,
+                        code=code)
         except Exception as exc:  # noqa: BLE001 - any failure is this run's result
             return _record_failure(task, f"{type(exc).__name__}: {exc}",
                                    time.perf_counter() - t0, code=code)
@@ -196,8 +202,11 @@ def _same_config(run_dir: Path, data: Mapping[str, Any]) -> bool:
         return False
 
 
-def reusable_row(st: Study, study_dir: Path, config: str, seed: int) -> dict[str, Any] | None:
-    """The study-table row of a finished run that can be kept, else None."""
+def reusable_row(st: Study, study_dir: Path, config: str, seed: int,
+                 damaged: list[str] | None = None) -> dict[str, Any] | None:
+    """The study-table row of a finished run that can be kept, else None. A finished run
+    whose files no longer match its run.json's record is not kept; what is wrong with
+    them is appended to ``damaged`` (one line) if given."""
     d = run_dir_for(study_dir, config, seed)
     m = read_marker(d)
     if not is_finished(m):
@@ -207,6 +216,11 @@ def reusable_row(st: Study, study_dir: Path, config: str, seed: int) -> dict[str
     except ConfigError:
         return None
     if not _same_config(d, data):
+        return None
+    bad = damaged_files(d, m)
+    if bad:
+        if damaged is not None:
+            damaged.append(f"{d.name}: " + "; ".join(bad))
         return None
     return {"config": config, "seed": seed, "status": m["status"], "error": "",
             "wall_s": float(m.get("wall_s", math.nan)), "aircraft": int(m.get("aircraft", 0)),
@@ -276,12 +290,14 @@ class StudyResult:
     wall_s: float
     ran: int
     reused: int
+    rerun_damaged: list[str] = field(default_factory=list)  # finished runs found damaged
 
     def counts(self) -> dict[str, int]:
         return {str(k): int(v) for k, v in self.table["status"].value_counts().items()}
 
 
 ProgressFn = Callable[[int, int, dict[str, Any]], None]
+NotifyFn = Callable[[str], None]
 
 
 def _client(workers: int, scheduler: str | None):
@@ -353,7 +369,8 @@ def _ignore_sigint_plugin():
 
 
 def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
-              scheduler: str | None = None, progress: ProgressFn | None = None) -> StudyResult:
+              scheduler: str | None = None, progress: ProgressFn | None = None,
+              notify: NotifyFn | None = None) -> StudyResult:
     """Run every (configuration, seed) of ``st`` not finished yet in ``study_dir``.
 
     ``workers`` local single-threaded worker processes, or the Dask scheduler at
@@ -361,18 +378,29 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
     ``progress(done, total, row)`` is called once per run finished in this call (``done``
     counts kept runs too). Writes ``study.resolved.toml``, the shared network, the run
     folders, ``study.parquet`` (after every run) and ``study.json``. Wall times in seconds.
+    ``notify(line)`` is called for what the user should know before the runs start (a
+    finished run found damaged, to be run again).
+
+    The study folder is locked while the study writes in it (and every run folder while
+    its run runs): a study folder in use by another process raises
+    :class:`hexbridge.errors.FolderLocked` before anything is written.
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     t_start = time.time()
     t0 = time.perf_counter()
-    client = cluster = None
-    if scheduler is not None:
-        client, cluster = _client(workers, scheduler)
+    client = cluster = lock = None
     try:
+        if scheduler is not None:
+            client, cluster = _client(workers, scheduler)
+        lock = _lock_study_folder(Path(study_dir))
         sdir = _prepare_folder(st, Path(study_dir))
         nets = prepare_networks(st, sdir)
-        rows, tasks = _plan(st, sdir, nets)
+        damaged: list[str] = []
+        rows, tasks = _plan(st, sdir, nets, damaged)
+        for line in damaged:
+            if notify is not None:
+                notify(f"damaged, running it again: {line}")
         order = [(c.name, s) for c in st.configs for s in st.seeds]
         total = len(order)
         n_reused = total - len(tasks)
@@ -405,6 +433,15 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
                 if r["status"] == "pending":
                     rows[k] = _stopped_row(st, sdir, k, r)
             write_table()
+        df = write_table()
+        wall = time.perf_counter() - t0
+        info.update({"complete": True, "finished": time.time(), "wall_s": wall,
+                     "ran": len(tasks), "rerun_damaged": damaged,
+                     "counts": {str(k): int(v) for k, v in df["status"].value_counts().items()}})
+        atomic_write_text(sdir / STUDY_INFO, json.dumps(info, indent=1) + "\n")
+    except OSError as exc:  # the study's own files (study.parquet, ...) on a full disk
+        where = Path(exc.filename).name if exc.filename else str(study_dir)
+        raise StudyError(f"cannot write {where} in {study_dir}: {errno_text(exc)}") from None
     finally:
         if client is not None:
             if cluster is not None:
@@ -412,13 +449,26 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
             client.close()
         if cluster is not None:
             cluster.close()
-    df = write_table()
-    wall = time.perf_counter() - t0
-    info.update({"complete": True, "finished": time.time(), "wall_s": wall,
-                 "ran": len(tasks),
-                 "counts": {str(k): int(v) for k, v in df["status"].value_counts().items()}})
-    atomic_write_text(sdir / STUDY_INFO, json.dumps(info, indent=1) + "\n")
-    return StudyResult(st, sdir, df, wall, len(tasks), n_reused)
+        if lock is not None:
+            lock.release()
+    return StudyResult(st, sdir, df, wall, len(tasks), n_reused, damaged)
+
+
+def _lock_study_folder(sdir: Path):
+    """Create the study folder and take its lock, before anything is written in it."""
+    try:
+        sdir.mkdir(parents=True, exist_ok=True)
+        lock = acquire(sdir, "hexbridge study")
+    except OSError as exc:
+        raise StudyError(f"--out {sdir}: cannot create the study folder ({errno_text(exc)})") \
+            from None
+    try:
+        probe_write(sdir)
+    except OSError as exc:
+        lock.release()
+        raise StudyError(f"--out {sdir}: cannot write in the study folder ({errno_text(exc)})") \
+            from None
+    return lock
 
 
 def _prepare_folder(st: Study, sdir: Path) -> Path:
@@ -432,7 +482,8 @@ def _prepare_folder(st: Study, sdir: Path) -> Path:
     return sdir
 
 
-def _plan(st: Study, sdir: Path, nets: dict[tuple[int, float], Path]
+def _plan(st: Study, sdir: Path, nets: dict[tuple[int, float], Path],
+          damaged: list[str] | None = None
           ) -> tuple[dict[tuple[str, int], dict[str, Any]], list[RunTask]]:
     """Rows of the runs kept from before, and the tasks of the others (seed-major order,
     so that the configurations of one seed finish close together)."""
@@ -442,7 +493,7 @@ def _plan(st: Study, sdir: Path, nets: dict[tuple[int, float], Path]
     before = _previous_rows(sdir)
     for seed in st.seeds:
         for c in st.configs:
-            kept = reusable_row(st, sdir, c.name, seed)
+            kept = reusable_row(st, sdir, c.name, seed, damaged)
             if kept is not None:
                 # the task's wall time as measured when it ran (run.json has the loop's)
                 kept.update(before.get((c.name, seed), {}))
