@@ -35,7 +35,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "scenarios" / "demo.toml"
 PAPER = ROOT / "scenarios" / "paper.toml"
-REPORT_AT = (1, 10, 50, 100)
+REPORT_AT = (1, 10, 50, 100, 200, 500, 1000)
 
 
 def proc_status_kb(key: str) -> int:

@@ -128,11 +128,13 @@ def load_run(run_dir: PathLike) -> Run:
 
 def run_study(study_or_path: Any, out: PathLike | None = None, *, seeds: int | None = None,
               workers: int = 2, scheduler: str | None = None,
-              progress: Callable[[int, int, dict[str, Any]], None] | None = None) -> Any:
+              progress: Callable[[int, int, dict[str, Any]], None] | None = None,
+              notify: Callable[[str], None] | None = None) -> Any:
     """Run a study file (or a :class:`hexbridge.study.Study`) on Dask, resuming what a
     previous call left unfinished; returns its :class:`hexbridge.study.StudyResult`
     (``.table``: one row per run, ``.study_dir``). ``seeds``: the study's first N seeds;
-    ``out``: the study folder (default ``runs/studies/<name>``)."""
+    ``out``: the study folder (default ``runs/studies/<name>``); ``notify(line)``: what
+    the user should know before the runs start (damaged runs run again)."""
     from .study import Study, default_study_dir, load_study
     from .study import run_study as _run_study
 
@@ -140,7 +142,8 @@ def run_study(study_or_path: Any, out: PathLike | None = None, *, seeds: int | N
     if seeds is not None:
         st = st.with_seeds(seeds)
     folder = Path(out) if out is not None else default_study_dir(st)
-    return _run_study(st, folder, workers=workers, scheduler=scheduler, progress=progress)
+    return _run_study(st, folder, workers=workers, scheduler=scheduler, progress=progress,
+                      notify=notify)
 
 
 def netgen(rings: int = 5, edge_miles: float = 2.5, out: PathLike = "sumo_net") -> Path:
