@@ -47,7 +47,7 @@ class CalibrationError(RuntimeError):
 
 
 class FolderLocked(RuntimeError):
-    """Another process writes in this run or study folder (:mod:`hexbridge.folderlock`);
+    """Another process writes in this run or study folder (:mod:`hexbridge.outputs`);
     the message names the folder and that process."""
 
 

@@ -27,8 +27,7 @@ from pathlib import Path
 
 import pytest
 
-from hexbridge.folderlock import LOCK_FILE
-from hexbridge.outputs import damaged_files, file_record, is_finished, read_marker
+from hexbridge.outputs import LOCK_FILE, damaged_files, file_record, is_finished, read_marker
 
 pytestmark = pytest.mark.sumo
 

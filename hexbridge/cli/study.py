@@ -77,7 +77,7 @@ def _load(args):
 
 
 def _run(st, args):
-    from ..folderlock import holder_text, lock_holder
+    from ..outputs import holder_text, lock_holder
     from ..study import default_study_dir, run_study
 
     out = Path(args.out) if args.out else default_study_dir(st)

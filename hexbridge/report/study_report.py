@@ -180,7 +180,7 @@ def load_study_data(study_dir: str | Path, label: str | None = None) -> StudyDat
         runs = pd.read_parquet(d / STUDY_TABLE)
     except (OSError, ValueError) as exc:
         raise ReportError(f"{d / STUDY_TABLE}: cannot read ({exc})") from None
-    from ..folderlock import is_locked
+    from ..outputs import is_locked
 
     runs = runs.copy()
     oks, notes, ac_parts = [], [], []

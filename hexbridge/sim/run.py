@@ -25,17 +25,20 @@ import scipy
 
 from .. import __version__
 from ..errors import InvariantError, OutputWriteError, RunError, SumoError
-from ..folderlock import LOCK_FILE, FolderLock, acquire, probe_write
 from ..model import costs as costs_mod
 from ..model import router as router_mod
 from ..model.config import Scenario, dump_toml
 from ..outputs import (
     FILES_KEY,
+    LOCK_FILE,
     RESOLVED_CONFIG,
     RUN_MARKER,
     TABLES,
+    FolderLock,
+    acquire,
     atomic_write_text,
     errno_text,
+    probe_write,
     record_files,
     write_marker,
 )

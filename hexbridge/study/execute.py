@@ -24,7 +24,6 @@ import pandas as pd
 
 from .. import __version__
 from ..errors import ConfigError, FolderLocked, NetgenError, StudyError
-from ..folderlock import acquire, probe_write
 from ..model.config import Scenario, apply_overrides, load_toml, scenario_from_dict
 from ..outputs import (
     NET_DIR,
@@ -33,11 +32,13 @@ from ..outputs import (
     STUDY_INFO,
     STUDY_RESOLVED,
     STUDY_TABLE,
+    acquire,
     atomic_write_parquet,
     atomic_write_text,
     damaged_files,
     errno_text,
     is_finished,
+    probe_write,
     read_marker,
     study_run_dir,
     write_marker,
