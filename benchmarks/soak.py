@@ -120,7 +120,7 @@ def ring20(tmp: Path, limit: int | None) -> dict:
     r = json.loads(proc.stdout.strip().splitlines()[-1])
     print(f"20-ring limited run ({sc.name}): {r['status']} at t={r['end_s']:,.0f} s, "
           f"{r['arrived']}/{r['aircraft']} arrived; peak RSS {r['peak_rss_mb']:.1f} MB "
-          f"({r['peak_rss_before_run_mb']:.1f} MB before the run: imports and network); "
+          f"({r['peak_rss_before_run_mb']:.1f} MB before the run: the imports); "
           f"{r['wall_s']:.0f} s", flush=True)
     return r
 
