@@ -213,10 +213,6 @@ def damaged_files(run_dir: str | os.PathLike[str], marker: dict[str, Any] | None
 
 # -- write failures -----------------------------------------------------------------
 
-NO_SPACE_ERRNOS = frozenset(e for e in (getattr(_errno, n, None) for n in
-                                        ("ENOSPC", "EFBIG", "EDQUOT")) if e is not None)
-
-
 def errno_text(exc: OSError) -> str:
     """``[Errno 28] No space left on device (ENOSPC)``."""
     code = exc.errno
