@@ -94,7 +94,21 @@ class Recorder:
         """The run's result: its end, its tables' rows and the timings."""
         rows = self.aircraft_rows(aircraft, holders, status, end_s)
         return RunResult(status, end_s, rows, self.traversals, self.decisions, self.timeseries,
-                         self.kt_rows, wall_s, timings, self.hold_rows, message)
+                         self.kt_rows, wall_s, timings, self.hold_rows, message,
+                         self.open_holds(aircraft, holders))
+
+    def open_holds(self, aircraft: Sequence[Aircraft],
+                   holders: Iterable[int]) -> list[dict[str, Any]]:
+        """The holds going on at the end, as rows of the holds table with ``end_s`` NaN
+        (the table itself has ended holds only)."""
+        rows = []
+        for k in sorted(holders):
+            a = aircraft[k]
+            q, r = self.grid.coord(a.cell)
+            rows.append({"aircraft_id": a.id, "q": q, "r": r, "cell": a.cell,
+                         "held_edge": a.held_edge, "start_s": a.hold_start,
+                         "end_s": math.nan, "edge_id": a.seg[-1]})
+        return rows
 
     def aircraft_rows(self, aircraft: Sequence[Aircraft], holders: Iterable[int], status: str,
                       end_s: float) -> list[dict[str, Any]]:
@@ -122,9 +136,11 @@ class Recorder:
                 else (max(0.0, end_s - a.release_s) if a.release_s <= end_s else math.nan),
                 "path_miles": a.path_m / MILE_M, "cells": a.cells, "holds": a.holds,
                 "hold_s": hold_s, "status": st, "released": a.release_s <= end_s + EPS_T,
+                # NaN (null) for an aircraft never admitted: it was never in the airspace
+                # and never had a k_t of its own (these were 0.0 before)
                 "time_in_airspace_s": ((a.exit_s if a.status == "arrived" else end_s) - a.entry_s)
-                if not math.isnan(a.entry_s) else 0.0,
+                if not math.isnan(a.entry_s) else math.nan,
                 "origin_boundary": a.origin, "dest_boundary": a.dest,
-                "final_kt": a.kt,
+                "final_kt": a.kt if not math.isnan(a.entry_s) else math.nan,
             })
         return rows

@@ -10,6 +10,7 @@ the run in sumo-gui, the Parquet tables, and ``run.json`` written last (its
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import re
@@ -42,12 +43,16 @@ from ..outputs import (
     record_files,
     write_marker,
 )
+from ..sumo import gui as gui_mod
 from ..sumo.adapter import SumoAdapter, sumo_options, sumo_version
 from ..sumo.netgen import NET_FILE, generate_network, network_matches
 from ..sumo.replay import write_routes, write_sumocfg
 from .controller import Controller, RunResult
 from .tables import write_tables
 
+# a complete run lets SUMO go on for at most this many steps after its end, until the last
+# aircraft has flown its exit stub (_drain)
+DRAIN_STEPS = 100
 COPY_NET_MAX_BYTES = 32 * 2**20  # the 5-ring network is 7 MB, the 20-ring one 119 MB
 
 
@@ -82,7 +87,7 @@ def default_run_dir(sc: Scenario) -> Path:
 RUN_OUTPUTS = frozenset({RUN_MARKER, RESOLVED_CONFIG, *(f"{t}.parquet" for t in TABLES),
                          "tripinfo.xml", "statistics.xml", "vehroutes.xml", "summary.xml",
                          "fcd.xml", "routes.rou.xml", "run.sumocfg", NET_FILE,
-                         "sumo-errors.log"})
+                         "sumo-errors.log", gui_mod.SETTINGS_FILE})
 
 
 def _is_run_output(name: str) -> bool:
@@ -131,17 +136,54 @@ def _prepare_run_folder(out: Path, force: bool) -> None:
     """Clear the outputs of the run ``out`` holds (its lock held); refuse a non-empty
     folder that holds no run unless ``force``."""
     _refuse_foreign_folder(out, force)
-    for n in [p.name for p in out.iterdir()]:
+    names = [p.name for p in out.iterdir()]
+    for n in names:
         if _is_run_output(n) and (out / n).is_file():
             (out / n).unlink()
+    if any(_is_run_output(n) for n in names):  # an earlier run's sumo-gui pictures too
+        shots = out / gui_mod.SCREENSHOT_DIR
+        gui_mod.clear_screenshots(shots)
+        with contextlib.suppress(OSError):
+            shots.rmdir()  # if empty
+    _clear_run_report(out)
+
+
+# what `hexbridge report RUN_DIR` writes into RUN_DIR/report (hexbridge.report.run_report)
+RUN_REPORT_FILES = ("report.html", "animation.gif", *(f"figures/{f}.png" for f in (
+    "traffic", "kt", "entropy", "histograms", "holds", "pattern")))
+
+
+def _clear_run_report(out: Path) -> None:
+    """The report of the run a folder held describes that run: remove its files (and the
+    folders they leave empty), nothing else."""
+    rep = out / "report"
+    if not (rep / "report.html").is_file():
+        return
+    for f in RUN_REPORT_FILES:
+        (rep / f).unlink(missing_ok=True)
+    for d in (rep / "figures", rep):
+        try:
+            d.rmdir()
+        except OSError:
+            pass
 
 
 def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
                  gui: bool = False, check_invariants: bool = False, stepping: str = "event",
                  progress: Callable[[float, int, int], None] | None = None,
                  net_dir: str | os.PathLike[str] | None = None,
-                 copy_net: bool | None = None, force: bool = False) -> tuple[RunResult, Path]:
+                 copy_net: bool | None = None, force: bool = False,
+                 gui_delay_ms: float = 0.0,
+                 screenshots: str | os.PathLike[str] | bool | None = None,
+                 screenshot_every_s: float = gui_mod.DEFAULT_EVERY_S,
+                 ) -> tuple[RunResult, Path]:
     """Run one scenario in SUMO and write its run folder. Returns the result and folder.
+
+    ``gui`` runs it in sumo-gui (through traci; it needs a display), started at once and
+    closed at the end, ``gui_delay_ms`` between simulation steps. ``screenshots`` (a
+    folder, or True for ``RUN_DIR/screenshots``; only with ``gui``) saves PNG pictures
+    of the view every ``screenshot_every_s`` seconds of simulated time; they change
+    nothing in the run.
 
     A folder that holds an earlier run is cleared of that run's outputs first (no stale
     file is left beside the new ones); any other non-empty folder is refused unless
@@ -152,6 +194,17 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     run with status ``interrupted`` and everything recorded is written.
     """
     out = Path(out_dir) if out_dir is not None else default_run_dir(sc)
+    if not gui and (screenshots or gui_delay_ms):
+        opt = "--screenshot" if screenshots else "--gui-delay"
+        raise RunError(f"{opt}: needs --gui (it is a sumo-gui option)")
+    try:
+        gui_delay_ms = gui_mod.check_delay(gui_delay_ms)
+        if screenshots:
+            gui_mod.check_every(screenshot_every_s)
+    except ValueError as exc:
+        raise RunError(str(exc)) from None
+    if screenshots is True:
+        screenshots = out / gui_mod.SCREENSHOT_DIR
     # the test suite turns the checks on for every run through the environment
     check_invariants = check_invariants or os.environ.get("HEXBRIDGE_CHECK_INVARIANTS") == "1"
     with _lock_run_folder(out, force):
@@ -160,7 +213,8 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
                                 "started": _time.time()}
         try:
             return _run_locked(sc, out, info, gui, check_invariants, stepping, progress,
-                               net_dir, copy_net)
+                               net_dir, copy_net, gui_delay_ms, screenshots,
+                               screenshot_every_s)
         except OSError as exc:
             # a file of the run could not be written (disk full, file too large, ...):
             # one line naming it; run.json stays "complete = false" (if even that cannot
@@ -202,20 +256,35 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
                 check_invariants: bool, stepping: str,
                 progress: Callable[[float, int, int], None] | None,
                 net_dir: str | os.PathLike[str] | None,
-                copy_net: bool | None) -> tuple[RunResult, Path]:
+                copy_net: bool | None, gui_delay_ms: float,
+                screenshots: Path | str | os.PathLike[str] | bool | None,
+                screenshot_every_s: float) -> tuple[RunResult, Path]:
     """The run, its run folder locked and cleared."""
     net, net_rel = _run_network(sc, out, net_dir, copy_net)
     with _Writing(out / RESOLVED_CONFIG):
         _write_resolved(sc, out, net)
     adapter = SumoAdapter(gui=gui)
+    gui_args: list[str] = []
+    if gui:
+        gui_args = gui_mod.gui_options(gui_mod.write_settings(out), gui_delay_ms,
+                                       screenshots=bool(screenshots))
+        if screenshots:
+            try:
+                adapter.take_screenshots(gui_mod.ScreenshotPlan(
+                    screenshots, screenshot_every_s, sc.flight.step_s))
+            except OSError as exc:
+                raise RunError(f"--screenshot {screenshots}: cannot create the folder "
+                               f"({exc.strerror})") from None
     with _Writing(out / RUN_MARKER):
         write_marker(out, info)
-    res, grid = _simulate(sc, out, net, info, adapter, check_invariants, stepping, progress)
+    res, grid = _simulate(sc, out, net, info, adapter, check_invariants, stepping, progress,
+                          gui_args)
     tables = write_tables(res, out)
     with _Writing(out / "routes.rou.xml"):
-        write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.end_s)
+        write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.holds, res.open_holds)
     with _Writing(out / "run.sumocfg"):
-        write_sumocfg(out, net_rel, sc.flight.step_s)
+        write_sumocfg(out, net_rel, sc.flight.step_s, None if res.status == "complete"
+                      else float(info.get("sumo_end_s", res.end_s)))
     if check_invariants:
         from ..verify.invariants import check_tables
 
@@ -236,6 +305,11 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
         # size and checksum of every table and output: damage is found later
         FILES_KEY: record_files(out, [n for n in CHECKED_OUTPUTS]),
     })
+    if adapter.shots is not None:  # sumo-gui's pictures of the run (--screenshot)
+        plan = adapter.shots
+        info["screenshots"] = {"folder": str(plan.folder),
+                               "every_s": plan.every_steps * plan.step_s,
+                               "files": [p.name for p in plan.written if p.is_file()]}
     with _Writing(out / RUN_MARKER):
         write_marker(out, info)
     return res, out
@@ -280,7 +354,8 @@ def _write_resolved(sc: Scenario, out: Path, net: Path) -> None:
 
 def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter: SumoAdapter,
               check_invariants: bool, stepping: str,
-              progress: Callable[[float, int, int], None] | None) -> tuple[RunResult, Any]:
+              progress: Callable[[float, int, int], None] | None,
+              gui_args: list[str]) -> tuple[RunResult, Any]:
     """SUMO and the controller, start to finish; a failure marks the folder as failed."""
     outputs = {
         "tripinfo-output": str(out / "tripinfo.xml"),
@@ -293,13 +368,14 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
         outputs["fcd-output"] = str(out / "fcd.xml")
     try:
         adapter.start(sumo_options(str(net), sc.flight.step_s, outputs, sc.seed),
-                      error_log=str(out / "sumo-errors.log"))
+                      error_log=str(out / "sumo-errors.log"), gui_args=gui_args)
         ctl = Controller(sc, adapter, check_invariants=check_invariants, stepping=stepping,
                          progress=progress)
         ctl.setup_sumo()
         res = ctl.run()
         if res.status == "complete":
             _drain(adapter, sc.flight.step_s)
+        info["sumo_end_s"] = adapter.time()  # the replay (run.sumocfg) ends here too
     except Exception as exc:
         adapter.close()
         if isinstance(exc, OSError):
@@ -368,7 +444,7 @@ def _check_no_teleports(statistics: Path) -> None:
 
 def _drain(adapter: SumoAdapter, step_s: float) -> None:
     """Let the last aircraft finish their exit stubs so SUMO records their arrival."""
-    for _ in range(100):
+    for _ in range(DRAIN_STEPS):
         if adapter.expected_vehicles() == 0:
             return
         adapter.step_to(adapter.time() + step_s)
