@@ -77,6 +77,18 @@ for (const el of document.body.querySelectorAll('*')) {
 return [vw, document.documentElement.scrollWidth, out];"""
 
 
+def _wait_for_width(driver, width: int) -> None:
+    """Wait until the page is laid out at the emulated width: the override reaches the
+    renderer asynchronously, and on a loaded machine a check right after it can still
+    see the previous width (a condition, not a clock, decides; the long timeout only
+    stops a hang)."""
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    WebDriverWait(driver, 120, poll_frequency=0.05).until(
+        lambda d: d.execute_script("return window.innerWidth") == width,
+        f"the page never took the width {width} px")
+
+
 def check_report_page(path: str | os.PathLike[str], widths=WIDTHS) -> list[str]:
     """What is wrong with the HTML page at ``path`` in a real browser (see the module
     docstring); an empty list when nothing is."""
@@ -100,6 +112,7 @@ def check_report_page(path: str | os.PathLike[str], widths=WIDTHS) -> list[str]:
         for width in widths:
             driver.execute_cdp_cmd("Emulation.setDeviceMetricsOverride", {
                 "width": width, "height": HEIGHT, "deviceScaleFactor": 1, "mobile": False})
+            _wait_for_width(driver, width)
             vw, scroll_w, wide = driver.execute_script(_TOO_WIDE)
             if scroll_w > vw:
                 problems.append(f"at {width} px: the page scrolls sideways (content "
