@@ -26,7 +26,7 @@ class KernelDouble:
         self.vclass: dict[str, str] = {}
 
     # -- set-up
-    def define_vehicle_type(self, speed_ms: float) -> None:
+    def define_vehicle_type(self, speed_ms: float, type_id: str = "") -> None:
         self.calls.append(("define_vehicle_type", speed_ms))
 
     def set_global_effort(self, edge: str, effort: float) -> None:
@@ -46,7 +46,8 @@ class KernelDouble:
         self.now = t
 
     # -- vehicles
-    def add_vehicle(self, veh: str, edges: Sequence[str], depart_pos: float) -> None:
+    def add_vehicle(self, veh: str, edges: Sequence[str], depart_pos: float,
+                    type_id: str = "", speed_ms: float | None = None) -> None:
         self.calls.append(("add_vehicle", veh, list(edges)))
         self.routes[veh] = list(edges)
         self.roads[veh] = edges[0]

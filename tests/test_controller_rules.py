@@ -49,7 +49,7 @@ def test_an_entry_into_a_free_cell_inserts_the_vehicle():
 
 from hexbridge.model.kt import KtCurve, centre_area  # noqa: E402
 from hexbridge.model.patternmap import PatternMap  # noqa: E402
-from hexbridge.model.traffic import Release  # noqa: E402
+from hexbridge.model.traffic import FleetSampler, Release  # noqa: E402
 from hexbridge.sim.entry import EntryQueue  # noqa: E402
 from hexbridge.sim.fleet import new_aircraft  # noqa: E402
 from hexbridge.sim.holding import GO, NEVER, REPLAN, WAIT, Holding  # noqa: E402
@@ -85,7 +85,7 @@ class Parts:
         nb = self.grid.n_boundary
         return new_aircraft(self.aircraft, self.grid,
                             Release(release_s, origin, (origin + nb // 2) % nb
-                                    if dest is None else dest))
+                                    if dest is None else dest), FleetSampler(self.sc))
 
     def place(self, a, cell, exit_edge):
         """``a`` airborne in ``cell``, flying to ``exit_edge``."""

@@ -34,6 +34,8 @@ class GridConfig:
     edge_miles: float = 2.5
     closed: tuple[tuple[int, int], ...] = ()  # cells (q, r) closed to traffic
     u_scale: tuple[tuple[int, int, float], ...] = ()  # (q, r, factor) scaling U of a cell
+    # SPEC section 10: [lon, lat] of the centre of cell (0, 0); () = plain metres
+    origin_lonlat: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -50,6 +52,35 @@ class HoldingConfig:
     # SPEC section 5: at a hold timeout the excluded cells are excluded as the next cell
     # only ("next-cell"), or removed from the whole planning graph ("whole-plan")
     exclude_scope: str = "next-cell"
+    # SPEC section 10: an entrant waits while the density (aircraft per sq mi) within
+    # kt.range_miles of its origin midpoint is at or above this; 0 = off
+    max_density_at_origin: float = 0.0
+
+
+BEHAVIOURS = ("ownship", "direct")
+DEFAULT_CLASS = "ownship"  # the class of every aircraft of a scenario without [fleet]
+
+
+@dataclass(frozen=True)
+class FleetClass:
+    """One class of aircraft (SPEC section 10): its share of the fleet, its speed (a
+    uniform draw in speed_mph +- speed_spread_mph) and how it routes."""
+
+    name: str
+    share: float
+    speed_mph: float
+    speed_spread_mph: float = 0.0
+    behaviour: str = "ownship"  # ownship | direct
+
+    @property
+    def fastest_mph(self) -> float:
+        return self.speed_mph + self.speed_spread_mph
+
+
+@dataclass(frozen=True)
+class FleetConfig:
+    # () = off: every aircraft an ownship at flight.speed_mph (the publication's fleet)
+    classes: tuple[FleetClass, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -122,6 +153,7 @@ class Scenario:
     kt: KtConfig = field(default_factory=KtConfig)
     routing: RoutingConfig = field(default_factory=RoutingConfig)
     traffic: TrafficConfig = field(default_factory=TrafficConfig)
+    fleet: FleetConfig = field(default_factory=FleetConfig)
     end: EndConfig = field(default_factory=EndConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
 
@@ -129,6 +161,18 @@ class Scenario:
     def speed_ms(self) -> float:
         """Aircraft speed in metres per second."""
         return self.flight.speed_mph * MILE_M / 3600.0
+
+    @property
+    def fleet_on(self) -> bool:
+        """A ``[fleet]`` with classes is given (SPEC section 10)."""
+        return bool(self.fleet.classes)
+
+    def fleet_classes(self) -> tuple[FleetClass, ...]:
+        """The fleet's classes; without ``[fleet]`` the one class of the publication:
+        ownships at ``flight.speed_mph``."""
+        if self.fleet.classes:
+            return self.fleet.classes
+        return (FleetClass(DEFAULT_CLASS, 1.0, self.flight.speed_mph, 0.0, "ownship"),)
 
     def make_grid(self) -> HexGrid:
         return HexGrid(self.grid.rings, self.grid.edge_miles)
@@ -144,6 +188,7 @@ SECTIONS: dict[str, type] = {
     "kt": KtConfig,
     "routing": RoutingConfig,
     "traffic": TrafficConfig,
+    "fleet": FleetConfig,
     "end": EndConfig,
     "output": OutputConfig,
 }
@@ -244,6 +289,7 @@ def _validate(sc: Scenario) -> Scenario:
     kt = _valid_kt(sc.kt, flight.step_s)
     routing = _valid_routing(sc.routing)
     traffic = _valid_traffic(sc.traffic, grid)
+    fleet = _valid_fleet(sc.fleet, flight, grid_cfg.edge_miles)
     end = _valid_end(sc.end, flight.step_s)
     output = _valid_output(sc.output)
     closed_set = set(grid_cfg.closed)
@@ -254,7 +300,8 @@ def _validate(sc: Scenario) -> Scenario:
     if grid_cfg.closed:
         _check_connected(grid, closed_set, list(traffic.pairs))
     return Scenario(name=sc.name, seed=seed, grid=grid_cfg, flight=flight, holding=holding,
-                    kt=kt, routing=routing, traffic=traffic, end=end, output=output)
+                    kt=kt, routing=routing, traffic=traffic, fleet=fleet, end=end,
+                    output=output)
 
 
 def _check_scenario_name(name: Any) -> None:
@@ -288,22 +335,99 @@ def _valid_grid(g: GridConfig) -> tuple[GridConfig, HexGrid]:
         if (q, r) not in grid.index:
             raise ConfigError(f"grid.u_scale[{k}]: cell ({q}, {r}) is not in the grid")
         u_scale.append((q, r, _positive(f"grid.u_scale[{k}][2]", item[2])))
-    return GridConfig(rings, edge_miles, closed, tuple(u_scale)), grid
+    return GridConfig(rings, edge_miles, closed, tuple(u_scale),
+                      _valid_origin(g.origin_lonlat)), grid
+
+
+def _valid_origin(v: Any) -> tuple[float, ...]:
+    if not isinstance(v, (list, tuple)) or len(v) not in (0, 2):
+        raise ConfigError(f"grid.origin_lonlat: must be [longitude, latitude] in degrees, "
+                          f"got {v!r}")
+    if not v:
+        return ()
+    lon, lat = _num("grid.origin_lonlat[0]", v[0]), _num("grid.origin_lonlat[1]", v[1])
+    if not -180.0 <= lon <= 180.0:
+        raise ConfigError(f"grid.origin_lonlat[0]: longitude must be in -180..180, got {lon:g}")
+    # UTM covers 80 S to 84 N
+    if not -80.0 <= lat <= 84.0:
+        raise ConfigError(f"grid.origin_lonlat[1]: latitude must be in -80..84 (UTM), "
+                          f"got {lat:g}")
+    return (lon, lat)
+
+
+def _check_step(step: float, speed: float, edge_miles: float, key: str) -> None:
+    """The step must not exceed the shortest cell crossing at ``speed`` (mph)."""
+    shortest_crossing_s = SQRT3 / 2.0 * edge_miles / speed * 3600.0
+    if step > shortest_crossing_s:
+        raise ConfigError(
+            f"{key}: must not exceed the shortest cell crossing "
+            f"({shortest_crossing_s:.2f} s at {speed:g} mph), got {step:g}"
+        )
+
+
+def _check_speed_limit(key: str, speed: float) -> None:
+    if speed * MILE_M / 3600.0 > 1000.0:
+        raise ConfigError(f"{key}: must be <= {1000.0 * 3600 / MILE_M:.0f} "
+                          f"(the network's edge speed), got {speed:g}")
 
 
 def _valid_flight(fl: FlightConfig, edge_miles: float) -> FlightConfig:
     speed = _positive("flight.speed_mph", fl.speed_mph)
     step = _positive("flight.step_s", fl.step_s)
-    shortest_crossing_s = SQRT3 / 2.0 * edge_miles / speed * 3600.0
-    if step > shortest_crossing_s:
-        raise ConfigError(
-            f"flight.step_s: must not exceed the shortest cell crossing "
-            f"({shortest_crossing_s:.2f} s at {speed:g} mph), got {step:g}"
-        )
-    if speed * MILE_M / 3600.0 > 1000.0:
-        raise ConfigError(f"flight.speed_mph: must be <= {1000.0 * 3600 / MILE_M:.0f} "
-                          f"(the network's edge speed), got {speed:g}")
+    _check_step(step, speed, edge_miles, "flight.step_s")
+    _check_speed_limit("flight.speed_mph", speed)
     return FlightConfig(speed, step)
+
+
+def _valid_fleet(fc: FleetConfig, flight: FlightConfig, edge_miles: float) -> FleetConfig:
+    """SPEC section 10: the classes' shares sum to 1, speeds > 0 with a spread below the
+    speed, a known behaviour, and a step no longer than the shortest crossing at the
+    fastest speed of any class."""
+    raw = _seq("fleet.classes", fc.classes)
+    classes: list[FleetClass] = []
+    names: set[str] = set()
+    for k, c in enumerate(raw):
+        key = f"fleet.classes[{k}]"
+        if isinstance(c, FleetClass):
+            c = dataclasses.asdict(c)
+        if not isinstance(c, Mapping):
+            raise ConfigError(f"{key}: must be a table with name, share, speed_mph "
+                              f"(and speed_spread_mph, behaviour)")
+        allowed = {f.name for f in fields(FleetClass)}
+        extra = sorted(set(c) - allowed)
+        if extra:
+            raise ConfigError(f"{key}.{extra[0]}: unknown key; allowed keys are "
+                              f"{', '.join(sorted(allowed))}")
+        for req in ("name", "share", "speed_mph"):
+            if req not in c:
+                raise ConfigError(f"{key}.{req}: missing")
+        name = c["name"]
+        if not isinstance(name, str) or not name or not all(
+                x.isascii() and (x.isalnum() or x in "_-") for x in name):
+            raise ConfigError(f"{key}.name: must be a non-empty name of letters, digits, "
+                              f"'_' and '-' (it names a SUMO vehicle type), got {name!r}")
+        if name in names:
+            raise ConfigError(f"{key}.name: {name!r} names two classes")
+        names.add(name)
+        share = _num(f"{key}.share", c["share"])
+        if not 0.0 <= share <= 1.0:
+            raise ConfigError(f"{key}.share: must be in 0..1, got {share:g}")
+        speed = _positive(f"{key}.speed_mph", c["speed_mph"])
+        spread = _nonneg(f"{key}.speed_spread_mph", c.get("speed_spread_mph", 0.0))
+        if spread >= speed:
+            raise ConfigError(f"{key}.speed_spread_mph: must be smaller than speed_mph "
+                              f"({speed:g}), got {spread:g}")
+        behaviour = _choice(f"{key}.behaviour", c.get("behaviour", "ownship"), BEHAVIOURS)
+        _check_speed_limit(f"{key}.speed_mph + speed_spread_mph", speed + spread)
+        classes.append(FleetClass(name, share, speed, spread, behaviour))
+    if classes:
+        total = math.fsum(c.share for c in classes)
+        if abs(total - 1.0) > 1e-9:
+            raise ConfigError(f"fleet.classes: the shares must sum to 1, got {total:.12g}")
+        fastest = max(classes, key=lambda c: c.fastest_mph)
+        _check_step(flight.step_s, fastest.fastest_mph, edge_miles,
+                    f"flight.step_s (fleet class {fastest.name!r})")
+    return FleetConfig(tuple(classes))
 
 
 def _valid_holding(h: HoldingConfig) -> HoldingConfig:
@@ -313,7 +437,8 @@ def _valid_holding(h: HoldingConfig) -> HoldingConfig:
     if mia < 0:
         raise ConfigError(f"holding.max_in_airspace: must be >= 0 (0 = off), got {mia}")
     scope = _choice("holding.exclude_scope", h.exclude_scope, ("next-cell", "whole-plan"))
-    return HoldingConfig(t_hold, policy, mia, scope)
+    mdo = _nonneg("holding.max_density_at_origin", h.max_density_at_origin)
+    return HoldingConfig(t_hold, policy, mia, scope, mdo)
 
 
 def _valid_kt(kt: KtConfig, step: float) -> KtConfig:

@@ -49,6 +49,35 @@ class OdSampler:
         return int(choices[self.rng.integers(len(choices))])
 
 
+FLEET_STREAM = 0xF1EE7  # the class and speed draws' own random stream: [seed, FLEET_STREAM]
+
+
+class FleetSampler:
+    """Class and speed of each aircraft (SPEC section 10), in creation order, from a
+    random stream of their own: a seed keeps its origins, destinations and release
+    times whatever the fleet. Two uniform draws per aircraft (class, then speed), so an
+    aircraft's class does not depend on the spreads. Without ``[fleet]`` nothing is
+    drawn: every aircraft is an ownship at ``flight.speed_mph``."""
+
+    def __init__(self, sc: Scenario):
+        self.classes = sc.fleet_classes()
+        self.on = sc.fleet_on
+        self.rng = np.random.default_rng([int(sc.seed), FLEET_STREAM])
+        self.cum = np.cumsum([c.share for c in self.classes])
+
+    def draw(self) -> tuple[int, float]:
+        """(class index, speed in mph) of the next aircraft."""
+        if not self.on:
+            return 0, self.classes[0].speed_mph
+        u_class, u_speed = self.rng.random(2)
+        k = int(np.searchsorted(self.cum, u_class * self.cum[-1], side="right"))
+        k = min(k, len(self.classes) - 1)
+        while self.classes[k].share == 0.0:  # a class of share 0 is never drawn
+            k -= 1
+        c = self.classes[k]
+        return k, c.speed_mph + c.speed_spread_mph * (2.0 * float(u_speed) - 1.0)
+
+
 def boundary_of(grid: HexGrid, triplet: tuple[int, int, int]) -> int:
     q, r, e = triplet
     return grid.boundary_index(grid.cell_index(q, r), e)

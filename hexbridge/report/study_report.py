@@ -761,9 +761,27 @@ def write_report(study_dirs: Sequence[str | Path], out: str | Path | None = None
         tables.append(outd / "tests-across.csv")
         atomic_write_text(tables[-1], cross.to_csv(index=False))
     page = _html(datas, summary, tests_df, cross, runs, travel_png, per_study_figs)
+    page = _with_classes(datas, outd, tables, page)
     html_path = outd / "report.html"
     atomic_write_text(html_path, page)
     return Report(outd, html_path, tables, figures, summary, tests_df, cross)
+
+
+def _with_classes(datas: Sequence[StudyData], outd: Path, tables: list[Path],
+                  page: str) -> str:
+    """A fleet of several classes (SPEC section 10): ``classes.csv`` and a section of the
+    page with travel time and holds by class (:mod:`.fleet`)."""
+    from .fleet import class_html, class_table, has_classes
+
+    ac = pd.concat([d.aircraft.assign(study=d.label) for d in datas], ignore_index=True)
+    if not has_classes(ac):
+        return page
+    tab = pd.concat([class_table(d.aircraft).assign(study=d.label) for d in datas],
+                    ignore_index=True)
+    tab = tab[["study", *[c for c in tab.columns if c != "study"]]]
+    tables.append(outd / "classes.csv")
+    atomic_write_text(tables[-1], tab.to_csv(index=False))
+    return page.replace("</body></html>", class_html(tab) + "\n</body></html>")
 
 
 # -- HTML -------------------------------------------------------------------------

@@ -31,7 +31,6 @@ class EventClock:
                  stepping: str, sample: Callable[[float], None]):
         self.end = sc.end
         self.dt = sc.flight.step_s
-        self.v = sc.speed_ms
         self.aircraft = aircraft
         self.airborne = airborne
         self.holders = holders
@@ -48,7 +47,7 @@ class EventClock:
     def schedule(self, a: Aircraft, k: int, rem_m: float) -> None:
         """Next step at which ``a`` must be looked at: when its segment end (``rem_m``
         metres from where it is at step ``k``) is within a step."""
-        vdt = self.v * self.dt
+        vdt = a.v * self.dt
         n = max(0, math.ceil((rem_m - vdt) / vdt - 1e-9))
         a.due_step = k + max(1, n) if n > 0 else k + 1
 
@@ -111,6 +110,8 @@ class EventClock:
         cand = [self.max_step]  # samples (and k_t updates, if virtual) are virtual steps
         if self.occ.changed_step == k and (self.holders or self.entries.n_waiting):
             cand.append(k + 1)  # occupancy changed: holders and entrants look again
+        if self.entries.density_wait:
+            cand.append(k + 1)  # an entrant waits for the density at its origin to fall
         for idx in self.touched:
             if idx in self.airborne:
                 heapq.heappush(self.heap, (self.event_step(self.aircraft[idx]), idx))

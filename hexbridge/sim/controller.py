@@ -43,7 +43,7 @@ from ..errors import InvariantError, RunError
 from ..model.config import Scenario
 from ..model.geometry import HexGrid, opposite
 from ..model.patternmap import PatternMap
-from ..model.traffic import OdSampler, Release, initial_releases
+from ..model.traffic import FleetSampler, OdSampler, Release, initial_releases
 from ..sumo.edges import (
     EdgeIndex,
     entry_stub_id,
@@ -106,12 +106,12 @@ class Controller:
         self.progress = progress
         g = self.grid
         self.dt = sc.flight.step_s
-        self.v = sc.speed_ms
         self.pmap = PatternMap(g.n_cells)
         self.timings = {"sumo_s": 0.0, "controller_s": 0.0, "routing_s": 0.0, "replans": 0,
                         "routes_unchanged": 0, "sumo_steps": 0, "costs_reused": 0,
                         "sumo_overruled": 0}
-        self.rec = Recorder(g, self.pmap, sc.routing.window_s)
+        self.rec = Recorder(g, self.pmap, sc.routing.window_s, record_plans=any(
+            c.behaviour == "direct" for c in sc.fleet_classes()))
         self.edges = EdgeIndex(g)  # SUMO edge ids by (cell, i, j) and back, for speed
         self.aircraft: list[Aircraft] = []
         self.airborne: set[int] = set()
@@ -121,10 +121,12 @@ class Controller:
                                self.veh.to_hold_class)
         self.closed = self.planner.closed
         self.sampler = OdSampler(g, sc.seed, {int(c) for c in np.flatnonzero(self.closed)})
+        self.fleet = FleetSampler(sc)
         for rel in initial_releases(sc, g, self.sampler):
-            new_aircraft(self.aircraft, g, rel)
+            new_aircraft(self.aircraft, g, rel, self.fleet)
         self.occ = Occupancy(g)
-        self.entries = EntryQueue(sc, self.aircraft, self.occ, self.airborne, self.holders)
+        self.entries = EntryQueue(sc, self.aircraft, self.occ, self.airborne, self.holders,
+                                  g, self.veh.positions)
         self.n_arrived = 0
         self.kt = KtSchedule(sc, g, self.aircraft, self.airborne, self.veh.positions, self.rec,
                              check_invariants, stepping)
@@ -135,8 +137,8 @@ class Controller:
     # -- set-up helpers -----------------------------------------------------------
     def setup_sumo(self) -> None:
         """Vehicle type, global efforts (sumo router) and closed cells."""
-        self.veh.setup(self.v, self.edges.cell_edges(np.flatnonzero(self.closed)),
-                       self.planner.effort)
+        self.veh.setup(self.sc.fleet_classes(), self.sc.fleet_on,
+                       self.edges.cell_edges(np.flatnonzero(self.closed)), self.planner.effort)
 
     # -- movement -----------------------------------------------------------------
     def _leave_cell(self, a: Aircraft, exit_edge: int, t: float, k: int) -> None:
@@ -159,6 +161,9 @@ class Controller:
         self.occ.take(nb, a.idx)
         self.entries.may_change = True
         a.cross_into(nb, opposite(j), t)
+        if a.direct:
+            self._cross_direct(a, t, k, seg_end, stopped)
+            return
         old_rest = a.seg[a.seg.index(road) + 1:]
         res = self.planner.decide(a, t, "enter", road, self.veh.step_T, old_rest=old_rest)
         if res is None:  # pragma: no cover - the graph is connected without exclusions
@@ -170,7 +175,23 @@ class Controller:
             self.timings["routes_unchanged"] += 1
         self.sumo.release_stop(a.id, seg_end, stopped)
         self.veh.start_segment(a, edges, self.edges.n_edges(plan.crossings[0]))
-        self.clock.schedule(a, k, self.veh.length(a.seg) + (self.v * (t - k * self.dt)))
+        self.clock.schedule(a, k, self.veh.length(a.seg) + (a.v * (t - k * self.dt)))
+
+    def _cross_direct(self, a: Aircraft, t: float, k: int, seg_end: str, stopped: bool) -> None:
+        """A direct aircraft entered its next cell at ``t``: it flies on as planned (no
+        decision; its SUMO route already holds the plan)."""
+        if not a.plan_rest:  # pragma: no cover - a plan ends at the destination
+            raise RunError(f"{a.id}: a direct aircraft in {self.grid.coord(a.cell)} has no "
+                           f"plan left")
+        crossing = a.plan_rest.pop(0)
+        if crossing[:2] != (a.cell, a.entry):  # pragma: no cover - plans are paths
+            raise InvariantError(f"{a.id}: direct plan continues with {crossing}, the "
+                                 f"aircraft entered cell {a.cell} through edge {a.entry}")
+        a.exit = crossing[2]
+        a.phase = "fly"
+        self.sumo.release_stop(a.id, seg_end, stopped)
+        self.veh.start_segment(a, a.route_after, self.edges.n_edges(crossing))
+        self.clock.schedule(a, k, self.veh.length(a.seg) + (a.v * (t - k * self.dt)))
 
     def _exit_airspace(self, a: Aircraft, t: float, k: int, stopped: bool) -> None:
         self._leave_cell(a, a.exit, t, k)
@@ -183,7 +204,7 @@ class Controller:
         self.n_arrived += 1
         if self.sc.traffic.kind == "constant" and t < self.sc.traffic.duration_s:
             rel = Release(t, *self.sampler.draw())
-            b = new_aircraft(self.aircraft, self.grid, rel)
+            b = new_aircraft(self.aircraft, self.grid, rel, self.fleet)
             self.entries.enqueue(b)
 
     def _reach_exit(self, a: Aircraft, t: float, k: int, road: str) -> None:
@@ -247,14 +268,14 @@ class Controller:
         if self.planner.effort is not None:
             # SUMO routes from the vehicle's first edge: insert on a placeholder, reroute
             self.sumo.add_vehicle(a.id, [stub, *self.planner.placeholder_edges(a, t_enter)],
-                                  STUB_M)
+                                  STUB_M, **self.veh.vtype(a))
         res = self.planner.decide(a, t_enter, "enter", stub, self.veh.step_T)
         if res is None:
             raise RunError(f"{a.id}: no route from its origin {g.coord(a.origin_cell)} edge "
                            f"{a.origin_edge} to its destination")
         plan, edges = res
         if self.planner.effort is None:
-            self.sumo.add_vehicle(a.id, [stub, *edges], STUB_M)
+            self.sumo.add_vehicle(a.id, [stub, *edges], STUB_M, **self.veh.vtype(a))
         elif self.planner.route_by_model:  # SUMO's choice overruled (Planner._sumo_choice)
             self.sumo.set_route(a.id, [stub, *edges])
         a.exit = plan.exit_edge
@@ -264,7 +285,10 @@ class Controller:
         self.clock.schedule(a, k + 1, self.veh.length(a.seg))
 
     def _sample(self, T: float) -> None:
-        self.rec.sample(T, [self.aircraft[i].kt for i in self.airborne], len(self.airborne),
+        # the mean k_t of the ownships in the airspace (direct aircraft have none)
+        ac = self.aircraft
+        self.rec.sample(T, [ac[i].kt for i in self.airborne if not ac[i].direct],
+                        len(self.airborne),
                         self.entries.n_waiting, len(self.holders), self.n_arrived)
 
     # -- main loop ----------------------------------------------------------------
@@ -369,10 +393,10 @@ class Controller:
             return
         road = self.veh.road(a, T)
         rem = self.veh.remaining(a, road)
-        if rem > self.v * self.dt + 1e-6:
+        if rem > a.v * self.dt + 1e-6:
             self.clock.schedule(a, k, rem)
             return
-        self._reach_exit(a, T + rem / self.v, k, road)
+        self._reach_exit(a, T + rem / a.v, k, road)
 
     def _result(self, status: str, end_s: float, wall_s: float, message: str) -> RunResult:
         return self.rec.result(status, end_s, wall_s, message, self.aircraft, self.holders,

@@ -14,18 +14,44 @@ import math
 from collections import deque
 from collections.abc import Callable, Sequence
 
+import numpy as np
+
 from ..model.config import Scenario
+from ..model.geometry import HexGrid
+from ..model.kt import _clipped_areas, range_covers_airspace
 from .fleet import EPS_T, Aircraft
 from .occupancy import Occupancy
+
+# as in kt_schedule: lanes lie within this of the cells
+POS_MARGIN_MI = 0.01
+
+Positions = Callable[[], dict[int, tuple[float, float]]]
 
 
 class EntryQueue:
     """Releases, waiting queues and admissions (see the module docstring)."""
 
     def __init__(self, sc: Scenario, aircraft: Sequence[Aircraft], occ: Occupancy,
-                 airborne: set[int], holders: set[int]):
+                 airborne: set[int], holders: set[int], grid: HexGrid | None = None,
+                 positions: Positions | None = None):
         self.dt = sc.flight.step_s
         self.limit = sc.holding.max_in_airspace
+        # density-limited entry (SPEC section 10): aircraft in the airspace within R_s of
+        # the origin midpoint over the clipped-disc area there (SPEC section 7)
+        self.max_density = sc.holding.max_density_at_origin
+        self.density_wait = False  # a waiter was held back by the density in this step
+        if self.max_density:
+            assert grid is not None and positions is not None
+            self.range_mi = sc.kt.range_miles
+            self.positions = positions
+            mids = grid.midpoints[grid.boundary[:, 0], grid.boundary[:, 1]]
+            self.mid = {(int(c), int(e)): (float(x), float(y)) for (c, e), (x, y)
+                        in zip(grid.boundary.tolist(), mids.tolist(), strict=True)}
+            areas = _clipped_areas(grid, np.asarray(mids, dtype=np.float64), self.range_mi)
+            self.area = {(int(c), int(e)): float(A)
+                         for (c, e), A in zip(grid.boundary.tolist(), areas, strict=True)}
+            # a range disc that covers the airspace counts every aircraft in it
+            self.whole = range_covers_airspace(grid, self.range_mi, POS_MARGIN_MI)
         self.aircraft = aircraft
         self.occ = occ
         self.airborne = airborne
@@ -61,6 +87,19 @@ class EntryQueue:
         self.n_waiting += 1
         self.may_change = True
 
+    def origin_density(self, a: Aircraft) -> float:
+        """Aircraft per sq mi in the airspace within R_s of ``a``'s origin midpoint (the
+        entrant itself not counted: it is not in the airspace yet)."""
+        key = (a.origin_cell, a.origin_edge)
+        if self.whole:
+            n = len(self.airborne)
+        else:
+            x, y = self.mid[key]
+            r2 = self.range_mi
+            n = sum(1 for px, py in self.positions().values()
+                    if math.hypot(px - x, py - y) <= r2)
+        return n / self.area[key]
+
     def _blocked_cells(self) -> set[int]:
         """Cells that an airborne aircraft is holding to enter (they go first)."""
         ac, nb = self.aircraft, self.occ.nb
@@ -76,7 +115,7 @@ class EntryQueue:
                 break
             self.enqueue(a)
             self.pending_pos += 1
-        if not self.n_waiting or not self.may_change:
+        if not self.n_waiting or not (self.may_change or self.density_wait):
             # who may enter depends only on occupancy, the queues and the holders (a
             # cell vacated during a step is free at its end): nothing changed, nobody can
             return
@@ -85,6 +124,7 @@ class EntryQueue:
         heads = sorted((self.aircraft[q[0]].release_s, q[0]) for q in self.queues.values())
         blocked: set[int] | None = None
         limit = self.limit
+        self.density_wait = False
         t_enter = T + self.dt
         for _rel, idx in heads:
             a = self.aircraft[idx]
@@ -94,6 +134,11 @@ class EntryQueue:
             if blocked is None:  # only needed once a head finds its cell free
                 blocked = self._blocked_cells()
             if c in blocked:
+                continue
+            if self.max_density and self.origin_density(a) >= self.max_density:
+                # positions change every step: look again at the next one (with a disc
+                # that covers the airspace only an entry or an exit changes the count)
+                self.density_wait = not self.whole
                 continue
             q = self.queues[c]
             q.popleft()

@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InvariantError
-from ..model.geometry import HexGrid
-from ..model.traffic import Release
+from ..model.geometry import MILE_M, HexGrid
+from ..model.traffic import FleetSampler, Release
 
 if TYPE_CHECKING:
     from .entry import EntryQueue
@@ -33,6 +33,12 @@ class Aircraft:
     origin_edge: int
     dest_cell: int
     dest_edge: int
+    cls: int = 0  # index of its fleet class (Scenario.fleet_classes())
+    cls_name: str = ""
+    speed_mph: float = 0.0
+    v: float = 0.0  # speed in m/s
+    direct: bool = False  # a non-equipped aircraft (SPEC section 10): plans once at entry
+    plan_rest: list[tuple[int, int, int]] = field(default_factory=list)  # direct: ahead
     status: str = "pending"  # pending | waiting | airborne | arrived
     entry_s: float = math.nan
     exit_s: float = math.nan
@@ -90,13 +96,18 @@ class RunResult:
     message: str = ""
 
 
-def new_aircraft(aircraft: list[Aircraft], grid: HexGrid, rel: Release) -> Aircraft:
-    """Append the aircraft of release ``rel`` to the fleet; returns it."""
+def new_aircraft(aircraft: list[Aircraft], grid: HexGrid, rel: Release,
+                 fleet: FleetSampler) -> Aircraft:
+    """Append the aircraft of release ``rel`` to the fleet, its class and speed drawn
+    from ``fleet``; returns it."""
     idx = len(aircraft)
     oc, oe = (int(x) for x in grid.boundary[rel.origin])
     dc, de = (int(x) for x in grid.boundary[rel.dest])
+    k, mph = fleet.draw()
+    c = fleet.classes[k]
     a = Aircraft(idx, f"a{idx:05d}", float(rel.release_s), int(rel.origin), int(rel.dest),
-                 oc, oe, dc, de)
+                 oc, oe, dc, de, k, c.name, mph, mph * MILE_M / 3600.0,
+                 c.behaviour == "direct")
     aircraft.append(a)
     return a
 

@@ -29,6 +29,8 @@ from .recorder import Recorder
 # off the cell chords, so the cells' vertex radius plus this bounds every position
 POS_MARGIN_MI = 0.01
 
+NEVER_STEP = 2**62  # the update step of an aircraft that is never updated
+
 Positions = Callable[[], dict[int, tuple[float, float]]]
 
 
@@ -57,10 +59,17 @@ class KtSchedule:
 
     def step_of(self, a: Aircraft) -> int:
         """The step in which ``a``'s next update falls."""
+        if a.next_kt_s == math.inf:  # a direct aircraft: never
+            return NEVER_STEP
         return math.ceil(a.next_kt_s / self.dt - 1e-9)
 
     def start(self, a: Aircraft, t_enter: float) -> None:
-        """k_t of an aircraft entering at ``t_enter``, and its next update time."""
+        """k_t of an aircraft entering at ``t_enter``, and its next update time. A direct
+        aircraft (SPEC section 10) has k_t = 0 for good: no update, no k_t row."""
+        if a.direct:
+            a.kt = 0.0
+            a.next_kt_s = math.inf
+            return
         self.update([a], t_enter)
         a.next_kt_s = t_enter + self.cfg.update_s
         self._push(a)

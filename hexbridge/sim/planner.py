@@ -69,6 +69,12 @@ class Planner:
         self._next_cell_scope = sc.holding.exclude_scope == "next-cell"
         self._view_kind = _view_kind(sc.routing.view, sc.routing.window_s)
         self._cost_cache: tuple[tuple[int, float], np.ndarray] | None = None
+        # direct aircraft (SPEC section 10): k_t = 0 and the map ignored, i.e. the costs
+        # of an empty map (the same floats: the traffic term is 1 whatever the map)
+        self._zero_view = np.zeros((grid.n_cells, N_EDGES, N_EDGES))
+        self._direct_C = costs_mod.cell_costs(self.U_cells, self._zero_view, 0.0,
+                                              sc.routing.min_arc_cost, self._closed_or_none)
+        self._direct_C.flags.writeable = False
         self.effort: EffortRouter | None = None
         if sc.routing.router == "sumo":
             self.effort = EffortRouter(kernel, grid, edges, self.U_cells, self.closed,
@@ -142,7 +148,10 @@ class Planner:
         (``next-cell`` scope: their first arcs cost np.inf) or from the whole graph
         (``whole-plan``). ``step_t``: the start of the step SUMO's state is at."""
         t0 = _time.perf_counter()
-        view, C = self.view_and_costs(now, a.kt)
+        if a.direct:  # least-U: k_t = 0, the pattern map ignored
+            view, C = self._zero_view, self._direct_C
+        else:
+            view, C = self.view_and_costs(now, a.kt)
         first = None
         graph_excluded = excluded
         if reason == "hold_timeout":
@@ -170,6 +179,8 @@ class Planner:
             first_c, first_i, first_j = plan.crossings[0]
             n_first = len(self.edges.pair_ids[first_c][first_i][first_j])
             edges = [hold_edge_id(q, r, held, first_j), *edges[n_first:]]
+        if a.direct:  # flown as planned until a hold timeout
+            a.plan_rest = list(plan.crossings[1:])
         self.timings["routing_s"] += _time.perf_counter() - t0
         self.timings["replans"] += 1
         self.rec.decision(a, now, reason, plan, held, excluded)

@@ -23,8 +23,12 @@ from .fleet import EPS_T, Aircraft, RunResult
 class Recorder:
     """Rows of the run's tables (see the module docstring)."""
 
-    def __init__(self, grid: HexGrid, pmap: PatternMap, window_s: float):
+    def __init__(self, grid: HexGrid, pmap: PatternMap, window_s: float,
+                 record_plans: bool = False):
         self.grid = grid
+        # with direct aircraft in the fleet, decisions record the exits of the whole plan
+        # (a direct aircraft flies it without deciding again; SPEC section 10)
+        self.record_plans = record_plans
         self.pmap = pmap
         self.window_s = window_s
         self.traversals: list[dict[str, Any]] = []
@@ -57,6 +61,8 @@ class Recorder:
             "map_records": len(self.pmap), "excluded_cells": list(excluded),
             "path_cells": len(plan.crossings), "n_tied": len(tied), "tied_exits": list(tied),
         })
+        if self.record_plans:
+            self.decisions[-1]["plan_exits"] = [j for _c, _i, j in plan.crossings]
 
     def hold(self, a: Aircraft, end_s: float) -> None:
         q, r = self.grid.coord(a.cell)
@@ -126,5 +132,7 @@ class Recorder:
                 if not math.isnan(a.entry_s) else 0.0,
                 "origin_boundary": a.origin, "dest_boundary": a.dest,
                 "final_kt": a.kt,
+                "class": a.cls_name, "speed_mph": a.speed_mph,
+                "behaviour": "direct" if a.direct else "ownship",
             })
         return rows

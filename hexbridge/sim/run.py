@@ -26,6 +26,7 @@ from ..errors import InvariantError, RunError, SumoError
 from ..model import costs as costs_mod
 from ..model import router as router_mod
 from ..model.config import Scenario, dump_toml
+from ..model.geometry import MILE_M
 from ..outputs import RESOLVED_CONFIG, RUN_MARKER, TABLES, atomic_write_text, write_marker
 from ..sumo.adapter import SumoAdapter, sumo_options, sumo_version
 from ..sumo.netgen import NET_FILE, generate_network, network_matches
@@ -119,7 +120,9 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     write_marker(out, info)
     res, grid = _simulate(sc, out, net, info, adapter, check_invariants, stepping, progress)
     tables = write_tables(res, out)
-    write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.end_s)
+    speeds = ({r["aircraft_id"]: r["speed_mph"] * MILE_M / 3600.0 for r in res.aircraft}
+              if sc.fleet_on else None)
+    write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.end_s, speeds)
     write_sumocfg(out, net_rel, sc.flight.step_s)
     if check_invariants:
         from ..verify.invariants import check_tables

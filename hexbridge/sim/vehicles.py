@@ -15,8 +15,9 @@ from collections.abc import Sequence
 from typing import Any
 
 from ..errors import InvariantError, RunError
+from ..model.config import FleetClass
 from ..model.geometry import MILE_M
-from ..sumo.edges import AIRCRAFT_VCLASS, HOLD_VCLASS
+from ..sumo.edges import AIRCRAFT_VCLASS, HOLD_VCLASS, class_vtype
 from ..sumo.effort import EffortRouter
 from .fleet import EPS_T, Aircraft
 
@@ -35,15 +36,27 @@ class Vehicles:
         self.entrants: dict[int, tuple[float, float]] = {}  # this step's, at their origins
         self._pos_cache: dict[int, tuple[float, float]] = {}
 
-    def setup(self, speed_ms: float, closed_edges: Sequence[str],
-              effort: EffortRouter | None) -> None:
-        """The aircraft vehicle type, the global efforts (``sumo`` router) and the edges
-        of closed cells closed to aircraft."""
-        self.kernel.define_vehicle_type(speed_ms)
+    def setup(self, classes: Sequence[FleetClass], fleet_on: bool,
+              closed_edges: Sequence[str], effort: EffortRouter | None) -> None:
+        """The aircraft vehicle types (one per fleet class; without ``[fleet]`` the one
+        type of the publication's fleet), the global efforts (``sumo`` router) and the
+        edges of closed cells closed to aircraft."""
+        self.type_ids = [class_vtype(c.name if fleet_on else None) for c in classes]
+        self.class_mph = [c.speed_mph for c in classes]
+        for c, tid in zip(classes, self.type_ids, strict=True):
+            self.kernel.define_vehicle_type(c.speed_mph * MILE_M / 3600.0, tid)
         if effort is not None:
             effort.set_global_efforts()
         for e in closed_edges:
             self.kernel.disallow(e, [AIRCRAFT_VCLASS, HOLD_VCLASS])
+
+    def vtype(self, a: Aircraft) -> dict[str, Any]:
+        """SUMO's type of ``a`` (its class's) and, when its speed is not the class's
+        (a speed spread), its own speed (keyword arguments of ``add_vehicle``)."""
+        out: dict[str, Any] = {"type_id": self.type_ids[a.cls]}
+        if a.speed_mph != self.class_mph[a.cls]:
+            out["speed_ms"] = a.v
+        return out
 
     def new_step(self, T: float) -> None:
         """SUMO's state is now the one at ``T``."""

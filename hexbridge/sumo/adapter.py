@@ -132,20 +132,21 @@ class SumoAdapter:
             self.started = False
 
     # -- network and types --------------------------------------------------------
-    def define_vehicle_type(self, speed_ms: float) -> None:
-        """The kinematic aircraft type (:data:`hexbridge.sumo.edges.VTYPE_ATTRIBUTES`)."""
+    def define_vehicle_type(self, speed_ms: float, type_id: str = VTYPE) -> None:
+        """The kinematic aircraft type (:data:`hexbridge.sumo.edges.VTYPE_ATTRIBUTES`)
+        ``type_id`` with maximum speed ``speed_ms``."""
         vt = self.api.vehicletype
-        vt.copy("DEFAULT_VEHTYPE", VTYPE)
-        vt.setVehicleClass(VTYPE, AIRCRAFT_VCLASS)
+        vt.copy("DEFAULT_VEHTYPE", type_id)
+        vt.setVehicleClass(type_id, AIRCRAFT_VCLASS)
         setters = {"length": vt.setLength, "minGap": vt.setMinGap, "accel": vt.setAccel,
                    "decel": vt.setDecel, "emergencyDecel": vt.setEmergencyDecel,
                    "apparentDecel": vt.setApparentDecel, "sigma": vt.setImperfection,
                    "tau": vt.setTau}
         for name, value in VTYPE_ATTRIBUTES:
-            setters[name](VTYPE, value)
-        vt.setMaxSpeed(VTYPE, speed_ms)
-        vt.setSpeedFactor(VTYPE, VTYPE_SPEED_FACTOR)
-        vt.setSpeedDeviation(VTYPE, VTYPE_SPEED_DEV)
+            setters[name](type_id, value)
+        vt.setMaxSpeed(type_id, speed_ms)
+        vt.setSpeedFactor(type_id, VTYPE_SPEED_FACTOR)
+        vt.setSpeedDeviation(type_id, VTYPE_SPEED_DEV)
 
     def lane_length(self, edge: str) -> float:
         n = self._lane_len.get(edge)
@@ -184,13 +185,17 @@ class SumoAdapter:
         return _one_line(exc)
 
     # -- vehicles -----------------------------------------------------------------
-    def add_vehicle(self, veh: str, edges: Sequence[str], depart_pos: float) -> None:
-        """Insert ``veh`` now on ``edges[0]`` at ``depart_pos``, full speed, arriving at
-        the start of the last edge (the exit stub)."""
+    def add_vehicle(self, veh: str, edges: Sequence[str], depart_pos: float,
+                    type_id: str = VTYPE, speed_ms: float | None = None) -> None:
+        """Insert ``veh`` of type ``type_id`` now on ``edges[0]`` at ``depart_pos``, full
+        speed, arriving at the start of the last edge (the exit stub); ``speed_ms``: its
+        own maximum speed instead of its type's."""
         rid = "r_" + veh
         self.api.route.add(rid, list(edges))
-        self.vehicle.add(veh, rid, typeID=VTYPE, depart="now", departPos=f"{depart_pos:.4f}",
-                         departSpeed="max", arrivalPos="0")
+        self.vehicle.add(veh, rid, typeID=type_id, depart="now",
+                         departPos=f"{depart_pos:.4f}", departSpeed="max", arrivalPos="0")
+        if speed_ms is not None:
+            self.vehicle.setMaxSpeed(veh, speed_ms)
 
     def set_route(self, veh: str, edges: Sequence[str]) -> None:
         self.vehicle.setRoute(veh, list(edges))

@@ -18,6 +18,12 @@ HOLD_VCLASS = "custom1"
 VTYPE = "hexbridge_aircraft"
 VTYPE_HOLD = VTYPE + "_hold"  # the replay's type of vehicles that flew a hold edge
 
+
+def class_vtype(name: str | None) -> str:
+    """The SUMO vehicle type of a fleet class (SPEC section 10); None: the one type of a
+    scenario without ``[fleet]``."""
+    return VTYPE if name is None else f"{VTYPE}_{name}"
+
 # the kinematic aircraft type of SUMO_NOTES.md (constant speed, instant accel), as
 # (SUMO XML attribute, value) in the order the replay file writes them; maxSpeed is
 # the scenario's speed

@@ -134,7 +134,7 @@ class EffortRouter:
         # a plan may still come back and cross the held edge later (it takes at least
         # three more crossings to do so)
         nb, back = self.nb[a.cell][held], opposite(held)
-        t1 = now + (s.lane_length(current_edge) + self.shortest_crossing_m) / self.v
+        t1 = now + (s.lane_length(current_edge) + self.shortest_crossing_m) / a.v
         for j in range(N_EDGES):
             ids = self.edges.pair_ids[nb][back][j]
             if ids:

@@ -23,16 +23,32 @@ from .edges import (
 from .netgen import STUB_M
 
 
-def write_routes(vehroute: Path, out: Path, speed_ms: float, end_s: float) -> int:
+def _vtype_attrs(speed_ms: float) -> str:
+    vt = " ".join(f'{k}="{v:g}"' for k, v in VTYPE_ATTRIBUTES)
+    return vt + (f' maxSpeed="{speed_ms:.4f}" speedFactor="{VTYPE_SPEED_FACTOR:g}" '
+                 f'speedDev="{VTYPE_SPEED_DEV:g}"')
+
+
+def write_routes(vehroute: Path, out: Path, speed_ms: float, end_s: float,
+                 speeds: dict[str, float] | None = None) -> int:
     """``routes.rou.xml``: every vehicle's realised route and its executed holds as
     stops, read from SUMO's own vehroute output. It opens in sumo-gui and is what
-    SUMO alone replays (the benchmark's bare replay). Returns the vehicle count."""
-    vt = " ".join(f'{k}="{v:g}"' for k, v in VTYPE_ATTRIBUTES)
-    vt += (f' maxSpeed="{speed_ms:.4f}" speedFactor="{VTYPE_SPEED_FACTOR:g}" '
-           f'speedDev="{VTYPE_SPEED_DEV:g}"')
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<routes>",
-             f'    <vType id="{VTYPE}" vClass="{AIRCRAFT_VCLASS}" {vt}/>',
-             f'    <vType id="{VTYPE_HOLD}" vClass="{HOLD_VCLASS}" {vt}/>']
+    SUMO alone replays (the benchmark's bare replay). Returns the vehicle count.
+
+    ``speeds`` (vehicle id -> m/s, a fleet of classes, SPEC section 10): each distinct
+    speed gets its own pair of types (``VTYPE_<m/s>``, ``..._hold``); otherwise every
+    vehicle flies at ``speed_ms``."""
+    vt = _vtype_attrs(speed_ms)
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<routes>"]
+    type_of: dict[float, str] = {}
+    if speeds:
+        for v in sorted(set(speeds.values())):
+            tid = type_of[v] = f"{VTYPE}_{v:.6f}"
+            lines += [f'    <vType id="{tid}" vClass="{AIRCRAFT_VCLASS}" {_vtype_attrs(v)}/>',
+                      f'    <vType id="{tid}_hold" vClass="{HOLD_VCLASS}" {_vtype_attrs(v)}/>']
+    else:
+        lines += [f'    <vType id="{VTYPE}" vClass="{AIRCRAFT_VCLASS}" {vt}/>',
+                  f'    <vType id="{VTYPE_HOLD}" vClass="{HOLD_VCLASS}" {vt}/>']
     vehicles = []
     if vehroute.is_file():
         # ElementTree, one vehicle at a time: sumolib's parser builds classes per
@@ -56,7 +72,11 @@ def write_routes(vehroute: Path, out: Path, speed_ms: float, end_s: float) -> in
             v.clear()
     vehicles.sort()
     for depart, vid, edges, stops in vehicles:
-        vtype = VTYPE_HOLD if any(edge_kind(e) == HOLD for e in edges.split()) else VTYPE
+        held = any(edge_kind(e) == HOLD for e in edges.split())
+        if speeds:
+            vtype = type_of[speeds[vid]] + ("_hold" if held else "")
+        else:
+            vtype = VTYPE_HOLD if held else VTYPE
         lines.append(f'    <vehicle id={quoteattr(vid)} type="{vtype}" depart="{depart:.2f}" '
                      f'departPos="{STUB_M:.2f}" departSpeed="max" arrivalPos="0">')
         lines.append(f"        <route edges={quoteattr(edges)}/>")

@@ -347,7 +347,9 @@ def _holds_ended(ix: RunIndex, a: Aircraft, x: Any) -> None:
     ended a hold there (after ``t_hold_s``); every other hold ends by crossing."""
     h, tol, ts = ix.h, ix.tol, ix.de.ts
     t_hold = ix.sc.holding.t_hold_s
-    for m, dk in enumerate(x.decisions[1:], start=1):
+    # a direct aircraft's later crossings start from its plan, with no decision
+    off = 0 if x.planned else 1
+    for m, dk in enumerate(x.decisions[off:], start=1):
         e = x.targets[m - 1]
         match = [k for k in x.holds if int(h.edge[k]) == e and abs(h.end[k] - ts[dk]) <= tol]
         if not match:
@@ -358,7 +360,7 @@ def _holds_ended(ix: RunIndex, a: Aircraft, x: Any) -> None:
             raise ix.fail("holding", a.id, x.cell, ts[dk],
                           f"hold timeout after {ts[dk] - h.start[k]:.3f} s of holding, "
                           f"t_hold_s is {t_hold:g}")
-    ended_by_timeout = {k for m, dk in enumerate(x.decisions[1:], start=1)
+    ended_by_timeout = {k for m, dk in enumerate(x.decisions[off:], start=1)
                         for k in x.holds if abs(h.end[k] - ts[dk]) <= tol
                         and int(h.edge[k]) == x.targets[m - 1]}
     for k in x.holds:
@@ -496,6 +498,7 @@ def check_entries(ix: RunIndex) -> None:
                 raise ix.fail("entry", a.id, a.origin_cell, a.entry_s,
                               f"entered while {ix.t['holds']['aircraft_id'].iat[k]} "
                               f"was holding to enter the cell")
+    _density_entries(ix)
     limit = ix.sc.holding.max_in_airspace
     if limit:
         entered = sorted((a for a in ix.order if a.status != "waiting"),
@@ -509,6 +512,29 @@ def check_entries(ix: RunIndex) -> None:
                 raise ix.fail("entry", a.id, a.origin_cell, a.entry_s,
                               f"entered with {inside} aircraft in the airspace, "
                               f"max_in_airspace is {limit}")
+
+
+def _density_entries(ix: RunIndex) -> None:
+    """SPEC section 10: with ``holding.max_density_at_origin`` and a range disc that
+    covers the airspace (the density is then the aircraft in the airspace over the
+    clipped area, the same at every origin), no entrant was admitted at or above it.
+    (With a smaller disc the density needs positions, which the tables do not hold.)"""
+    from ..model.kt import centre_area, range_covers_airspace
+
+    mdo, dt, tol = ix.sc.holding.max_density_at_origin, ix.dt, ix.tol
+    if not mdo or not range_covers_airspace(ix.g, ix.sc.kt.range_miles, 0.01):
+        return
+    area = centre_area(ix.g, ix.sc.kt.range_miles)
+    entered = sorted((a for a in ix.order if a.status != "waiting"),
+                     key=lambda a: (a.entry_s, a.release_s, a.row))
+    exits = np.sort([a.exit_s for a in entered if a.status == "arrived"])
+    for n, a in enumerate(entered):
+        T = a.entry_s - dt
+        inside = n - int(np.searchsorted(exits, T + dt + tol, "right"))
+        if inside / area >= mdo:
+            raise ix.fail("entry", a.id, a.origin_cell, a.entry_s,
+                          f"entered at a density of {inside / area:.6g} per sq mi around "
+                          f"its origin, max_density_at_origin is {mdo:g}")
 
 
 # -- flight (SPEC 6) --------------------------------------------------------------------
@@ -535,14 +561,15 @@ def check_flight(ix: RunIndex) -> None:
             nseg_x = len(chain) - 1 + (2 if x.entry == x.targets[0] else 0)
             nseg += nseg_x
             held_s = sum(h_end[k] - h_start[k] for k in x.holds)
-            need = dist / ix.v_mps + held_s
+            v = ix.v_mps if math.isnan(a.v_mps) else a.v_mps
+            need = dist / v + held_s
             # SUMO's lane lengths are rounded (netconvert writes 2 decimals)
-            slack = tol + nseg_x * LEN_TOL_M / (ix.v_mps * MILE_M)
+            slack = tol + nseg_x * LEN_TOL_M / (v * MILE_M)
             if x.exit_s - x.enter_s < need - slack:
                 raise ix.fail("flight", a.id, x.cell, x.exit_s,
                               f"crossing {x.entry}->{x.exit} took "
                               f"{x.exit_s - x.enter_s:.3f} s, needs {need:.3f} s "
-                              f"({dist:.4f} mi at {ix.sc.flight.speed_mph:g} mph + "
+                              f"({dist:.4f} mi at {v * 3600.0:g} mph + "
                               f"{held_s:.3f} s holding)")
         if a.status == "arrived":
             got = float(paths[a.row])
@@ -685,6 +712,12 @@ def check_kt(ix: RunIndex) -> None:
                               "never entered but has k_t updates")
             continue
         rows.sort(key=lambda r: r[0])
+        if a.direct:  # SPEC section 10: k_t = 0 for good, never updated
+            if rows:
+                raise ix.fail("k_t", a.id, None, rows[0][0],
+                              "a direct aircraft has k_t updates")
+            kt_hist[a.id] = ([a.entry_s], [0.0])
+            continue
         if not rows or abs(rows[0][0] - a.entry_s) > tol:
             raise ix.fail("k_t", a.id, a.origin_cell, a.entry_s,
                           "no k_t set on entering the airspace")

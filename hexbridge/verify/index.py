@@ -72,6 +72,7 @@ class Crossing:
     decisions: list[int] = field(default_factory=list)  # rows of the decisions table
     targets: list[int] = field(default_factory=list)  # exits flown to, in order
     holds: list[int] = field(default_factory=list)  # rows of the holds table
+    planned: bool = False  # its first exit came from a direct aircraft's plan, no decision
 
 
 @dataclass
@@ -90,6 +91,8 @@ class Aircraft:
     dest_edge: int
     dest_boundary: int  # -1 when the destination is not a boundary edge
     crossings: list[Crossing] = field(default_factory=list)
+    direct: bool = False  # a direct (non-equipped) aircraft, SPEC section 10
+    v_mps: float = math.nan  # its speed, miles per second (nan: the scenario's)
 
 
 def col(df: pd.DataFrame, name: str) -> np.ndarray:
@@ -130,6 +133,7 @@ class Decisions:
     cell: np.ndarray
     excl: list[tuple[int, ...]]
     rows_by_ac: dict[str, list[int]]
+    plans: list[tuple[int, ...]] | None = None  # exits of each decision's plan, if recorded
 
 
 @dataclass(frozen=True)
@@ -218,6 +222,8 @@ def _aircraft(ac: pd.DataFrame, g: HexGrid, fail: Fail) -> list[Aircraft]:
     cell raise."""
     order: list[Aircraft] = []
     seen: set[str] = set()
+    behaviour = col(ac, "behaviour") if "behaviour" in ac.columns else None
+    speeds = col(ac, "speed_mph").astype(float) if "speed_mph" in ac.columns else None
     for k, row in enumerate(ac.itertuples(index=False)):
         aid = str(row.aircraft_id)
         if aid in seen:
@@ -231,7 +237,10 @@ def _aircraft(ac: pd.DataFrame, g: HexGrid, fail: Fail) -> list[Aircraft]:
         except ValueError:
             db = -1
         order.append(Aircraft(k, aid, str(row.status), float(row.release_s),
-                              float(row.entry_s), float(row.exit_s), oc, oe, dc, de, db))
+                              float(row.entry_s), float(row.exit_s), oc, oe, dc, de, db,
+                              direct=behaviour is not None and behaviour[k] == "direct",
+                              v_mps=(float(speeds[k]) / 3600.0 if speeds is not None
+                                     else math.nan)))
     return order
 
 
@@ -327,7 +336,11 @@ def _decisions(de: pd.DataFrame, g: HexGrid, fail: Fail, ac: dict[str, Aircraft]
         k = int(np.argmax(mrec))
         raise fail("pattern map", str(ids[k]), int(cell[k]), ts[k],
                    f"map_records {int(mrec[k])} outside 0..{ntv} traversals")
-    return Decisions(ids, ts, reason, ent, exi, held, mrec, cell, excl, by_ac)
+    plans = None
+    if n and "plan_exits" in de.columns:
+        plans = [tuple(int(e) for e in x) if x is not None else () for x in
+                 col(de, "plan_exits")]
+    return Decisions(ids, ts, reason, ent, exi, held, mrec, cell, excl, by_ac, plans)
 
 
 def _holds(ho: pd.DataFrame, g: HexGrid, fail: Fail, ac: dict[str, Aircraft],
@@ -358,10 +371,23 @@ def match_decisions(a: Aircraft, drows: list[int], de: Decisions, g: HexGrid, fa
     """Each crossing of ``a`` takes its 'enter' decision, then the hold-timeout
     decisions made while in the cell; its exit is the last one's edge. Fills the
     crossings' ``decisions`` and ``targets``; raises where the decisions do not chain."""
-    ts, reason, ent, exi, held, mrec = de.ts, de.reason, de.ent, de.exi, de.held, de.mrec
+    ts, reason, ent, exi, mrec = de.ts, de.reason, de.ent, de.exi, de.mrec
     pos = 0
     prev_seq = -1
+    ahead: list[int] = []  # a direct aircraft's planned exits still to fly
     for xi, x in enumerate(a.crossings):
+        if a.direct and xi > 0:  # SPEC section 10: no decision, the plan goes on
+            if not ahead:
+                raise fail("decisions", a.id, x.cell, x.enter_s,
+                           "direct aircraft entered a cell its plan does not reach")
+            x.targets.append(ahead.pop(0))
+            x.planned = True
+            pos = _hold_timeouts(a, x, drows, pos, de, g, fail, tol)
+            ahead = _plan_ahead(a, x, de, ahead, fail)
+            if x.exit >= 0 and x.targets[-1] != x.exit:
+                raise fail("decisions", a.id, x.cell, x.exit_s,
+                           f"left through edge {x.exit}, its plan says edge {x.targets[-1]}")
+            continue
         if pos >= len(drows):
             raise fail("decisions", a.id, x.cell, x.enter_s,
                        "no routing decision on entering the cell")
@@ -382,18 +408,9 @@ def match_decisions(a: Aircraft, drows: list[int], de: Decisions, g: HexGrid, fa
         x.decisions.append(k)
         x.targets.append(int(exi[k]))
         pos += 1
-        while pos < len(drows) and reason[drows[pos]] == "hold_timeout":
-            k = drows[pos]
-            if (int(de.cell[k]) != x.cell or int(ent[k]) != x.entry
-                    or not (x.enter_s - tol <= ts[k] <= x.exit_s + tol)):
-                break
-            if math.isnan(held[k]) or int(held[k]) != x.targets[-1]:
-                raise fail("decisions", a.id, x.cell, ts[k],
-                           f"hold timeout at edge {held[k]!r}; the aircraft was "
-                           f"flying to edge {x.targets[-1]}")
-            x.decisions.append(k)
-            x.targets.append(int(exi[k]))
-            pos += 1
+        pos = _hold_timeouts(a, x, drows, pos, de, g, fail, tol)
+        if a.direct:
+            ahead = _plan_ahead(a, x, de, [], fail)
         if x.exit >= 0 and x.targets[-1] != x.exit:
             raise fail("decisions", a.id, x.cell, x.exit_s,
                        f"left through edge {x.exit}, decided edge {x.targets[-1]}")
@@ -403,6 +420,44 @@ def match_decisions(a: Aircraft, drows: list[int], de: Decisions, g: HexGrid, fa
         k = drows[pos]
         raise fail("decisions", a.id, int(de.cell[k]), ts[k],
                    f"decision ({reason[k]}) that no crossing of the aircraft accounts for")
+
+
+def _hold_timeouts(a: Aircraft, x: Crossing, drows: list[int], pos: int, de: Decisions,
+                   g: HexGrid, fail: Fail, tol: float) -> int:
+    """The hold-timeout decisions of crossing ``x`` from ``drows[pos]`` on: they continue
+    its chain of exits. Returns the position after them."""
+    ts, reason, ent, exi, held = de.ts, de.reason, de.ent, de.exi, de.held
+    while pos < len(drows) and reason[drows[pos]] == "hold_timeout":
+        k = drows[pos]
+        if (int(de.cell[k]) != x.cell or int(ent[k]) != x.entry
+                or not (x.enter_s - tol <= ts[k] <= x.exit_s + tol)):
+            break
+        if math.isnan(held[k]) or int(held[k]) != x.targets[-1]:
+            raise fail("decisions", a.id, x.cell, ts[k],
+                       f"hold timeout at edge {held[k]!r}; the aircraft was "
+                       f"flying to edge {x.targets[-1]}")
+        x.decisions.append(k)
+        x.targets.append(int(exi[k]))
+        pos += 1
+    return pos
+
+
+def _plan_ahead(a: Aircraft, x: Crossing, de: Decisions, ahead: list[int],
+                fail: Fail) -> list[int]:
+    """A direct aircraft's exits still to fly after crossing ``x``: those of the plan of
+    its last decision in ``x`` (the plan's first exit is the decision's), else
+    ``ahead`` unchanged."""
+    if not x.decisions:
+        return ahead
+    k = x.decisions[-1]
+    if de.plans is None:
+        raise fail("decisions", a.id, x.cell, de.ts[k],
+                   "direct aircraft but the decisions table has no plan_exits")
+    plan = list(de.plans[k])
+    if not plan or plan[0] != int(de.exi[k]):
+        raise fail("decisions", a.id, x.cell, de.ts[k],
+                   f"plan_exits {plan} does not start with the exit taken {int(de.exi[k])}")
+    return plan[1:]
 
 
 def _assign_holds(order: list[Aircraft], h: Holds, tol: float) -> dict[int, Crossing | None]:
