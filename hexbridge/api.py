@@ -143,9 +143,12 @@ def run_study(study_or_path: Any, out: PathLike | None = None, *, seeds: int | N
     return _run_study(st, folder, workers=workers, scheduler=scheduler, progress=progress)
 
 
-def netgen(rings: int = 5, edge_miles: float = 2.5, out: PathLike = "sumo_net") -> Path:
+def netgen(rings: int = 5, edge_miles: float = 2.5, out: PathLike = "sumo_net",
+           origin_lonlat: tuple[float, float] | None = None) -> Path:
     """Write the SUMO network of the grid into ``out`` (``hex.net.xml``, its plain XML,
-    ``edges.parquet``); returns the network file. Raises NetgenError."""
+    ``edges.parquet``); returns the network file. ``origin_lonlat``: geo-reference it
+    (the centre cell at that longitude, latitude). Raises NetgenError."""
     from .sumo.netgen import generate_network
 
-    return Path(generate_network(rings, edge_miles, out))
+    return Path(generate_network(rings, edge_miles, out, origin_lonlat=tuple(
+        origin_lonlat or ())))

@@ -1,4 +1,4 @@
-"""Command line interface: ``hexbridge netgen | run | study | report | calibrate``.
+"""Command line interface: ``hexbridge netgen | run | study | report | calibrate | export``.
 
 The CLI is the only place that prints; library code reports through return
 values, exceptions and callbacks. Each command module registers its commands
@@ -13,12 +13,13 @@ import sys
 from collections.abc import Sequence
 
 from .. import __version__
+from . import export as _export_cmd
 from . import netgen as _netgen_cmd
 from . import run as _run_cmd
 from . import study as _study_cmd
 from .common import CliError, positive_int
 
-COMMAND_MODULES = (_netgen_cmd, _run_cmd, _study_cmd)
+COMMAND_MODULES = (_netgen_cmd, _run_cmd, _study_cmd, _export_cmd)
 
 __all__ = ["CliError", "build_parser", "main", "positive_int"]
 

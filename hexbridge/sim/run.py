@@ -45,19 +45,29 @@ def cache_root() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "hexbridge"
 
 
-def network_in(folder: str | os.PathLike[str], rings: int, edge_miles: float) -> Path:
-    """``folder`` holding the network of the grid (rings, edge_miles): generated there
-    unless the one it holds was made for that grid. Raises NetgenError."""
+def network_in(folder: str | os.PathLike[str], rings: int, edge_miles: float,
+               origin_lonlat: tuple[float, ...] = ()) -> Path:
+    """``folder`` holding the network of the grid (rings, edge_miles, origin): generated
+    there unless the one it holds was made for that grid. Raises NetgenError."""
     d = Path(folder)
-    if not network_matches(d, rings, edge_miles):
-        generate_network(rings, edge_miles, d)
+    if not network_matches(d, rings, edge_miles, origin_lonlat):
+        generate_network(rings, edge_miles, d, origin_lonlat=origin_lonlat)
     return d
+
+
+def net_key(sc: Scenario) -> str:
+    """The cache folder name of the scenario's network: the grid and its origin."""
+    key = f"r{sc.grid.rings}_s{sc.grid.edge_miles:g}"
+    if sc.grid.origin_lonlat:
+        lon, lat = sc.grid.origin_lonlat
+        key += f"_lon{lon:.9g}_lat{lat:.9g}"
+    return key
 
 
 def network_for(sc: Scenario) -> Path:
     """The cached network folder for the scenario's grid, generated on first use."""
-    d = cache_root() / "nets" / f"r{sc.grid.rings}_s{sc.grid.edge_miles:g}"
-    return network_in(d, sc.grid.rings, sc.grid.edge_miles)
+    d = cache_root() / "nets" / net_key(sc)
+    return network_in(d, sc.grid.rings, sc.grid.edge_miles, sc.grid.origin_lonlat)
 
 
 def default_run_dir(sc: Scenario) -> Path:
@@ -154,11 +164,15 @@ def _run_network(sc: Scenario, out: Path, net_dir: str | os.PathLike[str] | None
     net = netd / NET_FILE
     if not net.is_file():
         raise RunError(f"network file {net} is missing: run hexbridge netgen")
-    if not network_matches(netd, sc.grid.rings, sc.grid.edge_miles):
+    if not network_matches(netd, sc.grid.rings, sc.grid.edge_miles, sc.grid.origin_lonlat):
+        origin = (f", origin_lonlat {list(sc.grid.origin_lonlat)}"
+                  if sc.grid.origin_lonlat else "")
+        geo = (f" --origin-lonlat {sc.grid.origin_lonlat[0]:.9g},"
+               f"{sc.grid.origin_lonlat[1]:.9g}" if sc.grid.origin_lonlat else "")
         raise RunError(f"network in {netd} was not generated for this grid (rings "
-                       f"{sc.grid.rings}, edge_miles {sc.grid.edge_miles:g}; see its "
-                       f"netgen.json): run hexbridge netgen --rings {sc.grid.rings} "
-                       f"--edge-miles {sc.grid.edge_miles:g}")
+                       f"{sc.grid.rings}, edge_miles {sc.grid.edge_miles:g}{origin}; see "
+                       f"its netgen.json): run hexbridge netgen --rings {sc.grid.rings} "
+                       f"--edge-miles {sc.grid.edge_miles:g}{geo}")
     if copy_net is None:  # self-contained run folders, unless the network is large
         copy_net = net.stat().st_size <= COPY_NET_MAX_BYTES
     if copy_net:
@@ -195,6 +209,8 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
         outputs["summary-output"] = str(out / "summary.xml")
     if sc.output.fcd:
         outputs["fcd-output"] = str(out / "fcd.xml")
+        if sc.grid.origin_lonlat:  # SPEC section 10: longitude/latitude in fcd.xml
+            outputs["fcd-output.geo"] = "true"
     try:
         adapter.start(sumo_options(str(net), sc.flight.step_s, outputs, sc.seed),
                       error_log=str(out / "sumo-errors.log"))

@@ -155,20 +155,30 @@ def run_dir_for(study_dir: Path, config: str, seed: int) -> Path:
     return study_run_dir(study_dir, config, seed)
 
 
-def _grid_key(st: Study, config: str, seed: int) -> tuple[int, float] | None:
+GridKey = tuple[int, float, tuple[float, ...]]  # rings, edge miles, origin_lonlat
+
+
+def _grid_key(st: Study, config: str, seed: int) -> GridKey | None:
     try:
         sc = scenario_from_dict(st.scenario_data(config, seed))
     except ConfigError:
         return None  # the run records the error
-    return sc.grid.rings, sc.grid.edge_miles
+    return sc.grid.rings, sc.grid.edge_miles, tuple(sc.grid.origin_lonlat)
 
 
-def prepare_networks(st: Study, study_dir: Path) -> dict[tuple[int, float], Path]:
+def _base_key(st: Study) -> GridKey:
+    g = st.base["grid"]
+    return (int(g["rings"]), float(g["edge_miles"]),
+            tuple(float(v) for v in g.get("origin_lonlat", ())))
+
+
+def prepare_networks(st: Study, study_dir: Path) -> dict[GridKey, Path]:
     """Generate the study's shared network(s) once: ``STUDY_DIR/net`` for the base grid,
-    ``STUDY_DIR/net-r<R>_s<s>`` for configurations that change the grid."""
+    ``STUDY_DIR/net-r<R>_s<s>`` (``_lon<lon>_lat<lat>`` for a geo-referenced one) for
+    configurations that change the grid."""
     from ..sim.run import network_in
 
-    base_key = (int(st.base["grid"]["rings"]), float(st.base["grid"]["edge_miles"]))
+    base_key = _base_key(st)
     keys = {base_key}
     for c in st.configs:
         k = _grid_key(st, c.name, st.seeds[0])
@@ -176,9 +186,10 @@ def prepare_networks(st: Study, study_dir: Path) -> dict[tuple[int, float], Path
             keys.add(k)
     nets = {}
     for k in sorted(keys):
-        d = study_dir / (NET_DIR if k == base_key else f"{NET_DIR}-r{k[0]}_s{k[1]:g}")
+        geo = f"_lon{k[2][0]:.9g}_lat{k[2][1]:.9g}" if k[2] else ""
+        d = study_dir / (NET_DIR if k == base_key else f"{NET_DIR}-r{k[0]}_s{k[1]:g}{geo}")
         try:
-            network_in(d, k[0], k[1])
+            network_in(d, k[0], k[1], k[2])
         except NetgenError as exc:
             raise StudyError(str(exc)) from None
         nets[k] = d.resolve()
@@ -436,7 +447,7 @@ def _plan(st: Study, sdir: Path, nets: dict[tuple[int, float], Path]
           ) -> tuple[dict[tuple[str, int], dict[str, Any]], list[RunTask]]:
     """Rows of the runs kept from before, and the tasks of the others (seed-major order,
     so that the configurations of one seed finish close together)."""
-    base_net = nets[(int(st.base["grid"]["rings"]), float(st.base["grid"]["edge_miles"]))]
+    base_net = nets[_base_key(st)]
     rows: dict[tuple[str, int], dict[str, Any]] = {}
     tasks: list[RunTask] = []
     before = _previous_rows(sdir)

@@ -94,10 +94,12 @@ def _m(p: np.ndarray | tuple[float, float]) -> tuple[float, float]:
 
 
 class NetworkSpec:
-    """Nodes, edges and connections of the SUMO network of a grid (metres)."""
+    """Nodes, edges and connections of the SUMO network of a grid (metres); with
+    ``origin_lonlat`` the nodes file carries the projection (SPEC section 10)."""
 
-    def __init__(self, grid: HexGrid):
+    def __init__(self, grid: HexGrid, origin_lonlat: tuple[float, ...] = ()):
         self.grid = grid
+        self.origin_lonlat = tuple(origin_lonlat)
         self.nodes: dict[str, tuple[float, float]] = {}
         self.edges: list[EdgeSpec] = []
         self.connections: dict[str, list[str]] = {}
@@ -254,8 +256,26 @@ class NetworkSpec:
         return pd.DataFrame(rows)
 
     # -- plain XML -----------------------------------------------------------
+    def location_xml(self) -> str:
+        """SUMO's ``<location>`` of a geo-referenced network: network metres + (E0, N0)
+        are the UTM metres of the origin's zone (:class:`hexbridge.model.geo.GeoFrame`)."""
+        from ..model.geo import GeoFrame
+
+        frame = GeoFrame(self.origin_lonlat)
+        xy = np.array(list(self.nodes.values()))
+        x0, y0 = xy.min(axis=0)
+        x1, y1 = xy.max(axis=0)
+        lon, lat = frame.lonlat(np.array([x0, x1]) / MILE_M, np.array([y0, y1]) / MILE_M)
+        ox, oy = frame.net_offset
+        return (f'    <location netOffset="{ox:.4f},{oy:.4f}" '
+                f'convBoundary="{x0:.2f},{y0:.2f},{x1:.2f},{y1:.2f}" '
+                f'origBoundary="{lon.min():.6f},{lat.min():.6f},{lon.max():.6f},'
+                f'{lat.max():.6f}" projParameter="{frame.proj}"/>\n')
+
     def node_xml(self) -> Iterator[str]:
         yield '<?xml version="1.0" encoding="UTF-8"?>\n<nodes>\n'
+        if self.origin_lonlat:
+            yield self.location_xml()
         for nid, (x, y) in self.nodes.items():
             yield f'    <node id="{nid}" x="{x:.4f}" y="{y:.4f}" type="unregulated"/>\n'
         yield "</nodes>\n"
@@ -317,12 +337,15 @@ def _write_lines(path: Path, lines: Iterator[str]) -> None:
 
 
 def generate_network(rings: int, edge_miles: float, out_dir: str | os.PathLike[str],
-                     netconvert: str | None = None) -> Path:
+                     netconvert: str | None = None,
+                     origin_lonlat: tuple[float, ...] = ()) -> Path:
     """Write the SUMO network of the grid into ``out_dir`` and return the ``.net.xml`` path.
 
     Files: ``hex.nod.xml``, ``hex.edg.xml``, ``hex.con.xml`` (plain XML inputs),
     ``hex.net.xml`` (netconvert's output), ``edges.parquet`` (edge id ->
     q, r, entry, exit, kind, length_m) and ``netgen.json`` (parameters).
+    ``origin_lonlat`` = (lon, lat): the network carries the UTM projection with the
+    centre of cell (0, 0) at that point (SPEC section 10; needs pyproj).
     Everything is built in a temporary folder beside ``out_dir`` and moved in
     only when netconvert succeeded, so a failure never leaves a network that
     looks complete.
@@ -338,7 +361,7 @@ def generate_network(rings: int, edge_miles: float, out_dir: str | os.PathLike[s
         raise NetgenError(f"--out {out}: cannot write there ({exc.strerror})") from None
     try:
         binary = netconvert or netconvert_binary()
-        spec = NetworkSpec(grid)
+        spec = NetworkSpec(grid, tuple(origin_lonlat))
         _write_lines(tmp / "hex.nod.xml", spec.node_xml())
         _write_lines(tmp / "hex.edg.xml", spec.edge_xml())
         _write_lines(tmp / "hex.con.xml", spec.connection_xml())
@@ -356,6 +379,8 @@ def generate_network(rings: int, edge_miles: float, out_dir: str | os.PathLike[s
         spec.edge_table().to_parquet(tmp / EDGE_TABLE, index=False)
         meta = {"rings": grid.rings, "edge_miles": grid.edge_miles, "format": NETGEN_FORMAT,
                 "stub_m": STUB_M, "edge_speed_ms": EDGE_SPEED_MS}
+        if origin_lonlat:  # absent for a plain network (older caches stay valid)
+            meta["origin_lonlat"] = [float(v) for v in origin_lonlat]
         (tmp / META_FILE).write_text(json.dumps(meta, indent=1) + "\n", encoding="utf-8")
         # the net file goes last: its presence is what marks the folder complete
         names = ["hex.nod.xml", "hex.edg.xml", "hex.con.xml", "netconvert.log", EDGE_TABLE,
@@ -371,7 +396,8 @@ def generate_network(rings: int, edge_miles: float, out_dir: str | os.PathLike[s
     return out / NET_FILE
 
 
-def network_matches(out_dir: str | os.PathLike[str], rings: int, edge_miles: float) -> bool:
+def network_matches(out_dir: str | os.PathLike[str], rings: int, edge_miles: float,
+                    origin_lonlat: tuple[float, ...] = ()) -> bool:
     """True if ``out_dir`` holds a complete network generated for these parameters."""
     out = Path(out_dir)
     try:
@@ -384,4 +410,6 @@ def network_matches(out_dir: str | os.PathLike[str], rings: int, edge_miles: flo
         and meta.get("rings") == rings
         and math.isclose(float(meta.get("edge_miles", -1)), float(edge_miles))
         and meta.get("format") == NETGEN_FORMAT
+        and [float(v) for v in meta.get("origin_lonlat", [])] == [float(v) for v in
+                                                                 origin_lonlat]
     )
