@@ -305,3 +305,15 @@ def _density_violations(sc, out: Path) -> int:
         n_checked += 1
     assert n_checked >= 20
     return bad
+
+
+def test_the_readme_extensions_example_is_a_valid_scenario():
+    import re
+    import tomllib
+
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    block = next(b for b in re.findall(r"```toml\n(.*?)```", text, re.S)
+                 if "fleet.classes" in b)
+    sc = scenario_from_dict(tomllib.loads(block))
+    assert [c.behaviour for c in sc.fleet.classes] == ["ownship", "direct"]
+    assert sc.holding.max_density_at_origin == 0.02 and sc.grid.origin_lonlat
