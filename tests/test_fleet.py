@@ -317,3 +317,43 @@ def test_the_readme_extensions_example_is_a_valid_scenario():
     sc = scenario_from_dict(tomllib.loads(block))
     assert [c.behaviour for c in sc.fleet.classes] == ["ownship", "direct"]
     assert sc.holding.max_density_at_origin == 0.02 and sc.grid.origin_lonlat
+
+
+TINY_FLEET_STUDY = """
+name = "fleet-tiny"
+seeds = 2
+
+[base]
+grid = { rings = 2 }
+traffic = { kind = "batches", batch_sizes = [8, 8], batch_times_s = [0.0, 400.0] }
+end = { max_time_s = 5000.0 }
+
+[configs.mixed]
+"fleet.classes" = [
+    { name = "own", share = 0.5, speed_mph = 250.0, behaviour = "ownship" },
+    { name = "dir", share = 0.5, speed_mph = 200.0, behaviour = "direct" },
+]
+
+[configs.plain]
+"kt.mode" = "adaptive"
+"""
+
+
+def test_a_study_report_of_a_mixed_fleet_splits_by_class(tmp_path, hexbridge_cache):
+    import hexbridge
+    from hexbridge.report import write_report
+
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY_FLEET_STUDY)
+    res = hexbridge.run_study(path, tmp_path / "study", workers=1)
+    assert len(res.table) == 4
+    rep = write_report([tmp_path / "study"], tmp_path / "rep")
+    classes = pd.read_csv(tmp_path / "rep" / "classes.csv")
+    assert set(zip(classes["config"], classes["class"], strict=True)) == {
+        ("mixed", "own"), ("mixed", "dir"), ("plain", "ownship")}
+    assert "By fleet class" in rep.html.read_text()
+    ac = pd.concat([pd.read_parquet(p) for p in (tmp_path / "study" / "runs").glob(
+        "mixed-s*/aircraft.parquet")])
+    d = classes[classes["class"] == "dir"].iloc[0]
+    assert d["aircraft"] == int((ac["class"] == "dir").sum())
+    assert math.isclose(d["holds_per_aircraft"], ac.loc[ac["class"] == "dir", "holds"].mean())
