@@ -185,7 +185,7 @@ def _fields() -> list[tuple[str, str]]:
 
 
 def test_every_scenario_field_is_covered():
-    assert len(_fields()) == 37  # every key of every section (a new key is tested too)
+    assert len(_fields()) == 40  # every key of every section (a new key is tested too)
 
 
 @pytest.mark.parametrize("sec, name", _fields(), ids=lambda x: x)
