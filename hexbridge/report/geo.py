@@ -262,3 +262,19 @@ def fig_pattern_lonlat(run_dir: str | Path, path: str | Path) -> Path:
     ax.set_title(f"{sc.name}, seed {sc.seed}: pattern map (centre {lon:.4f}, {lat:.4f})",
                  fontsize=10)
     return save_figure(fig, Path(path))
+
+
+def geo_pattern_figure(run_dir: str | Path, path: str | Path) -> Path | None:
+    """:func:`fig_pattern_lonlat` for the run report: None (and nothing imported) for a
+    run without ``grid.origin_lonlat``, or when pyproj is not installed."""
+    try:
+        sc = run_scenario_of(run_dir)
+    except ReportError:
+        return None
+    if not sc.grid.origin_lonlat:
+        return None
+    try:
+        import pyproj  # noqa: F401 - the geo extra
+    except ImportError:
+        return None
+    return fig_pattern_lonlat(run_dir, path)
