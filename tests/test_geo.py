@@ -177,3 +177,12 @@ def test_export_of_a_plain_run_says_why_not(tmp_path, hexbridge_cache, capsys):
     assert main(["export", str(tmp_path / "plain"), "--geojson"]) == 2
     err = capsys.readouterr().err.strip()
     assert "not geo-referenced" in err and "\n" not in err
+
+
+def test_the_run_report_of_a_geo_run_has_its_pattern_map_in_lon_lat(geo_run, tmp_path):
+    from hexbridge.report.run_report import write_run_report
+
+    _sc, out, _res = geo_run
+    rep = write_run_report(out, tmp_path / "rep")
+    assert rep.figures["pattern_lonlat"].stat().st_size > 10_000
+    assert "longitude and latitude" in rep.html.read_text()

@@ -495,7 +495,8 @@ CAPTIONS = {
     "pattern_lonlat": "The same pattern map over the real region (grid.origin_lonlat): "
                       "longitude and latitude, UTM zone of the origin.",
 }
-ORDER = ("traffic", "kt", "entropy", "histograms", "holds", "pattern", "pattern_lonlat")
+ORDER = ("traffic", "kt", "entropy", "histograms", "holds", "pattern")
+GEO_FIGURES = ("pattern_lonlat",)  # only for a geo-referenced run (grid.origin_lonlat)
 
 
 def _facts(run: _Run) -> list[tuple[str, Any]]:
@@ -533,7 +534,7 @@ def _page(run: _Run, figs: dict[str, Path], animation: Path | None,
         parts.append(f"<tr><td>{html.escape(k)}</td><td>{_fmt(v, k)}</td></tr>")
     parts.append("</tbody></table>")
     parts.append("<h2>Figures</h2>")
-    for key in ORDER:
+    for key in (*ORDER, *GEO_FIGURES):
         if key in figs:
             parts.append(f"<figure>{html_img(figs[key], key)}<figcaption>"
                          f"{html.escape(CAPTIONS[key])}</figcaption></figure>")
