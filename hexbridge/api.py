@@ -185,9 +185,12 @@ def make_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
     return write_report(paths, out, reference=reference)
 
 
-def netgen(rings: int = 5, edge_miles: float = 2.5, out: PathLike = "sumo_net") -> Path:
+def netgen(rings: int = 5, edge_miles: float = 2.5, out: PathLike = "sumo_net",
+           origin_lonlat: tuple[float, float] | None = None) -> Path:
     """Write the SUMO network of the grid into ``out`` (``hex.net.xml``, its plain XML,
-    ``edges.parquet``); returns the network file. Raises NetgenError."""
+    ``edges.parquet``); returns the network file. ``origin_lonlat``: geo-reference it
+    (the centre cell at that longitude, latitude). Raises NetgenError."""
     from .sumo.netgen import generate_network
 
-    return Path(generate_network(rings, edge_miles, out))
+    return Path(generate_network(rings, edge_miles, out, origin_lonlat=tuple(
+        origin_lonlat or ())))

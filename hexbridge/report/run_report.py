@@ -330,6 +330,8 @@ def _tracks(run: _Run) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, fl
     out = {}
     for row in ac[ac["entry_s"].notna()].itertuples(index=False):
         aid = row.aircraft_id
+        # each aircraft at its own speed (fleet classes, SPEC section 10)
+        speed_mps = float(getattr(row, "speed_mph", run.speed_mph)) / 3600.0
         hs = sorted(hold_by.get(aid, ()))
         stays = sorted(trav.get(aid, []), key=lambda x: x[4])
         if aid in stuck:  # the open stay at the end: its cell from the last crossing
@@ -490,8 +492,11 @@ CAPTIONS = {
     "pattern": "The traffic pattern map of the run: every used (cell, entry edge, exit "
                "edge) pair, line width and colour growing with its traversals "
                "(traversals.parquet); closed cells grey.",
+    "pattern_lonlat": "The same pattern map over the real region (grid.origin_lonlat): "
+                      "longitude and latitude, UTM zone of the origin.",
 }
 ORDER = ("traffic", "kt", "entropy", "histograms", "holds", "pattern")
+GEO_FIGURES = ("pattern_lonlat",)  # only for a geo-referenced run (grid.origin_lonlat)
 
 
 def _facts(run: _Run) -> list[tuple[str, Any]]:
@@ -529,7 +534,7 @@ def _page(run: _Run, figs: dict[str, Path], animation: Path | None,
         parts.append(f"<tr><td>{html.escape(k)}</td><td>{_fmt(v, k)}</td></tr>")
     parts.append("</tbody></table>")
     parts.append("<h2>Figures</h2>")
-    for key in ORDER:
+    for key in (*ORDER, *GEO_FIGURES):
         if key in figs:
             parts.append(f"<figure>{html_img(figs[key], key)}<figcaption>"
                          f"{html.escape(CAPTIONS[key])}</figcaption></figure>")
@@ -579,6 +584,10 @@ def write_run_report(run_dir: str | Path, out: str | Path | None = None, *,
                                f"{run.label}: traffic pattern map", figd / "pattern.png",
                                run.closed),
     }
+    from .geo import geo_pattern_figure  # a geo-referenced run: its map in lon/lat too
+
+    if (geo := geo_pattern_figure(d, figd / "pattern-lonlat.png")) is not None:
+        figs["pattern_lonlat"] = geo
     anim, anim_s = None, math.nan
     if animate:
         t0 = time.perf_counter()

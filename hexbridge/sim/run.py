@@ -29,6 +29,7 @@ from ..errors import InvariantError, OutputWriteError, RunError, SumoError
 from ..model import costs as costs_mod
 from ..model import router as router_mod
 from ..model.config import Scenario, dump_toml
+from ..model.geometry import MILE_M
 from ..outputs import (
     FILES_KEY,
     LOCK_FILE,
@@ -64,19 +65,29 @@ def cache_root() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "hexbridge"
 
 
-def network_in(folder: str | os.PathLike[str], rings: int, edge_miles: float) -> Path:
-    """``folder`` holding the network of the grid (rings, edge_miles): generated there
-    unless the one it holds was made for that grid. Raises NetgenError."""
+def network_in(folder: str | os.PathLike[str], rings: int, edge_miles: float,
+               origin_lonlat: tuple[float, ...] = ()) -> Path:
+    """``folder`` holding the network of the grid (rings, edge_miles, origin): generated
+    there unless the one it holds was made for that grid. Raises NetgenError."""
     d = Path(folder)
-    if not network_matches(d, rings, edge_miles):
-        generate_network(rings, edge_miles, d)
+    if not network_matches(d, rings, edge_miles, origin_lonlat):
+        generate_network(rings, edge_miles, d, origin_lonlat=origin_lonlat)
     return d
+
+
+def net_key(sc: Scenario) -> str:
+    """The cache folder name of the scenario's network: the grid and its origin."""
+    key = f"r{sc.grid.rings}_s{sc.grid.edge_miles:g}"
+    if sc.grid.origin_lonlat:
+        lon, lat = sc.grid.origin_lonlat
+        key += f"_lon{lon:.9g}_lat{lat:.9g}"
+    return key
 
 
 def network_for(sc: Scenario) -> Path:
     """The cached network folder for the scenario's grid, generated on first use."""
-    d = cache_root() / "nets" / f"r{sc.grid.rings}_s{sc.grid.edge_miles:g}"
-    return network_in(d, sc.grid.rings, sc.grid.edge_miles)
+    d = cache_root() / "nets" / net_key(sc)
+    return network_in(d, sc.grid.rings, sc.grid.edge_miles, sc.grid.origin_lonlat)
 
 
 def default_run_dir(sc: Scenario) -> Path:
@@ -280,8 +291,11 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
     res, grid = _simulate(sc, out, net, info, adapter, check_invariants, stepping, progress,
                           gui_args)
     tables = write_tables(res, out)
+    speeds = ({r["aircraft_id"]: r["speed_mph"] * MILE_M / 3600.0 for r in res.aircraft}
+              if sc.fleet_on else None)
     with _Writing(out / "routes.rou.xml"):
-        write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.holds, res.open_holds)
+        write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.holds, res.open_holds,
+                     speeds)
     with _Writing(out / "run.sumocfg"):
         write_sumocfg(out, net_rel, sc.flight.step_s, None if res.status == "complete"
                       else float(info.get("sumo_end_s", res.end_s)))
@@ -323,11 +337,15 @@ def _run_network(sc: Scenario, out: Path, net_dir: str | os.PathLike[str] | None
     net = netd / NET_FILE
     if not net.is_file():
         raise RunError(f"network file {net} is missing: run hexbridge netgen")
-    if not network_matches(netd, sc.grid.rings, sc.grid.edge_miles):
+    if not network_matches(netd, sc.grid.rings, sc.grid.edge_miles, sc.grid.origin_lonlat):
+        origin = (f", origin_lonlat {list(sc.grid.origin_lonlat)}"
+                  if sc.grid.origin_lonlat else "")
+        geo = (f" --origin-lonlat {sc.grid.origin_lonlat[0]:.9g},"
+               f"{sc.grid.origin_lonlat[1]:.9g}" if sc.grid.origin_lonlat else "")
         raise RunError(f"network in {netd} was not generated for this grid (rings "
-                       f"{sc.grid.rings}, edge_miles {sc.grid.edge_miles:g}; see its "
-                       f"netgen.json): run hexbridge netgen --rings {sc.grid.rings} "
-                       f"--edge-miles {sc.grid.edge_miles:g}")
+                       f"{sc.grid.rings}, edge_miles {sc.grid.edge_miles:g}{origin}; see "
+                       f"its netgen.json): run hexbridge netgen --rings {sc.grid.rings} "
+                       f"--edge-miles {sc.grid.edge_miles:g}{geo}")
     if copy_net is None:  # self-contained run folders, unless the network is large
         copy_net = net.stat().st_size <= COPY_NET_MAX_BYTES
     if copy_net:
@@ -366,6 +384,8 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
         outputs["summary-output"] = str(out / "summary.xml")
     if sc.output.fcd:
         outputs["fcd-output"] = str(out / "fcd.xml")
+        if sc.grid.origin_lonlat:  # SPEC section 10: longitude/latitude in fcd.xml
+            outputs["fcd-output.geo"] = "true"
     try:
         adapter.start(sumo_options(str(net), sc.flight.step_s, outputs, sc.seed),
                       error_log=str(out / "sumo-errors.log"), gui_args=gui_args)

@@ -47,9 +47,16 @@ def hold_stops(holds: Iterable[Mapping[str, Any]],
             for k, v in per.items()}
 
 
+def _vtype_attrs(speed_ms: float) -> str:
+    vt = " ".join(f'{k}="{v:g}"' for k, v in VTYPE_ATTRIBUTES)
+    return vt + (f' maxSpeed="{speed_ms:.4f}" speedFactor="{VTYPE_SPEED_FACTOR:g}" '
+                 f'speedDev="{VTYPE_SPEED_DEV:g}"')
+
+
 def write_routes(vehroute: Path, out: Path, speed_ms: float,
                  holds: Iterable[Mapping[str, Any]] = (),
-                 open_holds: Iterable[Mapping[str, Any]] = ()) -> int:
+                 open_holds: Iterable[Mapping[str, Any]] = (),
+                 speeds: dict[str, float] | None = None) -> int:
     """``routes.rou.xml``: every vehicle's realised route (from SUMO's own vehroute
     output: its departure and its last route) with every hold of the run as a stop at the
     end of the held edge: each row of ``holds`` (holds.parquet) a stop ``until`` its
@@ -57,13 +64,22 @@ def write_routes(vehroute: Path, out: Path, speed_ms: float,
     because the vehicle was let go before SUMO counted it as stopped; each of
     ``open_holds`` (the holds going on at the run's end) a stop that never ends. It opens
     in sumo-gui and is what SUMO alone replays (the benchmark's bare replay). Returns the
-    vehicle count."""
-    vt = " ".join(f'{k}="{v:g}"' for k, v in VTYPE_ATTRIBUTES)
-    vt += (f' maxSpeed="{speed_ms:.4f}" speedFactor="{VTYPE_SPEED_FACTOR:g}" '
-           f'speedDev="{VTYPE_SPEED_DEV:g}"')
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<routes>",
-             f'    <vType id="{VTYPE}" vClass="{AIRCRAFT_VCLASS}" {vt}/>',
-             f'    <vType id="{VTYPE_HOLD}" vClass="{HOLD_VCLASS}" {vt}/>']
+    vehicle count.
+
+    ``speeds`` (vehicle id -> m/s, a fleet of classes, SPEC section 10): each distinct
+    speed gets its own pair of types (``VTYPE_<m/s>``, ``..._hold``); otherwise every
+    vehicle flies at ``speed_ms``."""
+    vt = _vtype_attrs(speed_ms)
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<routes>"]
+    type_of: dict[float, str] = {}
+    if speeds:
+        for v in sorted(set(speeds.values())):
+            tid = type_of[v] = f"{VTYPE}_{v:.6f}"
+            lines += [f'    <vType id="{tid}" vClass="{AIRCRAFT_VCLASS}" {_vtype_attrs(v)}/>',
+                      f'    <vType id="{tid}_hold" vClass="{HOLD_VCLASS}" {_vtype_attrs(v)}/>']
+    else:
+        lines += [f'    <vType id="{VTYPE}" vClass="{AIRCRAFT_VCLASS}" {vt}/>',
+                  f'    <vType id="{VTYPE_HOLD}" vClass="{HOLD_VCLASS}" {vt}/>']
     stops = hold_stops(holds, open_holds)
     vehicles = []
     if vehroute.is_file():
@@ -78,7 +94,11 @@ def write_routes(vehroute: Path, out: Path, speed_ms: float,
             v.clear()
     vehicles.sort()
     for depart, vid, edges in vehicles:
-        vtype = VTYPE_HOLD if any(edge_kind(e) == HOLD for e in edges.split()) else VTYPE
+        held = any(edge_kind(e) == HOLD for e in edges.split())
+        if speeds:
+            vtype = type_of[speeds[vid]] + ("_hold" if held else "")
+        else:
+            vtype = VTYPE_HOLD if held else VTYPE
         lines.append(f'    <vehicle id={quoteattr(vid)} type="{vtype}" depart="{depart:.2f}" '
                      f'departPos="{STUB_M:.2f}" departSpeed="max" arrivalPos="0">')
         lines.append(f"        <route edges={quoteattr(edges)}/>")
