@@ -409,8 +409,9 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
             pass
         raise
     adapter.close()
-    for path in outputs.values():
-        _check_sumo_output(Path(path))
+    for opt, path in outputs.items():
+        if opt.endswith("-output"):  # the files, not settings such as fcd-output.geo
+            _check_sumo_output(Path(path))
     return res, ctl.grid
 
 
