@@ -107,20 +107,28 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     go on; in both cases the folder is marked incomplete. A KeyboardInterrupt ends the
     run with status ``interrupted`` and everything recorded is written.
     """
+    t_start = _time.perf_counter()
+    phases: dict[str, float] = {}  # wall seconds of the parts around the loop (run.json)
     out = Path(out_dir) if out_dir is not None else default_run_dir(sc)
     # the test suite turns the checks on for every run through the environment
     check_invariants = check_invariants or os.environ.get("HEXBRIDGE_CHECK_INVARIANTS") == "1"
     _prepare_run_folder(out, force)
     net, net_rel = _run_network(sc, out, net_dir, copy_net)
     _write_resolved(sc, out, net)
-    adapter = SumoAdapter(gui=gui)
+    t0 = _time.perf_counter()
+    adapter = SumoAdapter(gui=gui)  # imports libsumo
+    phases.update(prepare_s=t0 - t_start, sumo_import_s=_time.perf_counter() - t0)
     info: dict[str, Any] = {"complete": False, "scenario": sc.name, "seed": sc.seed,
                             "started": _time.time()}
     write_marker(out, info)
-    res, grid = _simulate(sc, out, net, info, adapter, check_invariants, stepping, progress)
+    res, grid = _simulate(sc, out, net, info, adapter, check_invariants, stepping, progress,
+                          phases)
+    t0 = _time.perf_counter()
     tables = write_tables(res, out)
+    t1 = _time.perf_counter()
     write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.end_s)
     write_sumocfg(out, net_rel, sc.flight.step_s)
+    phases.update(tables_s=t1 - t0, replay_files_s=_time.perf_counter() - t1)
     if check_invariants:
         from ..verify.invariants import check_tables
 
@@ -136,9 +144,11 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
         # an interrupted run keeps its tables but is not finished: studies rerun it
         "complete": res.status != "interrupted", "tables_written": True,
         "status": res.status, "message": res.message, "end_s": res.end_s,
-        "wall_s": res.wall_s, "timings": res.timings, "aircraft": int(len(ac)),
+        "wall_s": res.wall_s, "aircraft": int(len(ac)),
         "arrived": int((ac["status"] == "arrived").sum()) if len(ac) else 0,
     })
+    res.timings.update(phases, run_scenario_s=_time.perf_counter() - t_start)
+    info["timings"] = res.timings
     write_marker(out, info)
     return res, out
 
@@ -181,7 +191,8 @@ def _write_resolved(sc: Scenario, out: Path, net: Path) -> None:
 
 def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter: SumoAdapter,
               check_invariants: bool, stepping: str,
-              progress: Callable[[float, int, int], None] | None) -> tuple[RunResult, Any]:
+              progress: Callable[[float, int, int], None] | None,
+              phases: dict[str, float]) -> tuple[RunResult, Any]:
     """SUMO and the controller, start to finish; a failure marks the folder as failed."""
     outputs = {
         "tripinfo-output": str(out / "tripinfo.xml"),
@@ -193,14 +204,19 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
     if sc.output.fcd:
         outputs["fcd-output"] = str(out / "fcd.xml")
     try:
+        t0 = _time.perf_counter()
         adapter.start(sumo_options(str(net), sc.flight.step_s, outputs, sc.seed),
                       error_log=str(out / "sumo-errors.log"))
+        t1 = _time.perf_counter()
         ctl = Controller(sc, adapter, check_invariants=check_invariants, stepping=stepping,
                          progress=progress)
         ctl.setup_sumo()
+        t2 = _time.perf_counter()
         res = ctl.run()
+        t3 = _time.perf_counter()
         if res.status == "complete":
             _drain(adapter, sc.flight.step_s)
+        phases.update(sumo_start_s=t1 - t0, setup_s=t2 - t1, drain_s=_time.perf_counter() - t3)
     except Exception as exc:
         adapter.close()
         known = isinstance(exc, (SumoError, RunError))
@@ -208,7 +224,9 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
                      "error": str(exc) if known else f"{type(exc).__name__}: {exc}"})
         write_marker(out, info)
         raise
-    adapter.close()
+    t0 = _time.perf_counter()
+    adapter.close()  # SUMO writes the unfinished vehicles and statistics.xml here
+    phases["close_s"] = _time.perf_counter() - t0
     return res, ctl.grid
 
 
