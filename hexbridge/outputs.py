@@ -13,9 +13,10 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
+if TYPE_CHECKING:  # pandas is imported where a table is made or read: `hexbridge
+    import pandas as pd  # run` and the CLI start without it
 
 RUN_MARKER = "run.json"
 # the statuses of a finished run (SPEC section 5): everybody arrived, gridlock (no aircraft
@@ -61,6 +62,8 @@ def is_finished(marker: dict[str, Any] | None) -> bool:
 
 def empty_table(name: str) -> pd.DataFrame:
     """A table with no rows and its schema's columns."""
+    import pandas as pd
+
     return pd.DataFrame({c: pd.Series(dtype="float64") for c in TABLE_COLUMNS[name]})
 
 
@@ -70,6 +73,8 @@ def load_tables(run_dir: str | os.PathLike[str]) -> dict[str, pd.DataFrame]:
     Raises FileNotFoundError if one of aircraft, traversals, decisions or
     timeseries is missing; kt and holds are empty tables when absent.
     """
+    import pandas as pd
+
     d = Path(run_dir)
     out: dict[str, pd.DataFrame] = {}
     for name in TABLES:

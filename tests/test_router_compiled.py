@@ -170,7 +170,7 @@ def test_bad_search_choice_and_bad_arrays_are_refused():
         graph.search(C, [0], *ok[2:])  # excluded must be a tuple
     with pytest.raises(ValueError, match="plan: cell, entry, goal or destination out of range"):
         graph.plan(C, None, g.n_cells, 0, r.n_states, 0, 0, (), 1e-9, -1.0)
-    indptr, indices = r._graph.indptr, r._graph.indices
+    indptr, indices = r._indptr, r._indices  # the CSR arrays (no scipy matrix built)
     with pytest.raises(ValueError, match="indices or order out of range"):
         StateGraph(indptr, indices, r._order, 10, NO_GRID, NO_GRID)
     with pytest.raises(ValueError, match="do not describe one CSR graph"):

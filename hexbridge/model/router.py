@@ -45,8 +45,6 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import dijkstra
 
 from .geometry import N_EDGES, HexGrid, check_edge
 
@@ -58,6 +56,13 @@ except ImportError:  # built without a C compiler: scipy's search, same results
 DIJKSTRA_SEARCHES = ("compiled", "scipy")
 # the search a Router uses unless told otherwise
 DEFAULT_DIJKSTRA = "compiled" if _StateGraph is not None else "scipy"
+
+
+def _dijkstra(graph, goal: int) -> tuple[np.ndarray, np.ndarray]:
+    """scipy's search from ``goal`` over the transposed graph (imported on first use)."""
+    from scipy.sparse.csgraph import dijkstra
+
+    return dijkstra(graph, directed=True, indices=goal, return_predecessors=True)
 
 TIE_RTOL = 1e-9  # first arcs within this relative tolerance of the best count as ties
 
@@ -177,17 +182,25 @@ class Router:
         self._indptr = indptr
         self._indptr_list = indptr.tolist()
         # transposed graph: row = forward target, column = forward source
-        self._graph = sp.csr_matrix(
-            (np.zeros(order.size), src[order].astype(np.int32), indptr),
-            shape=(self.n_nodes, self.n_nodes),
-        )
-        self._data = self._graph.data
+        indices = self._indices = src[order].astype(np.int32)
+        self._data = np.zeros(order.size)
+        self._graph = None
         self._compiled = None
-        if dijkstra == "compiled":
-            self._compiled = _StateGraph(indptr, self._graph.indices, order, n * N_EDGES ** 2,
+        if dijkstra == "compiled":  # scipy is not imported: `hexbridge run` starts faster
+            self._compiled = _StateGraph(indptr, indices, order, n * N_EDGES ** 2,
                                          nb.reshape(-1), tgt.reshape(-1))
         self._dest_cell = grid.boundary[:, 0].tolist()
         self._dest_edge = grid.boundary[:, 1].tolist()
+
+    def _scipy_graph(self):
+        """The transposed graph as a scipy CSR matrix (built, and scipy imported, on first
+        use: only the scipy search and the reference paths need it)."""
+        if self._graph is None:
+            import scipy.sparse as sp
+
+            self._graph = sp.csr_matrix((self._data, self._indices, self._indptr),
+                                        shape=(self.n_nodes, self.n_nodes))
+        return self._graph
 
     def plan(
         self,
@@ -253,7 +266,7 @@ class Router:
             if found is None:
                 return None
             return Plan(exit_edge=found[0], cost=found[1], crossings=found[2], tied=found[3])
-        data = self._data
+        data = self._scipy_graph().data
         np.take(arr.reshape(-1), self._order, out=data)
         excl: set[int] | tuple[()] = ()
         if exc:  # no set() built for the usual empty tuple
@@ -261,7 +274,7 @@ class Router:
             indptr = self._indptr_list
             for y in excl:
                 data[indptr[N_EDGES * y] : indptr[N_EDGES * y + N_EDGES]] = np.inf
-        dist, pred = dijkstra(self._graph, directed=True, indices=goal, return_predecessors=True)
+        dist, pred = _dijkstra(self._graph, goal)
 
         fac = (arr[c, i, :] if first is None else first).tolist()
         nbrow = self._nb_list[c]
@@ -316,13 +329,13 @@ class Router:
         first = _check_first(first_arc_costs)
         exc = _check_excluded(grid, excluded)
 
-        data = self._data
+        data = self._scipy_graph().data
         np.take(arr.reshape(-1), self._order, out=data)
         indptr = self._indptr
         for y in exc:
             data[indptr[N_EDGES * y] : indptr[N_EDGES * y + N_EDGES]] = np.inf
         goal = self.n_states + d
-        dist, pred = dijkstra(self._graph, directed=True, indices=goal, return_predecessors=True)
+        dist, pred = _dijkstra(self._graph, goal)
 
         fac = arr[c, i, :] if first is None else first
         excl = set(exc)

@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy
 
 from .. import __version__
 from ..errors import InvariantError, RunError, SumoError
@@ -32,6 +31,12 @@ from ..sumo.netgen import NET_FILE, generate_network, network_matches
 from ..sumo.replay import write_routes, write_sumocfg
 from .controller import Controller, RunResult
 from .tables import write_tables
+
+
+def _version(dist: str) -> str:
+    from importlib.metadata import version
+
+    return version(dist)
 
 COPY_NET_MAX_BYTES = 32 * 2**20  # the 5-ring network is 7 MB, the 20-ring one 119 MB
 
@@ -179,7 +184,7 @@ def _write_resolved(sc: Scenario, out: Path, net: Path) -> None:
     resolved = sc.to_dict()
     resolved["versions"] = {
         "hexbridge": __version__, "sumo": sumo_version(), "numpy": np.__version__,
-        "scipy": scipy.__version__,
+        "scipy": _version("scipy"),  # not imported: the compiled search needs no scipy
         # the model core's kernels: C (hexbridge/model/_speedups.c) or numpy and scipy, the
         # same results either way (tests/test_router_compiled.py)
         "router_search": router_mod.DEFAULT_DIJKSTRA,

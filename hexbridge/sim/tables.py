@@ -4,9 +4,10 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
+if TYPE_CHECKING:
+    import pandas as pd
 
 from ..outputs import TABLE_COLUMNS, atomic_write_parquet, empty_table
 from .controller import RunResult
@@ -16,6 +17,8 @@ def frame(name: str, rows: list[dict[str, Any]]) -> pd.DataFrame:
     """The rows of table ``name``: its schema's columns first, the rows' other keys after."""
     if not rows:
         return empty_table(name)
+    import pandas as pd  # here, not at import: the run imports it only to write tables
+
     columns = list(TABLE_COLUMNS[name])
     df = pd.DataFrame(rows)
     rest = [c for c in df.columns if c not in columns]

@@ -39,10 +39,10 @@ import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
-import pandas as pd
 
 from ..errors import NetgenError
 from ..model.geometry import MILE_M, N_EDGES, HexGrid, opposite
@@ -55,6 +55,9 @@ from .edges import (
     pair_edge_id,
     uturn_edge_ids,
 )
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 EDGE_SPEED_MS = 1000.0  # edges never limit the aircraft (SUMO_NOTES: speed >= aircraft speed)
 STUB_M = 200.0  # length of entry and exit stubs outside the airspace
@@ -235,6 +238,8 @@ class NetworkSpec:
 
     def edge_table(self) -> pd.DataFrame:
         """One row per SUMO edge: id, cell (q, r), entry, exit, kind, length, nodes."""
+        import pandas as pd
+
         g = self.grid
         rows = [
             {
