@@ -9,6 +9,7 @@ imports happen when a command runs.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -20,7 +21,13 @@ from .common import CliError, positive_int
 
 COMMAND_MODULES = (_netgen_cmd, _run_cmd, _study_cmd)
 
-__all__ = ["CliError", "build_parser", "main", "positive_int"]
+__all__ = ["CliError", "build_parser", "console", "main", "positive_int"]
+
+# commands after which the process ends without the interpreter's clean-up: every file
+# is closed and SUMO too, so there is nothing left to do but free memory; freeing the
+# modules of numpy, pandas, pyarrow and libsumo one by one took 0.1 to 0.2 s (about 4%
+# of a paper run's whole command, BENCHMARKS.md)
+FAST_EXIT_COMMANDS = ("run",)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -55,3 +62,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"hexbridge {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def console() -> None:
+    """The ``hexbridge`` command (and ``python -m hexbridge.cli``): :func:`main`, then the
+    exit. After the commands of :data:`FAST_EXIT_COMMANDS` the output is flushed and
+    the process ends at once (``os._exit``) with main's exit status."""
+    rc = main()
+    if sys.argv[1:2] and sys.argv[1] in FAST_EXIT_COMMANDS:
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        except (OSError, ValueError):  # a closed pipe: the normal exit would say nothing more
+            pass
+        os._exit(rc)
+    sys.exit(rc)

@@ -1,7 +1,5 @@
 """``python -m hexbridge.cli``: the command line."""
 
-import sys
+from . import console
 
-from . import main
-
-sys.exit(main())
+console()
