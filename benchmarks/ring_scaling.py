@@ -11,9 +11,11 @@ process), one after the other:
 * ``scaled``: rings 5, 10, 15, 20 with the batch sizes scaled by the cell count
   (91 cells = 1x; 20 rings = 1,261 cells, 3,865 aircraft) and ``max_in_airspace``
   scaled the same way from the paper's limited case (40 on 91 cells:
-  ``--limit-per-cell 0.44``, 555 on 1,261 cells). Cells and aircraft grow together.
+  ``--limit-per-cell 0.44``, 554 on 1,261 cells). Cells and aircraft grow together.
 * ``cells``: the same rings with the paper's own 279 aircraft (and limit 40): the
   growth in the cell count alone.
+* ``replan``: the CPU time of one decision (the cost array and the plan, as
+  ``Planner.decide`` does) on a busy windowed map, per grid, outside SUMO.
 * ``aircraft``: 10 rings (331 cells) with the scaled batch sizes times 0.5, 1 and 2
   (limit scaled too): the growth in the number of aircraft alone.
 
@@ -123,6 +125,68 @@ def series(name: str, cases: list[tuple[int, float]], limit: float, scaled: bool
     return rows
 
 
+REPLAN_CHILD = r"""
+import json, sys, time
+import numpy as np
+from hexbridge.model import costs as costs_mod
+from hexbridge.model.geometry import HexGrid
+from hexbridge.model.patternmap import PatternMap
+from hexbridge.model.router import Router
+rings, n = int(sys.argv[1]), int(sys.argv[2])
+g = HexGrid(rings, 2.5)
+U, closed = costs_mod.cost_model(g)
+router = Router(g)
+rng = np.random.default_rng(1)
+pm = PatternMap(g.n_cells)
+for k in range(20 * g.n_cells):  # a busy map: 20 traversals per cell in the window
+    c = int(rng.integers(g.n_cells))
+    i, j = rng.choice(6, 2, replace=False)
+    pm.record(c, int(i), int(j), float(k) * 500.0 / (20 * g.n_cells))
+nb = g.neighbours
+queries = []
+while len(queries) < n:
+    c, i = int(rng.integers(g.n_cells)), int(rng.integers(6))
+    d = int(rng.integers(g.n_boundary))
+    queries.append((c, i, d, float(rng.uniform(0, 6))))
+view = pm.windowed(500.0, 500.0, copy=False)
+c0, t0 = time.process_time(), time.perf_counter()
+for c, i, d, kt in queries:  # what Planner.decide does per decision: costs, then the plan
+    C = costs_mod.cell_costs(U, view, kt, 0.01, None, check=False)
+    router.plan(C, c, i, d, check=False)
+cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+c0 = time.process_time()
+for c, i, d, kt in queries:
+    router.plan(C, c, i, d, check=False)
+plan_cpu = time.process_time() - c0
+print(json.dumps({"cpu_ms": 1e3 * cpu / n, "wall_ms": 1e3 * wall / n,
+                  "plan_cpu_ms": 1e3 * plan_cpu / n}))
+"""
+
+
+def replan_cpu(rings_list: list[int], n: int) -> None:
+    """CPU time per decision (a cost array and a plan, as Planner.decide does, on a
+    busy windowed map) on each grid: the replan figure that the machine's load does
+    not inflate as much as the run's wall-clock routing_s / replans."""
+    from hexbridge.model.geometry import cell_count
+
+    print(f"\nreplan CPU time per decision ({n} random queries per grid, process CPU time):")
+    rows = []
+    for rings in rings_list:
+        proc = subprocess.run([sys.executable, "-c", REPLAN_CHILD, str(rings), str(n)],
+                              capture_output=True, text=True, cwd=ROOT)
+        if proc.returncode != 0:
+            raise SystemExit(f"replan child failed:\n{proc.stderr[-2000:]}")
+        r = json.loads(proc.stdout.strip().splitlines()[-1])
+        r["cells"] = cell_count(rings)
+        rows.append(r)
+        print(f"  rings {rings:>2} ({r['cells']:>5} cells): {r['cpu_ms']:.3f} ms CPU per "
+              f"decision (of which the plan {r['plan_cpu_ms']:.3f} ms; wall "
+              f"{r['wall_ms']:.3f} ms)", flush=True)
+    if len(rows) >= 2:
+        print(f"  growth exponent of the decision's CPU time in cells: "
+              f"{slope([r['cells'] for r in rows], [r['cpu_ms'] for r in rows]):.2f}")
+
+
 def exponents(rows: list[dict], key: str) -> None:
     if len(rows) < 2:
         return
@@ -137,17 +201,22 @@ def exponents(rows: list[dict], key: str) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rings", type=int, nargs="+", default=[5, 10, 15, 20])
-    ap.add_argument("--series", choices=("scaled", "cells", "aircraft"), action="append")
+    ap.add_argument("--series", choices=("scaled", "cells", "aircraft", "replan"),
+                    action="append")
+    ap.add_argument("--queries", type=int, default=2000,
+                    help="random decisions per grid of the replan series")
     ap.add_argument("--limit-per-cell", type=float, default=40 / 91,
                     help="max_in_airspace per cell (default 40/91, the paper's limited case)")
     ap.add_argument("--factors", type=float, nargs="+", default=[0.5, 1.0, 2.0],
                     help="traffic factors of the aircraft series (10 rings)")
     args = ap.parse_args()
-    which = args.series or ["scaled", "cells", "aircraft"]
+    which = args.series or ["replan", "scaled", "cells", "aircraft"]
     print(f"ring scaling, {time.strftime('%Y-%m-%d %H:%M')}, load average "
           + " ".join(f"{x:.2f}" for x in os.getloadavg()), flush=True)
     with tempfile.TemporaryDirectory(prefix="hexrings-") as d:
         tmp = Path(d)
+        if "replan" in which:
+            replan_cpu(args.rings, args.queries)
         if "scaled" in which:
             rows = series("scaled", [(r, 1.0) for r in args.rings], args.limit_per_cell,
                           True, tmp)
