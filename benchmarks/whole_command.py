@@ -143,7 +143,8 @@ def case(name: str, sets: list[str], pairs: int, tmp: Path, progress: bool,
         sp = [o / n for o, n in zip(wo, wr, strict=True)]
         print(f"  baseline {baseline}: median {med(wo):.2f} s; old / new median of pairs "
               f"{med(sp):.2f} (all: " + ", ".join(f"{x:.2f}" for x in sp) + "); old / bare "
-              f"{med([o / b for o, b in zip(wo, wb, strict=True)]):.2f}")
+              f"{med([o / b for o, b in zip(wo, wb, strict=True)]):.2f}; old / new in CPU time "
+              f"{med([o['cpu_s'] / n['cpu_s'] for o, n in zip(olds, runs, strict=True)]):.2f}")
 
     def t(key: str) -> float:
         return med([r["timings"].get(key, float("nan")) for r in runs])
