@@ -23,6 +23,7 @@ configuration differ only by seed).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -49,7 +50,15 @@ def study(name: str, seeds: int, workers: int, out: Path) -> dict:
     if proc.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-2000:]}")
     df = pd.read_parquet(out / "study.parquet")
-    return {"wall_s": wall, "runs": len(df), "per_run": df["wall_s"].tolist(),
+    cpu = []  # each run's CPU seconds in run_scenario (run.json timings), where recorded
+    for d in sorted((out / "runs").iterdir()):
+        try:
+            t = json.loads((d / "run.json").read_text(encoding="utf-8")).get("timings", {})
+        except (OSError, ValueError):
+            continue
+        if "run_scenario_cpu_s" in t:
+            cpu.append(float(t["run_scenario_cpu_s"]))
+    return {"wall_s": wall, "runs": len(df), "per_run": df["wall_s"].tolist(), "cpu": cpu,
             "table": df, "statuses": df["status"].value_counts().to_dict()}
 
 
@@ -77,6 +86,11 @@ def workers_1_vs_2(name: str, seeds: int, repeats: int, tmp: Path) -> None:
         print(f"  {w} worker{'s' if w > 1 else ''}: per run median {statistics.median(per):.2f} s "
               f"(min {min(per):.2f}, max {max(per):.2f}); sum of the runs {total:.1f} s; "
               f"command overhead over sum / workers {over:.1f} s")
+        cpu = [x for r in res[w] for x in r["cpu"]]
+        if cpu:
+            print(f"    CPU per run (run.json run_scenario_cpu_s): median "
+                  f"{statistics.median(cpu):.2f} s, sum {sum(cpu) / len(res[w]):.1f} s per "
+                  f"study")
     per1 = [x for r in res[1] for x in r["per_run"]]
     over1 = statistics.median(r["wall_s"] - sum(r["per_run"]) for r in res[1])
     print(f"  projection from the 1-worker runs: wall(N) ~ {over1:.1f} s + "

@@ -112,7 +112,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     go on; in both cases the folder is marked incomplete. A KeyboardInterrupt ends the
     run with status ``interrupted`` and everything recorded is written.
     """
-    t_start = _time.perf_counter()
+    t_start, cpu_start = _time.perf_counter(), _time.process_time()
     phases: dict[str, float] = {}  # wall seconds of the parts around the loop (run.json)
     out = Path(out_dir) if out_dir is not None else default_run_dir(sc)
     # the test suite turns the checks on for every run through the environment
@@ -152,7 +152,8 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
         "wall_s": res.wall_s, "aircraft": int(len(ac)),
         "arrived": int((ac["status"] == "arrived").sum()) if len(ac) else 0,
     })
-    res.timings.update(phases, run_scenario_s=_time.perf_counter() - t_start)
+    res.timings.update(phases, run_scenario_s=_time.perf_counter() - t_start,
+                       run_scenario_cpu_s=_time.process_time() - cpu_start)
     info["timings"] = res.timings
     write_marker(out, info)
     return res, out
