@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy
 
 from .. import __version__
 from ..errors import InvariantError, OutputWriteError, RunError, SumoError
@@ -50,6 +49,12 @@ from ..sumo.netgen import NET_FILE, generate_network, network_matches
 from ..sumo.replay import write_routes, write_sumocfg
 from .controller import Controller, RunResult
 from .tables import write_tables
+
+
+def _version(dist: str) -> str:
+    from importlib.metadata import version
+
+    return version(dist)
 
 # a complete run lets SUMO go on for at most this many steps after its end, until the last
 # aircraft has flown its exit stub (_drain)
@@ -204,6 +209,8 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     go on; in both cases the folder is marked incomplete. A KeyboardInterrupt ends the
     run with status ``interrupted`` and everything recorded is written.
     """
+    t_start, cpu_start = _time.perf_counter(), _time.process_time()
+    phases: dict[str, float] = {}  # wall seconds of the parts around the loop (run.json)
     out = Path(out_dir) if out_dir is not None else default_run_dir(sc)
     if not gui and (screenshots or gui_delay_ms):
         opt = "--screenshot" if screenshots else "--gui-delay"
@@ -225,7 +232,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
         try:
             return _run_locked(sc, out, info, gui, check_invariants, stepping, progress,
                                net_dir, copy_net, gui_delay_ms, screenshots,
-                               screenshot_every_s)
+                               screenshot_every_s, (t_start, cpu_start, phases))
         except OSError as exc:
             # a file of the run could not be written (disk full, file too large, ...):
             # one line naming it; run.json stays "complete = false" (if even that cannot
@@ -269,12 +276,17 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
                 net_dir: str | os.PathLike[str] | None,
                 copy_net: bool | None, gui_delay_ms: float,
                 screenshots: Path | str | os.PathLike[str] | bool | None,
-                screenshot_every_s: float) -> tuple[RunResult, Path]:
-    """The run, its run folder locked and cleared."""
+                screenshot_every_s: float,
+                clocks: tuple[float, float, dict[str, float]]) -> tuple[RunResult, Path]:
+    """The run, its run folder locked and cleared (``clocks``: the wall and CPU clocks at
+    the start of run_scenario and the phases' wall seconds, for run.json's timings)."""
+    t_start, cpu_start, phases = clocks
     net, net_rel = _run_network(sc, out, net_dir, copy_net)
     with _Writing(out / RESOLVED_CONFIG):
         _write_resolved(sc, out, net)
-    adapter = SumoAdapter(gui=gui)
+    t0 = _time.perf_counter()
+    adapter = SumoAdapter(gui=gui)  # imports libsumo
+    phases.update(prepare_s=t0 - t_start, sumo_import_s=_time.perf_counter() - t0)
     gui_args: list[str] = []
     if gui:
         gui_args = gui_mod.gui_options(gui_mod.write_settings(out), gui_delay_ms,
@@ -289,8 +301,10 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
     with _Writing(out / RUN_MARKER):
         write_marker(out, info)
     res, grid = _simulate(sc, out, net, info, adapter, check_invariants, stepping, progress,
-                          gui_args)
+                          gui_args, phases)
+    t0 = _time.perf_counter()
     tables = write_tables(res, out)
+    t1 = _time.perf_counter()
     speeds = ({r["aircraft_id"]: r["speed_mph"] * MILE_M / 3600.0 for r in res.aircraft}
               if sc.fleet_on else None)
     with _Writing(out / "routes.rou.xml"):
@@ -299,6 +313,7 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
     with _Writing(out / "run.sumocfg"):
         write_sumocfg(out, net_rel, sc.flight.step_s, None if res.status == "complete"
                       else float(info.get("sumo_end_s", res.end_s)))
+    phases.update(tables_s=t1 - t0, replay_files_s=_time.perf_counter() - t1)
     if check_invariants:
         from ..verify.invariants import check_tables
 
@@ -314,7 +329,7 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
         # an interrupted run keeps its tables but is not finished: studies rerun it
         "complete": res.status != "interrupted", "tables_written": True,
         "status": res.status, "message": res.message, "end_s": res.end_s,
-        "wall_s": res.wall_s, "timings": res.timings, "aircraft": int(len(ac)),
+        "wall_s": res.wall_s, "aircraft": int(len(ac)),
         "arrived": int((ac["status"] == "arrived").sum()) if len(ac) else 0,
         # size and checksum of every table and output: damage is found later
         FILES_KEY: record_files(out, [n for n in CHECKED_OUTPUTS]),
@@ -324,6 +339,9 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
         info["screenshots"] = {"folder": str(plan.folder),
                                "every_s": plan.every_steps * plan.step_s,
                                "files": [p.name for p in plan.written if p.is_file()]}
+    res.timings.update(phases, run_scenario_s=_time.perf_counter() - t_start,
+                       run_scenario_cpu_s=_time.process_time() - cpu_start)
+    info["timings"] = res.timings
     with _Writing(out / RUN_MARKER):
         write_marker(out, info)
     return res, out
@@ -360,7 +378,7 @@ def _write_resolved(sc: Scenario, out: Path, net: Path) -> None:
     resolved = sc.to_dict()
     resolved["versions"] = {
         "hexbridge": __version__, "sumo": sumo_version(), "numpy": np.__version__,
-        "scipy": scipy.__version__,
+        "scipy": _version("scipy"),  # not imported: the compiled search needs no scipy
         # the model core's kernels: C (hexbridge/model/_speedups.c) or numpy and scipy, the
         # same results either way (tests/test_router_compiled.py)
         "router_search": router_mod.DEFAULT_DIJKSTRA,
@@ -373,7 +391,7 @@ def _write_resolved(sc: Scenario, out: Path, net: Path) -> None:
 def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter: SumoAdapter,
               check_invariants: bool, stepping: str,
               progress: Callable[[float, int, int], None] | None,
-              gui_args: list[str]) -> tuple[RunResult, Any]:
+              gui_args: list[str], phases: dict[str, float]) -> tuple[RunResult, Any]:
     """SUMO and the controller, start to finish; a failure marks the folder as failed."""
     outputs = {
         "tripinfo-output": str(out / "tripinfo.xml"),
@@ -387,15 +405,20 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
         if sc.grid.origin_lonlat:  # SPEC section 10: longitude/latitude in fcd.xml
             outputs["fcd-output.geo"] = "true"
     try:
+        t0 = _time.perf_counter()
         adapter.start(sumo_options(str(net), sc.flight.step_s, outputs, sc.seed),
                       error_log=str(out / "sumo-errors.log"), gui_args=gui_args)
+        t1 = _time.perf_counter()
         ctl = Controller(sc, adapter, check_invariants=check_invariants, stepping=stepping,
                          progress=progress)
         ctl.setup_sumo()
+        t2 = _time.perf_counter()
         res = ctl.run()
+        t3 = _time.perf_counter()
         if res.status == "complete":
             _drain(adapter, sc.flight.step_s)
         info["sumo_end_s"] = adapter.time()  # the replay (run.sumocfg) ends here too
+        phases.update(sumo_start_s=t1 - t0, setup_s=t2 - t1, drain_s=_time.perf_counter() - t3)
     except Exception as exc:
         adapter.close()
         if isinstance(exc, OSError):
@@ -408,7 +431,9 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
         except OSError:  # a full disk: the run.json of the start says incomplete
             pass
         raise
-    adapter.close()
+    t0 = _time.perf_counter()
+    adapter.close()  # SUMO writes the unfinished vehicles and statistics.xml here
+    phases["close_s"] = _time.perf_counter() - t0
     for opt, path in outputs.items():
         if opt.endswith("-output"):  # the files, not settings such as fcd-output.geo
             _check_sumo_output(Path(path))
