@@ -314,6 +314,26 @@ def acquire(folder: str | os.PathLike[str], what: str) -> FolderLock:
     return FolderLock(d, fd)
 
 
+def lock_writable_folder(folder: Path, what: str, noun: str,
+                         error: type[Exception]) -> FolderLock:
+    """Create ``folder``, take its lock and check that it can be written: the first thing
+    a run or a study does. A folder that cannot be created or written is one line,
+    ``error("--out DIR: cannot ... the <noun> (errno)")``, and the lock is not kept."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        lock = acquire(folder, what)
+    except OSError as exc:
+        raise error(f"--out {folder}: cannot create the {noun} ({errno_text(exc)})") \
+            from None
+    try:
+        probe_write(folder)
+    except OSError as exc:
+        lock.release()
+        raise error(f"--out {folder}: cannot write in the {noun} ({errno_text(exc)})") \
+            from None
+    return lock
+
+
 def probe_write(folder: str | os.PathLike[str]) -> None:
     """Write (and remove) a small file in ``folder``: raises OSError if that fails. A real
     write, because ``os.access`` says yes to root in a read-only folder and knows nothing

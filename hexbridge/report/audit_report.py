@@ -49,6 +49,7 @@ from .study_report import (
     html_img,
     new_figure,
     paired_tests,
+    report_folders,
     save_figure,
     t_interval,
     welch_test,
@@ -309,12 +310,7 @@ def write_audit_report(audit_dir: str | Path, out: str | Path | None = None) -> 
     Default folder: ``AUDIT_DIR/report``."""
     data = load_audit(audit_dir)
     outd = Path(out) if out is not None else data.dir / "report"
-    figd = outd / "figures"
-    try:
-        figd.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ReportError(f"--out {outd}: cannot create the report folder ({exc.strerror})") \
-            from None
+    figd = report_folders(outd)
     effects = {m: effect_table(data, m) for m in METRICS}
     outcomes = outcome_table(data)
     robust = {m: robustness_table(effects[m], data.variants) for m in METRICS}

@@ -55,6 +55,7 @@ from .study_report import (
     html_img,
     new_figure,
     pattern_counts,
+    report_folders,
     save_figure,
 )
 
@@ -568,12 +569,7 @@ def write_run_report(run_dir: str | Path, out: str | Path | None = None, *,
     d = Path(run_dir)
     run = _load(d)
     outd = Path(out) if out is not None else d / "report"
-    figd = outd / "figures"
-    try:
-        figd.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ReportError(f"--out {outd}: cannot create the report folder ({exc.strerror})") \
-            from None
+    figd = report_folders(outd)
     figs = {
         "traffic": fig_traffic(run, figd / "traffic.png"),
         "kt": fig_kt(run, figd / "kt.png"),

@@ -743,12 +743,7 @@ def write_report(study_dirs: Sequence[str | Path], out: str | Path | None = None
             raise ReportError(f"{d.dir}: a calibration study; use hexbridge calibrate "
                               f"{d.dir} --fit-only")
     outd = Path(out) if out is not None else dirs[0] / "report"
-    figd = outd / "figures"
-    try:
-        figd.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ReportError(f"--out {outd}: cannot create the report folder ({exc.strerror})") \
-            from None
+    figd = report_folders(outd)
     names: list[str] = []
     for d in datas:
         names += [c for c in d.configs if c not in names]
@@ -880,6 +875,18 @@ def _ci(lo: float, hi: float) -> str:
 def html_img(path: Path, alt: str) -> str:
     data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
     return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
+
+
+def report_folders(outd: Path) -> Path:
+    """Create a report folder and its ``figures/`` folder (returned); one line if that
+    cannot be done. Every report (study, audit, run) starts here."""
+    figd = outd / "figures"
+    try:
+        figd.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ReportError(f"--out {outd}: cannot create the report folder ({exc.strerror})") \
+            from None
+    return figd
 
 
 CSS = """

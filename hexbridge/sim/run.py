@@ -36,10 +36,9 @@ from ..outputs import (
     RUN_MARKER,
     TABLES,
     FolderLock,
-    acquire,
     atomic_write_text,
     errno_text,
-    probe_write,
+    lock_writable_folder,
     record_files,
     write_marker,
 )
@@ -133,19 +132,7 @@ def _lock_run_folder(out: Path, force: bool) -> FolderLock:
     """Create ``out`` and take its lock (one writer per folder); a folder that cannot be
     written is a one-line RunError here, before anything else is done."""
     _refuse_foreign_folder(out, force)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        lock = acquire(out, "hexbridge run")
-    except OSError as exc:
-        raise RunError(f"--out {out}: cannot create the run folder ({errno_text(exc)})") \
-            from None
-    try:
-        probe_write(out)
-    except OSError as exc:
-        lock.release()
-        raise RunError(f"--out {out}: cannot write in the run folder ({errno_text(exc)})") \
-            from None
-    return lock
+    return lock_writable_folder(out, "hexbridge run", "run folder", RunError)
 
 
 def _prepare_run_folder(out: Path, force: bool) -> None:

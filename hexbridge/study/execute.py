@@ -32,13 +32,12 @@ from ..outputs import (
     STUDY_INFO,
     STUDY_RESOLVED,
     STUDY_TABLE,
-    acquire,
     atomic_write_parquet,
     atomic_write_text,
     damaged_files,
     errno_text,
     is_finished,
-    probe_write,
+    lock_writable_folder,
     read_marker,
     study_run_dir,
     write_marker,
@@ -468,19 +467,7 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
 
 def _lock_study_folder(sdir: Path):
     """Create the study folder and take its lock, before anything is written in it."""
-    try:
-        sdir.mkdir(parents=True, exist_ok=True)
-        lock = acquire(sdir, "hexbridge study")
-    except OSError as exc:
-        raise StudyError(f"--out {sdir}: cannot create the study folder ({errno_text(exc)})") \
-            from None
-    try:
-        probe_write(sdir)
-    except OSError as exc:
-        lock.release()
-        raise StudyError(f"--out {sdir}: cannot write in the study folder ({errno_text(exc)})") \
-            from None
-    return lock
+    return lock_writable_folder(sdir, "hexbridge study", "study folder", StudyError)
 
 
 def _prepare_folder(st: Study, sdir: Path) -> Path:
