@@ -286,6 +286,15 @@ def test_audit_report_equals_scipy_on_the_run_tables(tiny_audit, tmp_path):
         assert oc.loc[v, "never_arrived"] == int((t["aircraft"] - t["arrived"]).sum())
     for m in ("airspace", "entropy"):
         assert len(pd.read_csv(tmp_path / "rep" / f"audit-{m}.csv")) == 6
+    # docs/audit.md's tables come from benchmarks/audit_tables.py
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "audit_tables.py"),
+                           str(out), "--report", str(tmp_path / "rep")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "| baseline |" in proc.stdout and "finished runs: 27 of 27" in proc.stdout
     # the CLI finds the audit folder
     assert main(["report", str(out), "--out", str(tmp_path / "cli")]) == 0
     assert (tmp_path / "cli" / "report.html").is_file()
