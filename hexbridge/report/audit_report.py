@@ -494,13 +494,12 @@ def _html(data: AuditData, effects: Mapping[str, pd.DataFrame], outcomes: pd.Dat
                 repr(n["config_value"]), repr(n["variant_value"]))) + "</tr>")
         parts.append("</tbody></table>")
     parts.append("<h2>Outcomes per variant</h2>")
-    oc = outcomes.copy()
     cols = ["variant", "runs", "runs_ok", *STATUSES, "failed", "aircraft", "never_arrived",
             "never_arrived_share"]
     parts.append("<table><thead><tr>" + "".join(f"<th>{c}</th>" for c in cols)
                  + "</tr></thead><tbody>")
-    for r in oc.itertuples(index=False):
-        vals = [getattr(r, c) for c in cols]
+    for vals in outcomes[cols].itertuples(index=False, name=None):
+        vals = list(vals)
         vals[-1] = f"{100 * vals[-1]:.1f}%" if np.isfinite(vals[-1]) else "-"
         parts.append("<tr>" + "".join(f"<td>{html.escape(str(x))}</td>" for x in vals)
                      + "</tr>")
