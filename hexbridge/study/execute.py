@@ -311,6 +311,9 @@ ProgressFn = Callable[[int, int, dict[str, Any]], None]
 NotifyFn = Callable[[str], None]
 
 
+LOCAL_CONNECT_TIMEOUT = "600s"
+
+
 def _client(workers: int, scheduler: str | None):
     """A Dask client: a LocalCluster of ``workers`` single-threaded processes, or the
     scheduler at ``scheduler``. Returns (client, cluster-or-None)."""
@@ -327,10 +330,18 @@ def _client(workers: int, scheduler: str | None):
                              f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
     import dask
 
-    # ':0': a free port for the dashboard (the default 8787 clashes with other clusters)
+    # ':0': a free port for the dashboard (the default 8787 clashes with other clusters).
+    # A worker restarted after a crash (a SUMO segfault) must reach the scheduler within
+    # the connect timeout, or its nanny gives up and the local cluster has a worker less
+    # for good; seen at a load average of 20 on 2 cores with the default 30 s, where all
+    # workers were lost and the study waited for ever. The nannies keep this setting.
+    # (the nannies pass their `config` to every worker they start, restarts included;
+    # a dask.config.set around LocalCluster reaches the first workers only)
     with dask.config.set({"distributed.scheduler.allowed-failures": WORKER_RETRIES}):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)
+                               dashboard_address=":0", silence_logs=logging.ERROR,
+                               config={"distributed.comm.timeouts.connect":
+                                       LOCAL_CONNECT_TIMEOUT})
     try:
         client = Client(cluster)
         client.register_plugin(_ignore_sigint_plugin(), name="hexbridge-ignore-sigint")
