@@ -52,6 +52,7 @@ from .study_report import (
     _hours,
     _run_grid,
     fig_pattern,
+    hex_axes,
     html_img,
     new_figure,
     pattern_counts,
@@ -250,16 +251,6 @@ def fig_histograms(run: _Run, path: Path) -> Path:
     return save_figure(fig, path)
 
 
-def _hex_axes(ax, grid: HexGrid) -> None:
-    v = grid.vertices.reshape(-1, 2)
-    pad = grid.edge_miles * 0.5
-    ax.set_xlim(v[:, 0].min() - pad, v[:, 0].max() + pad)
-    ax.set_ylim(v[:, 1].min() - pad, v[:, 1].max() + pad)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (mi)")
-    ax.set_ylabel("y (mi)")
-
-
 def holds_per_cell(run: _Run) -> pd.DataFrame:
     """Per cell index: ended holds (rows of holds.parquet) and their total time."""
     h = run.tables["holds"]
@@ -295,7 +286,7 @@ def fig_holds(run: _Run, path: Path) -> Path:
                 ax.add_patch(Polygon(run.grid.vertices[k], closed=True, facecolor="0.8",
                                      edgecolor="0.6", hatch="//"))
         fig.colorbar(pc, ax=ax, shrink=0.75, label=name)
-        _hex_axes(ax, run.grid)
+        hex_axes(ax, run.grid)
         ax.set_title(name, fontsize=9)
     fig.suptitle(f"{run.label}: where the aircraft held ({int(per['holds'].sum())} ended "
                  f"holds; a hold open at the end is not counted)", fontsize=10)
@@ -441,7 +432,7 @@ def write_animation(run: _Run, path: Path, frame_s: float | None = None,
              for k in range(g.n_cells)]
     ax.add_collection(PolyCollection(list(g.vertices), facecolors=faces, edgecolors="0.7",
                                      linewidths=0.6))
-    _hex_axes(ax, g)
+    hex_axes(ax, g)
     fly = ax.scatter([], [], s=14, color="C0", zorder=3, label="flying")
     hold = ax.scatter([], [], s=18, color="C3", marker="s", zorder=4, label="holding")
     ax.legend(fontsize=7, loc="lower right")

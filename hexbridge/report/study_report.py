@@ -622,6 +622,17 @@ def _curve(grid: HexGrid, c: int, i: int, j: int, m: int = 24) -> np.ndarray:
             + t**3 * p0)
 
 
+def hex_axes(ax, grid: HexGrid) -> None:
+    """Axes that frame the whole grid, in miles, at equal scale."""
+    v = grid.vertices.reshape(-1, 2)
+    pad = grid.edge_miles * 0.5
+    ax.set_xlim(v[:, 0].min() - pad, v[:, 0].max() + pad)
+    ax.set_ylim(v[:, 1].min() - pad, v[:, 1].max() + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mi)")
+    ax.set_ylabel("y (mi)")
+
+
 def fig_pattern(grid: HexGrid, counts: pd.DataFrame, title: str, path: Path,
                 closed: Sequence[tuple[int, int]] = ()) -> Path:
     """The pattern map of one run: each used pair drawn from its entry-edge midpoint to
@@ -657,13 +668,7 @@ def fig_pattern(grid: HexGrid, counts: pd.DataFrame, title: str, path: Path,
 
         fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.7,
                      label="traversals of the pair (whole run)")
-    v = grid.vertices.reshape(-1, 2)
-    pad = grid.edge_miles * 0.5
-    ax.set_xlim(v[:, 0].min() - pad, v[:, 0].max() + pad)
-    ax.set_ylim(v[:, 1].min() - pad, v[:, 1].max() + pad)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (mi)")
-    ax.set_ylabel("y (mi)")
+    hex_axes(ax, grid)
     ax.set_title(title, fontsize=10)
     return save_figure(fig, path)
 

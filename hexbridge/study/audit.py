@@ -46,6 +46,7 @@ from ..model.config import ConfigError, apply_overrides, load_toml, scenario_fro
 from .spec import (
     ConfigSpec,
     Study,
+    _check_header,
     _check_name,
     _load_base,
     _seeds,
@@ -144,14 +145,7 @@ def audit_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
                     default_name: str = "audit", source: str | None = None) -> Study:
     """Build and validate an audit (see the module docstring) as a Study of kind audit."""
     folder = Path(folder)
-    extra = sorted(set(data) - AUDIT_KEYS)
-    if extra:
-        raise ConfigError(f"{extra[0]}: unknown key for an audit; allowed keys are "
-                          f"{', '.join(sorted(AUDIT_KEYS))}")
-    name = _check_name("name", data.get("name", default_name))
-    desc = data.get("description", "")
-    if not isinstance(desc, str):
-        raise ConfigError(f"description: must be a string, got {desc!r}")
+    name, desc = _check_header(data, AUDIT_KEYS, "an audit", default_name)
     if "comparisons" not in data:
         raise ConfigError("comparisons: missing; list the study files, e.g. comparisons = "
                           "[\"discounting.toml\", \"fixed-vs-adaptive.toml\", \"range.toml\"]")

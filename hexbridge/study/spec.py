@@ -258,6 +258,21 @@ def calibration_configs(cal: CalibrationSpec) -> tuple[ConfigSpec, ...]:
     return tuple(out)
 
 
+def _check_header(data: Mapping[str, Any], allowed: set[str] | frozenset[str], what: str,
+                  default_name: str) -> tuple[str, str]:
+    """The keys every study file shares: no unknown top-level key (one line naming it and
+    the allowed ones), a valid ``name`` and a string ``description``."""
+    extra = sorted(set(data) - set(allowed))
+    if extra:
+        raise ConfigError(f"{extra[0]}: unknown key for {what}; allowed keys are "
+                          f"{', '.join(sorted(allowed))}")
+    name = _check_name("name", data.get("name", default_name))
+    desc = data.get("description", "")
+    if not isinstance(desc, str):
+        raise ConfigError(f"description: must be a string, got {desc!r}")
+    return name, desc
+
+
 def study_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
                     default_name: str = "study", source: str | None = None) -> Study:
     """Build and validate a study from a parsed TOML mapping. Relative ``base`` paths are
@@ -271,15 +286,7 @@ def study_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
         from .audit import audit_from_dict
 
         return audit_from_dict(data, folder=folder, default_name=default_name, source=source)
-    allowed = _TOP_KEYS[kind]
-    extra = sorted(set(data) - allowed)
-    if extra:
-        raise ConfigError(f"{extra[0]}: unknown key for a {kind} study; allowed keys are "
-                          f"{', '.join(sorted(allowed))}")
-    name = _check_name("name", data.get("name", default_name))
-    desc = data.get("description", "")
-    if not isinstance(desc, str):
-        raise ConfigError(f"description: must be a string, got {desc!r}")
+    name, desc = _check_header(data, _TOP_KEYS[kind], f"a {kind} study", default_name)
     if "base" not in data:
         raise ConfigError("base: missing; give a scenario file (base = \"../paper.toml\") or "
                           "a [base] table")
