@@ -3,7 +3,8 @@
     python benchmarks/study_workers.py                  # discounting, 4 seeds: 1 vs 2 workers
     python benchmarks/study_workers.py --study range --seeds 2 --repeats 2
     python benchmarks/study_workers.py --six --seeds 1   # per-run times, all 27 configurations
-    python benchmarks/study_workers.py --six --seeds 15  # the 405 runs (quiet machine only)
+    python benchmarks/study_workers.py --six --seeds 15  # the 330 runs (quiet machine only)
+    python benchmarks/study_workers.py --audit --seeds 1 # the audit's 117 runs, projected to 15 seeds
 
 ``hexbridge study STUDY --seeds S --workers W`` as a process, for W = 1 and W = 2
 alternated (``--repeats`` times each), each into a new study folder. Printed: the
@@ -98,20 +99,36 @@ def workers_1_vs_2(name: str, seeds: int, repeats: int, tmp: Path) -> None:
 
 
 def six(seeds: int, tmp: Path) -> None:
-    total_wall, projected = 0.0, 0.0
+    total_wall, projected, configs = 0.0, 0.0, 0
     for name in SIX:
         r = study(name, seeds, 2, tmp / f"six-{name}")
         total_wall += r["wall_s"]
         df = r["table"]
         per_cfg = df.groupby("config")["wall_s"].mean()
+        configs += len(per_cfg)
         proj = per_cfg.sum() * 15 / 2
         projected += proj
         print(f"  {name}: {r['wall_s']:.1f} s for {r['runs']} runs ({r['statuses']}); mean per "
               f"run {df['wall_s'].mean():.2f} s; 15 seeds on 2 workers ~ {proj / 60:.1f} min "
               f"of runs; load {load()}", flush=True)
     print(f"six studies, --seeds {seeds}, 2 workers: {total_wall / 60:.1f} min; projected for "
-          f"15 seeds (405 runs) from the per-run times: {projected / 60:.1f} min plus each "
-          f"command's overhead")
+          f"15 seeds ({configs * 15} runs) from the per-run times: {projected / 60:.1f} min plus "
+          f"each command's overhead")
+
+
+def audit(seeds: int, tmp: Path) -> None:
+    """The shipped audit (scenarios/studies/audit.toml) with 2 workers, projected to 15
+    seeds from the per-run times of each run (its runs differ by seed only)."""
+    r = study("audit", seeds, 2, tmp / "audit")
+    df = r["table"]
+    per_cfg = df.groupby("config")["wall_s"].mean()
+    over = r["wall_s"] - df["wall_s"].sum() / 2
+    print(f"  audit --seeds {seeds}: {r['wall_s']:.1f} s for {r['runs']} runs "
+          f"({r['statuses']}); per run mean {df['wall_s'].mean():.2f} s, median "
+          f"{df['wall_s'].median():.2f} s; command overhead over sum / 2 workers {over:.1f} s; "
+          f"load {load()}")
+    print(f"  projected for 15 seeds ({len(per_cfg) * 15} runs) on 2 workers: "
+          f"{(per_cfg.sum() * 15 / 2 + over) / 60:.1f} min")
 
 
 def main() -> None:
@@ -120,12 +137,15 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--six", action="store_true")
+    ap.add_argument("--audit", action="store_true", help="time the shipped audit instead")
     args = ap.parse_args()
     print(f"studies, {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores, load {load()}",
           flush=True)
     with tempfile.TemporaryDirectory(prefix="hexstudy-") as d:
         if args.six:
             six(args.seeds, Path(d))
+        elif args.audit:
+            audit(args.seeds, Path(d))
         else:
             workers_1_vs_2(args.study, args.seeds, args.repeats, Path(d))
     print(f"load at the end {load()}")

@@ -111,27 +111,56 @@ class EntropyTracker:
 
     ``update(T)`` gives ``(airspace_entropy(T), weighted_entropy(T))`` (the same
     floats) while recomputing only the cells whose counts changed since the last
-    call: a pattern map gains a few records between two samples.
+    call: a pattern map gains a few records between two samples. A cell's entropy
+    depends on its 36 counts only, and the same counts come back often (a windowed
+    view gains and loses the same few traversals), so each cell's (entropy, total)
+    is kept by its counts and computed once (:data:`MEMO_MAX` counts at most).
     """
+
+    MEMO_MAX = 50_000  # cells' counts kept with their entropies (about 25 MB at most)
 
     def __init__(self, n_cells: int, base: float = 2.0):
         self._T = np.zeros((int(n_cells), N_EDGES, N_EDGES))
         _arr, self._b = _check(self._T, base)
         self._h = np.zeros(int(n_cells))
         self._total = np.zeros(int(n_cells))
+        self._memo: dict[bytes, tuple[float, float]] = {}
 
-    def update(self, T: np.ndarray, *, check: bool = True) -> tuple[float, float]:
+    def update(self, T: np.ndarray, *, check: bool = True,
+               cells: np.ndarray | None = None) -> tuple[float, float]:
         """``(airspace_entropy(T), weighted_entropy(T))``; ``check=False`` skips the
-        checks of the changed cells' counts (for a map from :class:`PatternMap`)."""
+        checks of the changed cells' counts (for a map from :class:`PatternMap`).
+        ``cells``: the cells that may have changed since the last call, when the
+        caller knows them (the others must be unchanged); else they are found by
+        comparing ``T`` with the last map."""
         arr = np.asarray(T, dtype=np.float64)
         if arr.shape != self._T.shape:
             raise ValueError(f"T must have shape {self._T.shape}, got {arr.shape}")
-        changed = np.flatnonzero((arr != self._T).reshape(arr.shape[0], -1).any(axis=1))
+        if cells is None:
+            changed = np.flatnonzero((arr != self._T).reshape(arr.shape[0], -1).any(axis=1))
+        else:
+            changed = np.asarray(cells, dtype=np.int64)
         if changed.size:
             rows, b = (_check(arr[changed], self._b) if check
                        else (arr[changed], self._b))
-            h, total = _cell_entropy(rows, b)
-            self._h[changed] = h
-            self._total[changed] = total
-            self._T[changed] = rows
+            self._set_rows(changed, rows, b)
         return float(self._h.sum()), float((self._total * self._h).sum())
+
+    def _set_rows(self, changed: np.ndarray, rows: np.ndarray, b: float) -> None:
+        """Entropies and totals of the ``rows`` of cells ``changed``: those of counts
+        seen before from the memo, the others computed together (each cell's floats
+        are the same whether computed alone or with others)."""
+        memo = self._memo
+        keys = [row.tobytes() for row in rows]
+        new = [k for k, key in enumerate(keys) if key not in memo]
+        if new:
+            h, total = _cell_entropy(rows[new], b)
+            if len(memo) + len(new) > self.MEMO_MAX:
+                memo.clear()
+            for k, hk, tk in zip(new, h.tolist(), total.tolist(), strict=True):
+                memo[keys[k]] = (hk, tk)
+        hs = self._h
+        totals = self._total
+        for c, key in zip(changed.tolist(), keys, strict=True):
+            hs[c], totals[c] = memo[key]
+        self._T[changed] = rows

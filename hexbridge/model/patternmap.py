@@ -176,6 +176,11 @@ class PatternMap:
             self._t[:n].copy(),
         )
 
+    def cells_recorded_since(self, start: int) -> np.ndarray:
+        """The cells (sorted, each once) of the records ``start`` .. ``len(self) - 1``:
+        those whose cumulative counts changed since the map held ``start`` records."""
+        return np.unique(self._cell[max(0, int(start)):self._n])
+
     # -- views ---------------------------------------------------------------
     def cumulative(self, *, copy: bool = True) -> np.ndarray:
         """(n_cells, 6, 6) float64 traversal counts of all records (a copy; with

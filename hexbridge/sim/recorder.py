@@ -26,6 +26,7 @@ class Recorder:
     def __init__(self, grid: HexGrid, pmap: PatternMap, window_s: float,
                  record_plans: bool = False):
         self.grid = grid
+        self._qr = [(int(q), int(r)) for q, r in grid.cells.tolist()]  # (q, r) by cell
         # with direct aircraft in the fleet, decisions record the exits of the whole plan
         # (a direct aircraft flies it without deciding again; SPEC section 10)
         self.record_plans = record_plans
@@ -38,11 +39,13 @@ class Recorder:
         self.hold_rows: list[dict[str, Any]] = []
         self._entropy_cum = EntropyTracker(grid.n_cells)
         self._entropy_win = EntropyTracker(grid.n_cells)
-        self._sampled_records = -1
-        self._entropies = (0.0, 0.0)
+        self._sampled_records = 0  # the map's records at the last sample
+        self._entropies = (0.0, 0.0)  # cumulative and weighted entropy then (empty map: 0)
+        self._window_version: int | None = None  # the windowed map's version then
+        self._entropy_windowed = 0.0
 
     def traversal(self, a: Aircraft, exit_edge: int, t: float) -> None:
-        q, r = self.grid.coord(a.cell)
+        q, r = self._qr[a.cell]
         self.traversals.append({
             "seq": len(self.traversals), "aircraft_id": a.id, "q": q, "r": r, "cell": a.cell,
             "entry_edge": a.entry, "exit_edge": exit_edge, "enter_s": a.cell_enter_s,
@@ -51,7 +54,7 @@ class Recorder:
 
     def decision(self, a: Aircraft, now: float, reason: str, plan: Plan, held: int,
                  excluded: tuple[int, ...]) -> None:
-        q, r = self.grid.coord(a.cell)
+        q, r = self._qr[a.cell]
         tied = plan.tied
         self.decisions.append({
             "aircraft_id": a.id, "t_s": now, "q": q, "r": r, "cell": a.cell,
@@ -65,7 +68,7 @@ class Recorder:
             self.decisions[-1]["plan_exits"] = [j for _c, _i, j in plan.crossings]
 
     def hold(self, a: Aircraft, end_s: float) -> None:
-        q, r = self.grid.coord(a.cell)
+        q, r = self._qr[a.cell]
         self.hold_rows.append({"aircraft_id": a.id, "q": q, "r": r, "cell": a.cell,
                                "held_edge": a.held_edge, "start_s": a.hold_start,
                                "end_s": end_s, "edge_id": a.seg[-1]})
@@ -79,19 +82,26 @@ class Recorder:
         airspace and the entropies of the cumulative and windowed maps."""
         # entropies recomputed only for the cells whose counts changed since the last
         # sample (same floats as the full computation)
-        n_rec = len(self.pmap)
+        pmap = self.pmap
+        n_rec = len(pmap)
         if n_rec != self._sampled_records:  # the cumulative map changes only with a record
-            self._entropies = self._entropy_cum.update(self.pmap.cumulative(copy=False),
-                                                       check=False)
+            self._entropies = self._entropy_cum.update(
+                pmap.cumulative(copy=False), check=False,
+                cells=pmap.cells_recorded_since(self._sampled_records))
             self._sampled_records = n_rec
-        win = self.pmap.windowed(T, self.window_s, copy=False)
+        # the windowed map changes with a record or an expiry: its version says which
+        version = pmap.windowed_version(T, self.window_s) if math.isfinite(self.window_s) else n_rec
+        if version != self._window_version:
+            win = pmap.windowed(T, self.window_s, copy=False)
+            self._entropy_windowed = self._entropy_win.update(win, check=False)[0]
+            self._window_version = version
         self.timeseries.append({
             "t_s": T, "in_airspace": in_airspace, "waiting": waiting,
             "holding": holding, "arrived": arrived,
             "mean_kt": float(np.mean(kts)) if kts else math.nan,
             "entropy": self._entropies[0],
             "entropy_weighted": self._entropies[1],
-            "entropy_windowed": self._entropy_win.update(win, check=False)[0],
+            "entropy_windowed": self._entropy_windowed,
         })
 
     def result(self, status: str, end_s: float, wall_s: float, message: str,
@@ -110,7 +120,7 @@ class Recorder:
         rows = []
         for k in sorted(holders):
             a = aircraft[k]
-            q, r = self.grid.coord(a.cell)
+            q, r = self._qr[a.cell]
             rows.append({"aircraft_id": a.id, "q": q, "r": r, "cell": a.cell,
                          "held_edge": a.held_edge, "start_s": a.hold_start,
                          "end_s": math.nan, "edge_id": a.seg[-1]})

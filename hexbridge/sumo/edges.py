@@ -87,6 +87,8 @@ class EdgeIndex:
         n_edges = 6
         self.pair_ids = [[[self._pair_edges(c, i, j) for j in range(n_edges)]
                           for i in range(n_edges)] for c in range(grid.n_cells)]
+        self.exit_stubs = [[exit_stub_id(int(q), int(r), j) for j in range(n_edges)]
+                           for q, r in grid.cells.tolist()]  # exit_stubs[c][j]
         self.edge_pair: dict[str, tuple[int, int, int]] = {}
         for c in range(grid.n_cells):
             for i in range(n_edges):
@@ -119,6 +121,5 @@ class EdgeIndex:
         for c, i, j in crossings:
             edges += self.pair_ids[c][i][j]
         c, _i, j = crossings[-1]
-        q, r = self.grid.coord(c)
-        edges.append(exit_stub_id(q, r, j))
+        edges.append(self.exit_stubs[c][j])
         return edges
