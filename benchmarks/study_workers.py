@@ -2,9 +2,9 @@
 
     python benchmarks/study_workers.py                  # discounting, 4 seeds: 1 vs 2 workers
     python benchmarks/study_workers.py --study range --seeds 2 --repeats 2
-    python benchmarks/study_workers.py --six --seeds 1   # per-run times, all 27 configurations
+    python benchmarks/study_workers.py --six --seeds 1   # per-run times, all 22 configurations
     python benchmarks/study_workers.py --six --seeds 15  # the 330 runs (quiet machine only)
-    python benchmarks/study_workers.py --audit --seeds 1 # the audit's 117 runs, projected to 15 seeds
+    python benchmarks/study_workers.py --audit --seeds 1 # the audit (117 runs a seed), projected
 
 ``hexbridge study STUDY --seeds S --workers W`` as a process, for W = 1 and W = 2
 alternated (``--repeats`` times each), each into a new study folder. Printed: the
