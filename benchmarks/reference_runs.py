@@ -5,7 +5,8 @@
     python benchmarks/reference_runs.py --old /tmp/old --new-set holding.exclude_scope=whole-plan
 
 Each reference run (paper seeds 1 and 2, fixed k_t, the decayed view, exclude-waited,
-the sumo router, demo, stress, R_s = 25 and 35 mi) runs once with this tree's code and
+the sumo router, demo, stress, R_s = 25 and 35 mi, limited
+to 40 in the airspace on 5 and on 10 rings) runs once with this tree's code and
 once with the old tree's, each in its own process (libsumo: one simulation per
 process). ``--new-set`` overrides apply to this tree's runs only: a new option set to
 its old behaviour shows whether the rest of the change leaves results alone. For every
@@ -48,6 +49,10 @@ REFERENCE_RUNS = [
     ("stress", "stress.toml", []),
     ("paper-rs25", "paper.toml", ["kt.range_miles=25.0"]),
     ("paper-rs35", "paper.toml", ["kt.range_miles=35.0"]),
+    # self-limitation (the -limited studies), and a grid whose range discs do not cover it
+    ("paper-limited", "paper.toml", ["holding.max_in_airspace=40"]),
+    ("ring10-limited", "paper.toml", ["grid.rings=10", "holding.max_in_airspace=40",
+                                      "end.max_time_s=8000.0"]),
 ]
 
 CHILD = r"""

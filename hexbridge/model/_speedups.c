@@ -630,6 +630,8 @@ static double counts_total(const double *tc)
     double total = 0.0;
     int m;
     for (m = 0; m < 36; m++) {
+        if (tc[m] == 0.0)  /* most pairs of a map: a whole number, and adds nothing */
+            continue;
         if (!(tc[m] >= 0.0 && tc[m] < 9007199254740992.0 && floor(tc[m]) == tc[m]))
             return -1.0;
         total += tc[m];
@@ -696,11 +698,22 @@ static PyObject *cell_costs_counts(PyObject *self, PyObject *args)
         double *out = b[2].buf;
         Py_ssize_t n = b[0].len / 8 / 36, x;
         int whole = 1, m;
+        /* a pair never flown (T = 0) costs u + 1 whatever the total: (k * 0) / s is
+         * +-0 for a finite k, and 1 - (+-0) is 1 (the same float, no division) */
+        const int k_finite = isfinite(k);
         for (x = 0; x < n && whole; x++) {
-            double total = counts_total(t + 36 * x), safe = total >= 1.0 ? total : 1.0;
+            const double *tc = t + 36 * x, *uc = u + 36 * x;
+            double *oc = out + 36 * x;
+            double total = counts_total(tc), safe = total >= 1.0 ? total : 1.0;
             whole = total >= 0.0;
-            for (m = 0; m < 36 && whole; m++)
-                out[36 * x + m] = arc_cost(u[36 * x + m], t[36 * x + m], k, safe, floor_cost);
+            for (m = 0; m < 36 && whole; m++) {
+                if (tc[m] == 0.0 && k_finite) {
+                    double c = uc[m] + 1.0;
+                    oc[m] = (c >= floor_cost || c != c) ? c : floor_cost;
+                } else {
+                    oc[m] = arc_cost(uc[m], tc[m], k, safe, floor_cost);
+                }
+            }
         }
         result = PyBool_FromLong(whole);
     }

@@ -119,17 +119,25 @@ class EntryQueue:
             # who may enter depends only on occupancy, the queues and the holders (a
             # cell vacated during a step is free at its end): nothing changed, nobody can
             return
+        limit = self.limit
+        if limit and len(self.airborne) >= limit:
+            # self-limitation: nobody enters while the airspace is full (every head would
+            # be passed over below); the next change looks again
+            self.density_wait = False
+            self.may_change = False
+            return
         # only the head of each cell's queue can enter (one aircraft per cell); heads
         # go in release order, which matters for the self-limitation rule
         heads = sorted((self.aircraft[q[0]].release_s, q[0]) for q in self.queues.values())
         blocked: set[int] | None = None
-        limit = self.limit
         self.density_wait = False
         t_enter = T + self.dt
         for _rel, idx in heads:
+            if limit and len(self.airborne) >= limit:
+                break  # full: the other heads wait too
             a = self.aircraft[idx]
             c = a.origin_cell
-            if not self.occ.is_free(c, t_enter) or (limit and len(self.airborne) >= limit):
+            if not self.occ.is_free(c, t_enter):
                 continue
             if blocked is None:  # only needed once a head finds its cell free
                 blocked = self._blocked_cells()
