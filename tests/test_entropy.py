@@ -174,3 +174,34 @@ def test_tracker_rejects_bad_maps_and_keeps_its_state():
     with pytest.raises(ValueError, match="finite counts"):
         tr.update(bad)
     assert tr.update(T) == good == (airspace_entropy(T), weighted_entropy(T))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_tracker_told_the_changed_cells_equals_the_full_computation(seed):
+    """The recorder tells the tracker which cells gained records (the pattern map
+    knows): the same floats as comparing the maps, and as the full computation, also
+    when the same counts come back (kept by their counts)."""
+    from hexbridge.model.entropy import EntropyTracker
+    from hexbridge.model.patternmap import PatternMap
+
+    rng = np.random.default_rng(seed)
+    n = 19
+    pm = PatternMap(n)
+    told, found = EntropyTracker(n), EntropyTracker(n)
+    start = 0
+    for step in range(30):
+        for _k in range(int(rng.integers(0, 5))):
+            pm.record(int(rng.integers(n)), int(rng.integers(6)), int(rng.integers(6)),
+                      float(step))
+        cells = pm.cells_recorded_since(start)
+        T = pm.cumulative()
+        assert sorted(set(pm.records[0][start:].tolist())) == cells.tolist()
+        start = len(pm)
+        got = told.update(T, check=False, cells=cells)
+        assert got == found.update(T) == (airspace_entropy(T), weighted_entropy(T))
+    # a windowed view: counts go up and down, so rows come back from the memo
+    win = EntropyTracker(n)
+    for now in np.linspace(0.0, 35.0, 40):
+        W = pm.windowed(float(now), 5.0)
+        assert win.update(W) == (airspace_entropy(W), weighted_entropy(W))
