@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -262,6 +262,19 @@ def _cell_pair(key: str, v: Any) -> tuple[int, int]:
     return _int(f"{key}[0]", v[0]), _int(f"{key}[1]", v[1])
 
 
+def _table_keys(key: str, table: Mapping[str, Any], allowed: set[str],
+                required: Sequence[str]) -> None:
+    """ConfigError for the first unknown key of ``table`` (at ``key``), naming the
+    allowed ones, or for the first ``required`` key it lacks."""
+    extra = sorted(set(table) - allowed)
+    if extra:
+        raise ConfigError(f"{key}.{extra[0]}: unknown key; allowed keys are "
+                          f"{', '.join(sorted(allowed))}")
+    for req in required:
+        if req not in table:
+            raise ConfigError(f"{key}.{req}: missing")
+
+
 def _section(cls: type, data: Any, prefix: str) -> Any:
     if not isinstance(data, Mapping):
         raise ConfigError(f"{prefix}: must be a table, got {type(data).__name__}")
@@ -393,14 +406,7 @@ def _valid_fleet(fc: FleetConfig, flight: FlightConfig, edge_miles: float) -> Fl
         if not isinstance(c, Mapping):
             raise ConfigError(f"{key}: must be a table with name, share, speed_mph "
                               f"(and speed_spread_mph, behaviour)")
-        allowed = {f.name for f in fields(FleetClass)}
-        extra = sorted(set(c) - allowed)
-        if extra:
-            raise ConfigError(f"{key}.{extra[0]}: unknown key; allowed keys are "
-                              f"{', '.join(sorted(allowed))}")
-        for req in ("name", "share", "speed_mph"):
-            if req not in c:
-                raise ConfigError(f"{key}.{req}: missing")
+        _table_keys(key, c, {f.name for f in fields(FleetClass)}, ("name", "share", "speed_mph"))
         name = c["name"]
         if not isinstance(name, str) or not name or not all(
                 x.isascii() and (x.isalnum() or x in "_-") for x in name):
@@ -511,13 +517,7 @@ def _valid_pairs(raw: Any, grid: HexGrid) -> list[PairConfig]:
             p = dataclasses.asdict(p)
         if not isinstance(p, Mapping):
             raise ConfigError(f"{key}: must be a table with release_s, origin, dest")
-        extra = sorted(set(p) - {"release_s", "origin", "dest"})
-        if extra:
-            raise ConfigError(f"{key}.{extra[0]}: unknown key; allowed keys are dest, origin, "
-                              f"release_s")
-        for req in ("release_s", "origin", "dest"):
-            if req not in p:
-                raise ConfigError(f"{key}.{req}: missing")
+        _table_keys(key, p, {"release_s", "origin", "dest"}, ("release_s", "origin", "dest"))
         o = _edge_triplet(f"{key}.origin", p["origin"])
         d = _edge_triplet(f"{key}.dest", p["dest"])
         for nm, (q, r, e) in (("origin", o), ("dest", d)):

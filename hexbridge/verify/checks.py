@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -501,17 +502,24 @@ def check_entries(ix: RunIndex) -> None:
     _density_entries(ix)
     limit = ix.sc.holding.max_in_airspace
     if limit:
-        entered = sorted((a for a in ix.order if a.status != "waiting"),
-                         key=lambda a: (a.entry_s, a.release_s, a.row))
-        exits = np.sort([a.exit_s for a in entered if a.status == "arrived"])
-        for n, a in enumerate(entered):
-            T = a.entry_s - dt
-            # a lower bound: every aircraft that may have left by the admitting step left
-            inside = n - int(np.searchsorted(exits, T + dt + tol, "right"))
+        for a, inside in _in_airspace_at_entries(ix):
             if inside >= limit:
                 raise ix.fail("entry", a.id, a.origin_cell, a.entry_s,
                               f"entered with {inside} aircraft in the airspace, "
                               f"max_in_airspace is {limit}")
+
+
+def _in_airspace_at_entries(ix: RunIndex) -> Iterator[tuple[Aircraft, int]]:
+    """Every aircraft that entered, in admission order, with the aircraft in the airspace
+    when it was admitted: a lower bound, since every aircraft that may have left by the
+    admitting step counts as gone."""
+    dt, tol = ix.dt, ix.tol
+    entered = sorted((a for a in ix.order if a.status != "waiting"),
+                     key=lambda a: (a.entry_s, a.release_s, a.row))
+    exits = np.sort([a.exit_s for a in entered if a.status == "arrived"])
+    for n, a in enumerate(entered):
+        T = a.entry_s - dt  # the step at which it was admitted
+        yield a, n - int(np.searchsorted(exits, T + dt + tol, "right"))
 
 
 def _density_entries(ix: RunIndex) -> None:
@@ -521,16 +529,11 @@ def _density_entries(ix: RunIndex) -> None:
     (With a smaller disc the density needs positions, which the tables do not hold.)"""
     from ..model.kt import centre_area, range_covers_airspace
 
-    mdo, dt, tol = ix.sc.holding.max_density_at_origin, ix.dt, ix.tol
+    mdo = ix.sc.holding.max_density_at_origin
     if not mdo or not range_covers_airspace(ix.g, ix.sc.kt.range_miles, 0.01):
         return
     area = centre_area(ix.g, ix.sc.kt.range_miles)
-    entered = sorted((a for a in ix.order if a.status != "waiting"),
-                     key=lambda a: (a.entry_s, a.release_s, a.row))
-    exits = np.sort([a.exit_s for a in entered if a.status == "arrived"])
-    for n, a in enumerate(entered):
-        T = a.entry_s - dt
-        inside = n - int(np.searchsorted(exits, T + dt + tol, "right"))
+    for a, inside in _in_airspace_at_entries(ix):
         if inside / area >= mdo:
             raise ix.fail("entry", a.id, a.origin_cell, a.entry_s,
                           f"entered at a density of {inside / area:.6g} per sq mi around "
