@@ -95,10 +95,12 @@ def _run(st, args):
           f"{n_total} runs on {where} -> {out}", file=sys.stderr)
     if st.audit is not None:
         n_cfg = sum(len(s["configs"]) for s in st.audit["studies"])
-        print(f"audit {st.name}: {len(st.audit['variants'])} variants x "
-              f"{len(st.audit['comparisons'])} comparisons; {n_cfg} configurations of "
-              f"{len(st.audit['studies'])} studies, shared ones run once per variant",
-              file=sys.stderr)
+        what = "forms" if st.kind == "claims" else "variants"
+        detail = (f"{len(st.audit['claims'])} claims" if st.kind == "claims"
+                  else f"{len(st.audit['comparisons'])} comparisons")
+        print(f"{st.kind} {st.name}: {len(st.audit['variants'])} {what} x {detail}; "
+              f"{n_cfg} configurations of {len(st.audit['studies'])} studies, shared ones "
+              f"run once per {what[:-1]}", file=sys.stderr)
     bar = None
     counts: dict[str, int] = {}
 

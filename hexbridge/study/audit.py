@@ -150,11 +150,24 @@ def audit_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
         raise ConfigError("comparisons: missing; list the study files, e.g. comparisons = "
                           "[\"discounting.toml\", \"fixed-vs-adaptive.toml\", \"range.toml\"]")
     variants = _variants(data.get("variants"))
+    studies, base0 = load_comparison_studies(data["comparisons"], folder)
+    seeds = _seeds(data["seeds"]) if "seeds" in data else studies[0][1].seeds
+    plan, run_configs = plan_variant_runs(studies, base0, variants)
+    return Study(name=name, base={**base0}, seeds=tuple(seeds), configs=tuple(run_configs),
+                 kind="audit", reference=None, description=desc, source=source, audit=plan)
 
-    studies = []  # (name, study, base, base_overrides, key)
+
+StudyEntry = tuple[str, Study, dict[str, Any], str]  # (name, study, base_overrides, key)
+
+
+def load_comparison_studies(raw: Any, folder: Path) -> tuple[list[StudyEntry], dict[str, Any]]:
+    """The comparison studies an audit (or a claims file) names, validated, and their one
+    shared base scenario (resolved, with its ``name``); ``raw`` is the file's list or table
+    of studies, ``folder`` the folder its relative paths start from."""
+    studies: list[StudyEntry] = []
     base0: dict[str, Any] | None = None
     base_key0 = ""
-    for key, sdata, sfolder, ssrc in _load_comparisons(data["comparisons"], folder):
+    for key, sdata, sfolder, ssrc in _load_comparisons(raw, folder):
         if sdata.get("kind", "comparison") != "comparison":
             raise ConfigError(f"{key}: must be a comparison study, got kind "
                               f"{sdata.get('kind')!r}")
@@ -181,18 +194,22 @@ def audit_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
         bo = flatten_overrides(sdata.get("base_overrides", {}), f"{key}.base_overrides")
         studies.append((st.name, st, bo, key))
     assert base0 is not None
-    base_plain = {k: v for k, v in base0.items() if k != "name"}
-    seeds = _seeds(data["seeds"]) if "seeds" in data else studies[0][1].seeds
+    return studies, base0
 
-    # each configuration: its overrides (study base_overrides + own) and protected keys
-    cfgs = []  # (study, config, eff overrides, protected keys, own keys)
+
+def _study_configs(studies: list[StudyEntry], base_plain: Mapping[str, Any]
+                   ) -> tuple[list[tuple[str, str, dict[str, Any], set[str]]],
+                              list[dict[str, str]]]:
+    """Each configuration's overrides (its study's base_overrides and its own) with the
+    keys a variant must not replace, and every configuration-vs-reference comparison."""
+    cfgs = []
     comparisons = []
     for sname, st, bo, _key in studies:
         ref_res = _resolved(base_plain, {**bo, **st.config(st.reference).override_dict})
         for c in st.configs:
             own = c.override_dict
             eff = {**bo, **own}
-            protected = set()
+            protected: set[str] = set()
             if c.name != st.reference:
                 res = _resolved(base_plain, eff)
                 protected = {k for k in own if "." in k and _at(res, k) != _at(ref_res, k)}
@@ -200,7 +217,36 @@ def audit_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
                                     "study": sname, "a": st.reference, "b": c.name,
                                     "label": f"{c.name} vs {st.reference}"})
             cfgs.append((sname, c.name, eff, protected))
+    return cfgs, comparisons
 
+
+def _with_variant(vname: str, vover: Mapping[str, Any], sname: str, cname: str,
+                  eff: Mapping[str, Any], protected: set[str], notes: list[dict[str, Any]]
+                  ) -> dict[str, Any]:
+    """A configuration's overrides under a variant (the combine rule), noting every key
+    the rule keeps or replaces."""
+    over = dict(eff)
+    for k, v in vover.items():
+        if k in protected:
+            notes.append({"variant": vname, "study": sname, "config": cname, "key": k,
+                          "rule": "kept", "config_value": eff[k], "variant_value": v})
+            continue
+        if k in eff and eff[k] != v:
+            notes.append({"variant": vname, "study": sname, "config": cname, "key": k,
+                          "rule": "replaced", "config_value": eff[k], "variant_value": v})
+        over[k] = v
+    return over
+
+
+def plan_variant_runs(studies: list[StudyEntry], base0: Mapping[str, Any],
+                      variants: list[tuple[str, dict[str, Any]]], what: str = "variants"
+                      ) -> tuple[dict[str, Any], list[ConfigSpec]]:
+    """The plan of running every study's configurations under every variant, shared
+    configurations once per variant, and the run configurations
+    (``<variant>+<configuration>``). ``what`` names the variants' table in errors
+    (``variants`` for an audit, ``forms`` for a claims file)."""
+    base_plain = {k: v for k, v in base0.items() if k != "name"}
+    cfgs, comparisons = _study_configs(studies, base_plain)
     run_configs: list[ConfigSpec] = []
     runs: dict[str, dict[str, str]] = {}
     unique: dict[str, list[str]] = {}
@@ -209,32 +255,22 @@ def audit_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
         try:
             _resolved(base_plain, vover)
         except ConfigError as exc:
-            raise ConfigError(f"variants.{vname}.{exc}") from None
+            raise ConfigError(f"{what}.{vname}.{exc}") from None
         groups: dict[str, str] = {}
         used: set[str] = set()
         runs[vname] = {}
         unique[vname] = []
         for sname, cname, eff, protected in cfgs:
-            over = dict(eff)
-            for k, v in vover.items():
-                if k in protected:
-                    notes.append({"variant": vname, "study": sname, "config": cname, "key": k,
-                                  "rule": "kept", "config_value": eff[k], "variant_value": v})
-                    continue
-                if k in eff and eff[k] != v:
-                    notes.append({"variant": vname, "study": sname, "config": cname, "key": k,
-                                  "rule": "replaced", "config_value": eff[k],
-                                  "variant_value": v})
-                over[k] = v
+            over = _with_variant(vname, vover, sname, cname, eff, protected, notes)
             try:
                 res = _resolved(base_plain, over)
             except ConfigError as exc:
-                raise ConfigError(f"variants.{vname}: with {sname}.{cname}: {exc}") from None
+                raise ConfigError(f"{what}.{vname}: with {sname}.{cname}: {exc}") from None
             sig = json.dumps(res, sort_keys=True, default=str)
             if sig not in groups:
                 uname = cname if cname not in used else f"{sname}.{cname}"
                 used.add(uname)
-                rc = _check_name(f"variants.{vname}", f"{vname}{RUN_SEP}{uname}")
+                rc = _check_name(f"{what}.{vname}", f"{vname}{RUN_SEP}{uname}")
                 groups[sig] = rc
                 unique[vname].append(uname)
                 run_configs.append(ConfigSpec(rc, tuple(over.items())))
@@ -250,8 +286,7 @@ def audit_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
         "notes": notes,
         "rule": COMBINE_RULE,
     }
-    return Study(name=name, base={**base0}, seeds=tuple(seeds), configs=tuple(run_configs),
-                 kind="audit", reference=None, description=desc, source=source, audit=plan)
+    return plan, run_configs
 
 
 COMBINE_RULE = (

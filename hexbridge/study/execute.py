@@ -489,10 +489,12 @@ def _prepare_folder(st: Study, sdir: Path) -> Path:
             from None
     sdir = sdir.resolve()
     atomic_write_text(sdir / STUDY_RESOLVED, dump_study(st))
-    if st.audit is not None:  # an audit's plan, for its report (hexbridge.study.audit)
+    if st.audit is not None:  # an audit's or a claims file's plan, for its report
         from .audit import AUDIT_PLAN
+        from .claims import CLAIMS_PLAN
 
-        atomic_write_text(sdir / AUDIT_PLAN, json.dumps(st.audit, indent=1) + "\n")
+        plan_file = CLAIMS_PLAN if st.kind == "claims" else AUDIT_PLAN
+        atomic_write_text(sdir / plan_file, json.dumps(st.audit, indent=1) + "\n")
     return sdir
 
 

@@ -51,7 +51,7 @@ from ..model.config import (
 )
 from ..outputs import STUDY_RESOLVED
 
-STUDY_KINDS = ("comparison", "calibration", "audit")
+STUDY_KINDS = ("comparison", "calibration", "audit", "claims")
 SCHEDULER_SCHEMES = ("tcp", "tls", "inproc", "ws", "wss")
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}$")
 _TOP_KEYS = {
@@ -61,6 +61,8 @@ _TOP_KEYS = {
                     "calibration"},
     # an audit's resolved form (study.resolved.toml): its run configurations, inline base
     "audit": {"name", "kind", "description", "base", "seeds", "configs"},
+    # a claims file's resolved form: the same (its plan is claims.json)
+    "claims": {"name", "kind", "description", "base", "seeds", "configs"},
 }
 
 
@@ -286,6 +288,10 @@ def study_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
         from .audit import audit_from_dict
 
         return audit_from_dict(data, folder=folder, default_name=default_name, source=source)
+    if kind == "claims" and "configs" not in data:
+        from .claims import claims_from_dict
+
+        return claims_from_dict(data, folder=folder, default_name=default_name, source=source)
     name, desc = _check_header(data, _TOP_KEYS[kind], f"a {kind} study", default_name)
     if "base" not in data:
         raise ConfigError("base: missing; give a scenario file (base = \"../paper.toml\") or "
