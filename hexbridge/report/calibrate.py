@@ -13,7 +13,7 @@ This module reads the finished runs and:
   when everybody arrived, and a penalty otherwise);
 * averages per (N, k_t) over seeds and takes the best k_t per density
   ``rho = N / grid.reference_area`` (aircraft per square mile; ties go to the
-  smaller k_t);
+  smaller k_t), with a bootstrap interval over the seeds (:func:`best_kt_intervals`);
 * fits ``k_t = K / (1 + exp(-(rho / a - b)))`` with ``scipy.optimize.curve_fit`` and
   writes ``[kt] k_max = K, slope = a, intercept = b`` as a TOML snippet.
 
@@ -193,6 +193,44 @@ def best_kt(sweep: pd.DataFrame, reference_area: float) -> pd.DataFrame:
                                        "stalled_runs", "max_time_runs", "best_kt_arrived_only"])
 
 
+BOOTSTRAP_DRAWS = 2000
+BOOTSTRAP_SEED = 20250101  # a fixed stream: the interval is the same for the same runs
+
+
+def best_kt_intervals(runs: pd.DataFrame, level: float = 0.95,
+                      draws: int = BOOTSTRAP_DRAWS) -> pd.DataFrame:
+    """Per volume, a bootstrap interval of the best k_t over the seeds.
+
+    The seeds are resampled with replacement, the same draw for every k_t of a volume
+    (configurations share their seeds, so their runs are paired); each draw takes the
+    k_t with the least mean time in the airspace (ties: smaller k_t), as
+    :func:`best_kt` does. ``best_kt_lo``/``best_kt_hi`` are the draws' equal-tailed
+    percentiles at ``level``, ``best_kt_share`` the share of draws that pick the point
+    estimate. Needs at least 2 seeds with a finished run at every k_t of the volume
+    (NaN otherwise); only those seeds are drawn from."""
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    rows = []
+    ok = runs[runs["ok"] & np.isfinite(runs["time_mean_s"].astype(float))]
+    for vol, g in ok.groupby("volume", sort=True):
+        wide = g.pivot_table(index="seed", columns="kt", values="time_mean_s",
+                             aggfunc="first").sort_index(axis=1).dropna()
+        row = {"volume": int(vol), "best_kt_lo": math.nan, "best_kt_hi": math.nan,
+               "best_kt_share": math.nan, "bootstrap_seeds": len(wide)}
+        if len(wide) >= 2 and wide.shape[1]:
+            kts = wide.columns.to_numpy(float)
+            vals = wide.to_numpy(float)
+            point = kts[int(np.argmin(vals.mean(axis=0)))]
+            pick = rng.integers(0, len(wide), size=(draws, len(wide)))
+            best = kts[np.argmin(vals[pick].mean(axis=1), axis=1)]
+            tail = (1.0 - level) / 2.0
+            row.update(best_kt_lo=float(np.quantile(best, tail, method="inverted_cdf")),
+                       best_kt_hi=float(np.quantile(best, 1.0 - tail, method="inverted_cdf")),
+                       best_kt_share=float(np.mean(best == point)))
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["volume", "best_kt_lo", "best_kt_hi", "best_kt_share",
+                                       "bootstrap_seeds"])
+
+
 def fit_sigmoid(rho: Any, kt: Any, k_upper: float | None = None) -> tuple[Fit | None, str]:
     """Least-squares fit of ``K / (1 + exp(-(rho/a - b)))`` with ``curve_fit``.
 
@@ -311,6 +349,8 @@ def write_calibration(study_dir: str | Path, out: str | Path | None = None) -> C
     runs = run_measures(st, d)
     sweep = sweep_table(runs)
     best = best_kt(sweep, area)
+    if len(best):
+        best = best.merge(best_kt_intervals(runs), on="volume", how="left")
     k_upper = 2.0 * max(st.calibration.kt_values)
     fit, msg = fit_sigmoid(best["rho"], best["best_kt"], k_upper)
     warn = fit_warnings(fit, st.calibration.kt_values, k_upper)
