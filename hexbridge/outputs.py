@@ -28,7 +28,7 @@ if TYPE_CHECKING:  # pandas is imported where a table is made or read: `hexbridg
 from .errors import FolderLocked
 
 RUN_MARKER = "run.json"
-# the statuses of a finished run (SPEC section 5): everybody arrived, gridlock (no aircraft
+# the statuses of a finished run (docs/model.md section 6): everybody arrived, gridlock (no aircraft
 # changed cell for end.gridlock_s), stalled (none entered or left for end.stall_s), or
 # end.max_time_s reached; "interrupted" and "error" are not finished
 FINAL_STATUSES = ("complete", "gridlock", "stalled", "max_time")

@@ -34,7 +34,7 @@ class GridConfig:
     edge_miles: float = 2.5
     closed: tuple[tuple[int, int], ...] = ()  # cells (q, r) closed to traffic
     u_scale: tuple[tuple[int, int, float], ...] = ()  # (q, r, factor) scaling U of a cell
-    # SPEC section 10: [lon, lat] of the centre of cell (0, 0); () = plain metres
+    # docs/model.md, Extensions: [lon, lat] of the centre of cell (0, 0); () = plain metres
     origin_lonlat: tuple[float, ...] = ()
 
 
@@ -49,10 +49,10 @@ class HoldingConfig:
     t_hold_s: float = 150.0
     policy: str = "exclude-occupied"  # exclude-occupied | exclude-waited
     max_in_airspace: int = 0  # self-limitation entry rule; 0 = off
-    # SPEC section 5: at a hold timeout the excluded cells are excluded as the next cell
+    # docs/model.md section 5: at a hold timeout the excluded cells are excluded as the next cell
     # only ("next-cell"), or removed from the whole planning graph ("whole-plan")
     exclude_scope: str = "next-cell"
-    # SPEC section 10: an entrant waits while the density (aircraft per sq mi) within
+    # docs/model.md, Extensions: an entrant waits while the density (aircraft per sq mi) within
     # kt.range_miles of its origin midpoint is at or above this; 0 = off
     max_density_at_origin: float = 0.0
 
@@ -63,7 +63,7 @@ DEFAULT_CLASS = "ownship"  # the class of every aircraft of a scenario without [
 
 @dataclass(frozen=True)
 class FleetClass:
-    """One class of aircraft (SPEC section 10): its share of the fleet, its speed (a
+    """One class of aircraft (docs/model.md, Extensions): its share of the fleet, its speed (a
     uniform draw in speed_mph +- speed_spread_mph) and how it routes."""
 
     name: str
@@ -101,7 +101,7 @@ class RoutingConfig:
     tau_s: float = 500.0
     min_arc_cost: float = 0.01
     router: str = "hexbridge"  # hexbridge | sumo
-    # SPEC section 4: equal-cost first exits, a seeded uniform draw or the lowest edge
+    # docs/model.md section 4: equal-cost first exits, a seeded uniform draw or the lowest edge
     tie_break: str = "random"  # random | lowest-edge
 
 
@@ -127,9 +127,9 @@ class TrafficConfig:
 @dataclass(frozen=True)
 class EndConfig:
     max_time_s: float = 40000.0
-    # SPEC section 5: gridlock = no aircraft changed cell for gridlock_s
+    # docs/model.md section 6: gridlock = no aircraft changed cell for gridlock_s
     gridlock_s: float = 3600.0
-    # SPEC section 5: stalled = no aircraft entered or left the airspace for stall_s
+    # docs/model.md section 6: stalled = no aircraft entered or left the airspace for stall_s
     # (a livelock: aircraft change cells but never get out); 0 = off
     stall_s: float = 3600.0
 
@@ -164,7 +164,7 @@ class Scenario:
 
     @property
     def fleet_on(self) -> bool:
-        """A ``[fleet]`` with classes is given (SPEC section 10)."""
+        """A ``[fleet]`` with classes is given (docs/model.md, Extensions)."""
         return bool(self.fleet.classes)
 
     def fleet_classes(self) -> tuple[FleetClass, ...]:
@@ -393,7 +393,7 @@ def _valid_flight(fl: FlightConfig, edge_miles: float) -> FlightConfig:
 
 
 def _valid_fleet(fc: FleetConfig, flight: FlightConfig, edge_miles: float) -> FleetConfig:
-    """SPEC section 10: the classes' shares sum to 1, speeds > 0 with a spread below the
+    """docs/model.md, Extensions: the classes' shares sum to 1, speeds > 0 with a spread below the
     speed, a known behaviour, and a step no longer than the shortest crossing at the
     fastest speed of any class."""
     raw = _seq("fleet.classes", fc.classes)

@@ -1,4 +1,4 @@
-"""Cost of crossing a cell (SPEC section 3). Engine-free: numpy only.
+"""Cost of crossing a cell (docs/model.md section 3). Engine-free: numpy only.
 
 For one cell with routing view ``T`` and the ownship's factor ``k_t``::
 
@@ -6,7 +6,7 @@ For one cell with routing view ``T`` and the ownship's factor ``k_t``::
 
 ``U`` is the unimpeded transit cost in miles; the traffic term is
 dimensionless and added to it as the publication does, so costs are in
-"miles" (cost units). Decided points (SPEC section 3): the share is
+"miles" (cost units). Decided points (docs/model.md section 3): the share is
 ``T / max(sum(T), 1)``, which is ``T / sum(T)`` for the count views (a non-empty
 count totals at least 1) and a traffic term of 1 for every pair of an empty
 cell; under the exponentially decayed view a cell whose decayed total has
@@ -82,7 +82,7 @@ def _check_u(name: str, U, ndim: int) -> np.ndarray:
 
 
 def traffic_term(T: np.ndarray, k_t: float) -> np.ndarray:
-    """Dimensionless traffic term ``1 - k_t * T / max(sum(T), 1)`` (SPEC section 3).
+    """Dimensionless traffic term ``1 - k_t * T / max(sum(T), 1)`` (docs/model.md section 3).
 
     ``T`` is one cell's (6, 6) view or a stack (n, 6, 6) (traversal counts,
     any non-negative weights); the sum is taken per cell. A cell with
@@ -201,7 +201,7 @@ def hold_first_arc_costs(
     *,
     check: bool = True,
 ) -> np.ndarray:
-    """(6,) cost (miles) of the first arc after a hold timeout (SPEC section 5).
+    """(6,) cost (miles) of the first arc after a hold timeout (docs/model.md section 5).
 
     The aircraft entered its cell through ``entry`` and is at the midpoint of
     edge ``held``. Flying on to exit ``k`` costs the midpoint distance

@@ -1,11 +1,11 @@
-"""Entropy of the traffic pattern map, the order metric (SPEC section 8).
+"""Entropy of the traffic pattern map, the order metric (docs/model.md section 9).
 
 Per cell, with ``p_ij = T_ij / sum(T)``: ``H_cell = -sum p_ij log p_ij``
 (0 for an empty cell), in bits for the default base 2. Airspace entropy is the
 sum over cells; the count-weighted variant sums ``sum(T_cell) * H_cell``
 (bits times traversals) and never decreases as traversals are added.
 
-The SPEC's three reported variants map to these functions as follows:
+The three reported variants (docs/model.md section 9) map to these functions as follows:
 
 * airspace entropy: ``airspace_entropy(pm.cumulative())``;
 * count-weighted: ``weighted_entropy(pm.cumulative())``;

@@ -1,4 +1,4 @@
-"""The geo-referenced airspace (SPEC section 10): ``grid.origin_lonlat = [lon, lat]``
+"""The geo-referenced airspace (docs/model.md, Extensions): ``grid.origin_lonlat = [lon, lat]``
 puts the centre of cell (0, 0) at that point, x east and y north in miles of the UTM
 zone of that point (a conformal projection; WGS84).
 

@@ -1,6 +1,6 @@
-"""Hexagonal airspace geometry (SPEC section 1). Engine-free: numpy only.
+"""Hexagonal airspace geometry (docs/model.md section 1). Engine-free: numpy only.
 
-Conventions (SPEC.md section 1):
+Conventions (docs/model.md section 1):
 
 * cells are a hexagon of hexagons: the centre cell plus ``rings`` rings,
   ``3R^2 + 3R + 1`` cells in axial coordinates ``(q, r)``;
@@ -45,7 +45,7 @@ def cell_count(rings: int) -> int:
 
 
 def unimpeded_cost_matrix(edge_miles: float) -> np.ndarray:
-    """The 6x6 unimpeded transit cost ``U`` in miles (SPEC section 3).
+    """The 6x6 unimpeded transit cost ``U`` in miles (docs/model.md section 3).
 
     ``U[i][j]`` is the distance between the midpoints of edges ``i`` and ``j``
     (0.866 s for neighbouring edges, 1.5 s two apart, sqrt(3) s opposite);
@@ -226,7 +226,7 @@ class HexGrid:
 
     def clipped_disc_area(self, x: float, y: float, range_miles: float) -> float:
         """Area (sq mi) of the disc of radius ``range_miles`` around ``(x, y)`` (miles)
-        clipped to the reference disc centred on the grid (SPEC section 7)."""
+        clipped to the reference disc centred on the grid (docs/model.md section 8)."""
         if not range_miles > 0:
             raise ValueError(f"range_miles must be > 0, got {range_miles!r}")
         return disc_intersection_area(

@@ -1,9 +1,9 @@
-"""Adaptive traffic-following factor k_t (SPEC section 7). Engine-free: numpy only.
+"""Adaptive traffic-following factor k_t (docs/model.md section 8). Engine-free: numpy only.
 
 Density in range: ``rho = n / A`` (aircraft per square mile), ``n`` the
 aircraft in the airspace within ``R_s`` miles of the ownship (ownship
 included, distance <= R_s), ``A`` the area of the ownship's range disc
-clipped to the airspace reference disc (decided, SPEC section 7).
+clipped to the airspace reference disc (decided, docs/model.md section 8).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Traffic pattern map (SPEC section 2). Engine-free: numpy only.
+"""Traffic pattern map (docs/model.md section 2). Engine-free: numpy only.
 
 For every cell a 6x6 matrix ``T`` counts traversals: ``T[i][j]`` is the number
 of aircraft that entered the cell through edge ``i`` and left it through edge

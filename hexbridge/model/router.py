@@ -1,4 +1,4 @@
-"""Least-cost routing over cell crossings (SPEC section 4). Engine-free.
+"""Least-cost routing over cell crossings (docs/model.md section 4). Engine-free.
 
 State graph: state ``cell * 6 + entry`` means "just entered ``cell`` through
 edge ``entry``"; after the ``6 n`` states come one goal node per boundary edge
@@ -12,9 +12,9 @@ an excluded cell get weight ``np.inf``.
 
 The CSR structure of the transposed graph is built once per grid; a query
 runs one Dijkstra from the goal over it, which gives the states' cost-to-goal.
-Costs are in the units of the cost array (miles, SPEC section 3).
+Costs are in the units of the cost array (miles, docs/model.md section 3).
 
-Equal-cost first exits (SPEC section 4): only the first arc of a plan is acted
+Equal-cost first exits (docs/model.md section 4): only the first arc of a plan is acted
 on. The exits ``j`` whose total ``first[j] + cost-to-goal(target of j)`` is within
 a relative ``TIE_RTOL`` (1e-9) of the least total are tied; they come out in
 ``Plan.tied`` (increasing edge order). Without ``tie_draw`` the lowest tied exit

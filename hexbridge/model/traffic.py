@@ -1,4 +1,4 @@
-"""Traffic: release schedules and origin/destination draws (SPEC section 9).
+"""Traffic: release schedules and origin/destination draws (docs/model.md section 10).
 
 A seed fixes every draw. Origins and destinations are drawn uniformly from the
 boundary edges; they differ and do not share a vertex. The draws use their own
@@ -53,7 +53,7 @@ FLEET_STREAM = 0xF1EE7  # the class and speed draws' own random stream: [seed, F
 
 
 class FleetSampler:
-    """Class and speed of each aircraft (SPEC section 10), in creation order, from a
+    """Class and speed of each aircraft (docs/model.md, Extensions), in creation order, from a
     random stream of their own: a seed keeps its origins, destinations and release
     times whatever the fleet. Two uniform draws per aircraft (class, then speed), so an
     aircraft's class does not depend on the spreads. Without ``[fleet]`` nothing is

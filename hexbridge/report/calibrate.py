@@ -1,4 +1,4 @@
-"""Calibration of the adaptive k_t curve (SPEC sections 7 and 9).
+"""Calibration of the adaptive k_t curve (docs/model.md sections 8 and 10).
 
 A calibration study (``kind = "calibration"``) runs, for each constant traffic
 volume N and each fixed k_t, the ``constant`` traffic of the controller: N aircraft

@@ -1,4 +1,4 @@
-"""The study report split by fleet class (SPEC section 10): travel time and holds of
+"""The study report split by fleet class (docs/model.md, Extensions): travel time and holds of
 each class of each configuration, when a fleet has more than one class. Kept apart
 from :mod:`.study_report`, which calls :func:`class_table` and :func:`class_html`."""
 

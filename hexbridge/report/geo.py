@@ -1,4 +1,4 @@
-"""GeoJSON of a run over a geo-referenced airspace (SPEC section 10,
+"""GeoJSON of a run over a geo-referenced airspace (docs/model.md, Extensions,
 ``grid.origin_lonlat``), and its pattern map drawn on longitude/latitude axes.
 
 :func:`write_geojson` writes three files (RFC 7946: WGS84 longitude, latitude):

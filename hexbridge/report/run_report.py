@@ -322,7 +322,7 @@ def _tracks(run: _Run) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, fl
     out = {}
     for row in ac[ac["entry_s"].notna()].itertuples(index=False):
         aid = row.aircraft_id
-        # each aircraft at its own speed (fleet classes, SPEC section 10)
+        # each aircraft at its own speed (fleet classes, docs/model.md, Extensions)
         speed_mps = float(getattr(row, "speed_mph", run.speed_mph)) / 3600.0
         hs = sorted(hold_by.get(aid, ()))
         stays = sorted(trav.get(aid, []), key=lambda x: x[4])

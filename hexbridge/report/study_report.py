@@ -542,7 +542,7 @@ ENTROPY_VARIANTS = (("entropy", "cumulative map"), ("entropy_weighted", "count-w
 
 
 def fig_entropy(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path:
-    """Airspace entropy over time (three variants, SPEC section 8), mean over seeds."""
+    """Airspace entropy over time (three variants, docs/model.md section 9), mean over seeds."""
     fig = new_figure(11.0, 3.6)
     axes = fig.subplots(1, 3)
     for ax, (col, name) in zip(axes, ENTROPY_VARIANTS, strict=True):
@@ -795,7 +795,7 @@ def write_report(study_dirs: Sequence[str | Path], out: str | Path | None = None
 
 def _with_classes(datas: Sequence[StudyData], outd: Path, tables: list[Path],
                   page: str) -> str:
-    """A fleet of several classes (SPEC section 10): ``classes.csv`` and a section of the
+    """A fleet of several classes (docs/model.md, Extensions): ``classes.csv`` and a section of the
     page with travel time and holds by class (:mod:`.fleet`)."""
     from .fleet import class_html, class_table, has_classes
 

@@ -7,7 +7,7 @@ timeout, a neighbour's change, an entry, a release, or the step at which a gridl
 or a stall would end the run); samples, and k_t updates that need no position, are
 done in the steps in between ("virtual" steps) in the order stepping every second
 would do them (``stepping = "every"`` does). It also decides that the run is done
-(everyone arrived) or must stop (gridlock, stall; SPEC section 5).
+(everyone arrived) or must stop (gridlock, stall; docs/model.md section 6).
 """
 
 from __future__ import annotations
@@ -86,7 +86,7 @@ class EventClock:
         return not self.airborne and not self.entries.n_waiting and not self.entries.unreleased()
 
     def stop_reason(self, T: float) -> tuple[str, str] | None:
-        """SPEC section 5: (status, message) when the run must stop at ``T`` with aircraft
+        """docs/model.md section 6: (status, message) when the run must stop at ``T`` with aircraft
         in the airspace: ``gridlock`` when none changed cell for ``end.gridlock_s``,
         ``stalled`` when none entered or left the airspace for ``end.stall_s`` (a
         livelock; 0 = off). Gridlock is looked at first: it implies a stall."""

@@ -1,6 +1,6 @@
 """The co-simulation: SUMO flies the aircraft, the hexbridge controller decides.
 
-SPEC sections 4 to 9. One :class:`Controller` per run; all run state lives on it
+docs/model.md sections 4 to 10. One :class:`Controller` per run; all run state lives on it
 and its parts (no module globals), so a process can run one simulation after another.
 
 Timing conventions (SUMO 1.28, checked by the tests):
@@ -13,7 +13,7 @@ Timing conventions (SUMO 1.28, checked by the tests):
 * every segment carries a stop at its end, set when the segment is entered, so
   a vehicle can always be held there; the controller cancels it (or resumes the
   stopped vehicle) when the next cell may be entered;
-* a held aircraft's move to a new exit (SPEC section 5) runs on a hold edge
+* a held aircraft's move to a new exit (docs/model.md section 5) runs on a hold edge
   that only the hold vehicle class may use; the controller switches the vehicle
   to that class for the move and leaves it there (SUMO re-checks the whole
   route, driven part included, against the class on every route change). Hold
@@ -231,7 +231,7 @@ class Controller:
             self.holding.end(a, T)
             self._cross(a, T, k, road, stopped)
             return
-        # hold timeout: replan from the same state with exclusions (SPEC section 5)
+        # hold timeout: replan from the same state with exclusions (docs/model.md section 5)
         res = self.planner.decide(a, T, "hold_timeout", road, self.veh.step_T,
                                   excluded=excluded, held=a.exit)
         if res is None:

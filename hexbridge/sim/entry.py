@@ -1,4 +1,4 @@
-"""The entry queue: aircraft released but not yet in the airspace (SPEC section 7).
+"""The entry queue: aircraft released but not yet in the airspace (docs/model.md section 5).
 
 :class:`EntryQueue` alone decides who enters when: an aircraft waits outside until
 its origin cell is free and no airborne aircraft is holding to enter that cell;
@@ -36,8 +36,8 @@ class EntryQueue:
                  positions: Positions | None = None):
         self.dt = sc.flight.step_s
         self.limit = sc.holding.max_in_airspace
-        # density-limited entry (SPEC section 10): aircraft in the airspace within R_s of
-        # the origin midpoint over the clipped-disc area there (SPEC section 7)
+        # density-limited entry (docs/model.md, Extensions): aircraft in the airspace within R_s of
+        # the origin midpoint over the clipped-disc area there (docs/model.md section 8)
         self.max_density = sc.holding.max_density_at_origin
         self.density_wait = False  # a waiter was held back by the density in this step
         if self.max_density:

@@ -37,7 +37,7 @@ class Aircraft:
     cls_name: str = ""
     speed_mph: float = 0.0
     v: float = 0.0  # speed in m/s
-    direct: bool = False  # a non-equipped aircraft (SPEC section 10): plans once at entry
+    direct: bool = False  # a non-equipped aircraft (docs/model.md, Extensions): plans once at entry
     plan_rest: list[tuple[int, int, int]] = field(default_factory=list)  # direct: ahead
     status: str = "pending"  # pending | waiting | airborne | arrived
     entry_s: float = math.nan

@@ -1,4 +1,4 @@
-"""The hold rules (SPEC section 5).
+"""The hold rules (docs/model.md section 5).
 
 :class:`Holding` alone decides when an aircraft holds, when a holder may go on, when
 its hold times out and which cells the replan after a timeout excludes: an

@@ -1,5 +1,5 @@
 """The k_t schedule: when each aircraft's traffic-following factor is updated, and to
-what (SPEC section 6).
+what (docs/model.md section 8).
 
 :class:`KtSchedule` alone decides k_t: a fixed value, or the fitted curve of the
 aircraft density within the ownship's range, updated at entry and every
@@ -65,7 +65,7 @@ class KtSchedule:
 
     def start(self, a: Aircraft, t_enter: float) -> None:
         """k_t of an aircraft entering at ``t_enter``, and its next update time. A direct
-        aircraft (SPEC section 10) has k_t = 0 for good: no update, no k_t row."""
+        aircraft (docs/model.md, Extensions) has k_t = 0 for good: no update, no k_t row."""
         if a.direct:
             a.kt = 0.0
             a.next_kt_s = math.inf

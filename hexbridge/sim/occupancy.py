@@ -1,4 +1,4 @@
-"""Occupancy of the cells: one aircraft per cell (SPEC section 5).
+"""Occupancy of the cells: one aircraft per cell (docs/model.md section 5).
 
 :class:`Occupancy` alone decides whether a cell may be entered at a time: it is free
 when nobody is in it and its last occupant left no later than that time. It also

@@ -1,4 +1,4 @@
-"""The planner: every routing decision of a run (SPEC section 4).
+"""The planner: every routing decision of a run (docs/model.md section 4).
 
 :class:`Planner` alone decides an aircraft's route when it enters a cell or its hold
 times out: the routing view of the pattern map (windowed, decayed or cumulative),
@@ -64,12 +64,12 @@ class Planner:
         self._tie_rng = np.random.default_rng([int(sc.seed), TIE_STREAM])
         self._tie_draws: list[float] = []
         self._tie_pos = 0
-        # SPEC section 5: hold-timeout exclusions apply to the next cell only, or to
+        # docs/model.md section 5: hold-timeout exclusions apply to the next cell only, or to
         # the whole planning graph
         self._next_cell_scope = sc.holding.exclude_scope == "next-cell"
         self._view_kind = _view_kind(sc.routing.view, sc.routing.window_s)
         self._cost_cache: tuple[tuple[int, float], np.ndarray] | None = None
-        # direct aircraft (SPEC section 10): k_t = 0 and the map ignored, i.e. the costs
+        # direct aircraft (docs/model.md, Extensions): k_t = 0 and the map ignored, i.e. the costs
         # of an empty map (the same floats: the traffic term is 1 whatever the map)
         self._zero_view = np.zeros((grid.n_cells, N_EDGES, N_EDGES))
         self._direct_C = costs_mod.cell_costs(self.U_cells, self._zero_view, 0.0,
@@ -190,7 +190,7 @@ class Planner:
                      excluded: tuple[int, ...], held: int, current_edge: str | None,
                      old_rest: list[str], step_t: float) -> Plan:
         """The ``sumo`` router mode: SUMO's own route stands when its first exit is one of
-        the model's tied exits (SPEC section 4). After a hold timeout its cost is the
+        the model's tied exits (docs/model.md section 4). After a hold timeout its cost is the
         model's: SUMO routes from the vehicle's current edge and never comes back to it,
         so a tail that the model's plan runs through the current cell and entry again is
         out of SUMO's reach (its first exit may still be tied). When SUMO's first exit is

@@ -28,7 +28,7 @@ class Recorder:
         self.grid = grid
         self._qr = [(int(q), int(r)) for q, r in grid.cells.tolist()]  # (q, r) by cell
         # with direct aircraft in the fleet, decisions record the exits of the whole plan
-        # (a direct aircraft flies it without deciding again; SPEC section 10)
+        # (a direct aircraft flies it without deciding again; docs/model.md, Extensions)
         self.record_plans = record_plans
         self.pmap = pmap
         self.window_s = window_s

@@ -389,7 +389,7 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
         outputs["summary-output"] = str(out / "summary.xml")
     if sc.output.fcd:
         outputs["fcd-output"] = str(out / "fcd.xml")
-        if sc.grid.origin_lonlat:  # SPEC section 10: longitude/latitude in fcd.xml
+        if sc.grid.origin_lonlat:  # docs/model.md, Extensions: longitude/latitude in fcd.xml
             outputs["fcd-output.geo"] = "true"
     try:
         t0 = _time.perf_counter()

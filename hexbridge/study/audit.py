@@ -1,4 +1,4 @@
-"""Sensitivity audits: the comparison studies of SPEC section 9 under named variants.
+"""Sensitivity audits: the comparison studies of docs/model.md section 10 under named variants.
 
 An audit file (``kind = "audit"``) names comparison studies and variants::
 

@@ -81,7 +81,7 @@ class ConfigSpec:
 
 @dataclass(frozen=True)
 class CalibrationSpec:
-    """Fixed-k_t sweeps at constant traffic volumes (SPEC section 9, calibration)."""
+    """Fixed-k_t sweeps at constant traffic volumes (docs/model.md section 10, calibration)."""
 
     volumes: tuple[int, ...]
     kt_values: tuple[float, ...]

@@ -326,7 +326,8 @@ def _one_line(exc: BaseException) -> str:
 
 def sumo_options(net: str, step_s: float, outputs: dict[str, str], seed: int,
                  end_s: float | None = None) -> list[str]:
-    """SUMO command line options of a hexbridge run (SUMO_NOTES.md 'Vehicles')."""
+    """SUMO command line options of a hexbridge run: never teleport, no collision checks
+    (the controller keeps one aircraft per cell)."""
     args = [
         "-n", net,
         "--step-length", f"{step_s:g}",

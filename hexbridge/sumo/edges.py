@@ -20,11 +20,11 @@ VTYPE_HOLD = VTYPE + "_hold"  # the replay's type of vehicles that flew a hold e
 
 
 def class_vtype(name: str | None) -> str:
-    """The SUMO vehicle type of a fleet class (SPEC section 10); None: the one type of a
+    """The SUMO vehicle type of a fleet class (docs/model.md, Extensions); None: the one type of a
     scenario without ``[fleet]``."""
     return VTYPE if name is None else f"{VTYPE}_{name}"
 
-# the kinematic aircraft type of SUMO_NOTES.md (constant speed, instant accel), as
+# the kinematic aircraft type (constant speed, instant accel, tau 0.1 s), as
 # (SUMO XML attribute, value) in the order the replay file writes them; maxSpeed is
 # the scenario's speed
 VTYPE_ATTRIBUTES = (("length", 1.0), ("minGap", 0.0), ("accel", 1000.0), ("decel", 1000.0),

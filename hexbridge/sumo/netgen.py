@@ -1,6 +1,6 @@
 """Translate the hex airspace into a SUMO network (plain XML + netconvert).
 
-Structure (SPEC sections 1, 4 and 5; SUMO_NOTES.md "Network"):
+Structure (docs/model.md sections 1, 4 and 5):
 
 * one junction per cell-edge midpoint, shared by the two cells of that edge:
   ``j{q}_{r}_{e}`` named after the cell whose edge index is 0..2 when both
@@ -17,13 +17,13 @@ Structure (SPEC sections 1, 4 and 5; SUMO_NOTES.md "Network"):
 * an entry stub ``in{q}_{r}_{e}`` and an exit stub ``out{q}_{r}_{e}`` at every
   boundary edge;
 * hold-timeout edges ``h{q}_{r}_{j}{k}`` (fly on inside the cell from the held
-  edge ``j`` to a new exit ``k``, SPEC section 5). They only admit vehicle class
+  edge ``j`` to a new exit ``k``, docs/model.md section 5). They only admit vehicle class
   ``HOLD_VCLASS``; aircraft are ``AIRCRAFT_VCLASS``, so no ordinary route, SUMO's
   own routing included, can use them. The controller switches a held vehicle to
   the hold class for that move only.
 
-Connections list every edge (SUMO_NOTES: unlisted edges get guessed ones) and
-allow exactly the legal successions of SPEC section 4: leaving cell X through
+Connections list every edge (netconvert guesses connections for unlisted edges) and
+allow exactly the legal successions of docs/model.md section 4: leaving cell X through
 ``j`` enters the neighbour across ``j`` through ``(j + 3) % 6``; at a boundary
 edge the only succession is the exit stub.
 """
@@ -59,7 +59,7 @@ from .edges import (
 if TYPE_CHECKING:
     import pandas as pd
 
-EDGE_SPEED_MS = 1000.0  # edges never limit the aircraft (SUMO_NOTES: speed >= aircraft speed)
+EDGE_SPEED_MS = 1000.0  # edges never limit the aircraft (an edge speed at least the aircraft speed)
 STUB_M = 200.0  # length of entry and exit stubs outside the airspace
 L_LINK = 1.0  # the U-turn's middle link between its two via nodes, metres
 NET_FILE = "hex.net.xml"
@@ -98,7 +98,7 @@ def _m(p: np.ndarray | tuple[float, float]) -> tuple[float, float]:
 
 class NetworkSpec:
     """Nodes, edges and connections of the SUMO network of a grid (metres); with
-    ``origin_lonlat`` the nodes file carries the projection (SPEC section 10)."""
+    ``origin_lonlat`` the nodes file carries the projection (docs/model.md, Extensions)."""
 
     def __init__(self, grid: HexGrid, origin_lonlat: tuple[float, ...] = ()):
         self.grid = grid
@@ -350,7 +350,7 @@ def generate_network(rings: int, edge_miles: float, out_dir: str | os.PathLike[s
     ``hex.net.xml`` (netconvert's output), ``edges.parquet`` (edge id ->
     q, r, entry, exit, kind, length_m) and ``netgen.json`` (parameters).
     ``origin_lonlat`` = (lon, lat): the network carries the UTM projection with the
-    centre of cell (0, 0) at that point (SPEC section 10; needs pyproj).
+    centre of cell (0, 0) at that point (docs/model.md, Extensions; needs pyproj).
     Everything is built in a temporary folder beside ``out_dir`` and moved in
     only when netconvert succeeded, so a failure never leaves a network that
     looks complete.

@@ -66,7 +66,7 @@ def write_routes(vehroute: Path, out: Path, speed_ms: float,
     in sumo-gui and is what SUMO alone replays (the benchmark's bare replay). Returns the
     vehicle count.
 
-    ``speeds`` (vehicle id -> m/s, a fleet of classes, SPEC section 10): each distinct
+    ``speeds`` (vehicle id -> m/s, a fleet of classes, docs/model.md, Extensions): each distinct
     speed gets its own pair of types (``VTYPE_<m/s>``, ``..._hold``); otherwise every
     vehicle flies at ``speed_ms``."""
     vt = _vtype_attrs(speed_ms)

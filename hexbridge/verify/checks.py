@@ -26,7 +26,7 @@ COST_RTOL = 1e-6  # relative tolerance of path costs
 LEN_TOL_M = 0.01  # per SUMO edge: netconvert writes lengths with 2 decimals
 
 
-# -- conservation (SPEC 9) ----------------------------------------------------------------
+# -- conservation (docs/model.md section 10) ---------------------------------------------
 
 
 def _aircraft_row(ix: RunIndex, a: Aircraft, row: Any) -> None:
@@ -73,8 +73,8 @@ def _aircraft_row(ix: RunIndex, a: Aircraft, row: Any) -> None:
 
 
 def check_conservation(ix: RunIndex) -> None:
-    """SPEC 9: every aircraft of the release schedule is in the aircraft table once,
-    with a valid status and consistent times, in the scenario's release order."""
+    """docs/model.md section 10: every aircraft of the release schedule is in the aircraft table
+    once, with a valid status and consistent times, in the scenario's release order."""
     ix.require("aircraft")
     for a, row in zip(ix.order, ix.t["aircraft"].itertuples(index=False), strict=True):
         _aircraft_row(ix, a, row)
@@ -117,7 +117,7 @@ def _closed(ix: RunIndex) -> set[int]:
 
 
 def _schedule_drawn(ix: RunIndex) -> None:
-    """Drawn pairs: distinct, no shared vertex (SPEC 9), in open cells."""
+    """Drawn pairs: distinct, no shared vertex (docs/model.md section 10), in open cells."""
     g, closed = ix.g, _closed(ix)
     for a in ix.order:
         ob = g.boundary_index(a.origin_cell, a.origin_edge)
@@ -180,7 +180,7 @@ def _schedule_times(ix: RunIndex) -> None:
                           f"release time does not match the schedule ({t:g} s)")
 
 
-# -- continuity (SPEC 4, 5), capacity (SPEC 5) ------------------------------------------
+# -- continuity (docs/model.md sections 4, 5), capacity (docs/model.md section 5) --------
 
 
 def _chain(ix: RunIndex, a: Aircraft) -> None:
@@ -232,8 +232,8 @@ def _chain(ix: RunIndex, a: Aircraft) -> None:
 
 
 def check_continuity(ix: RunIndex) -> None:
-    """SPEC 4, 5: each aircraft's traversals, ordered by exit time, start at its origin
-    at its entry time, pass each exit edge into the neighbour through ``(e + 3) % 6``
+    """docs/model.md sections 4, 5: each aircraft's traversals, ordered by exit time, start at its
+    origin at its entry time, pass each exit edge into the neighbour through ``(e + 3) % 6``
     at the same instant, and an arrived aircraft leaves through its destination edge
     at its exit time; the aircraft table's ``cells`` counts the crossings."""
     ix.require("aircraft", "traversals")
@@ -247,8 +247,8 @@ def check_continuity(ix: RunIndex) -> None:
 
 
 def check_capacity(ix: RunIndex) -> None:
-    """SPEC 5: per cell, the occupancy intervals ``[enter, exit)`` of the traversals
-    plus the open stays of the aircraft still in the airspace never overlap (touching
+    """docs/model.md section 5: per cell, the occupancy intervals ``[enter, exit)`` of the
+    traversals plus the open stays of the aircraft still in the airspace never overlap (touching
     ends allowed, ``tol_s``)."""
     ix.require("aircraft", "traversals")
     for c, iv in ix.occ.items():
@@ -262,8 +262,8 @@ def check_capacity(ix: RunIndex) -> None:
 
 
 def check_decisions(ix: RunIndex) -> None:
-    """SPEC 4, 5: every crossing starts with an ``enter`` decision at its entry time;
-    hold timeouts continue the chain of exits; the last one is the recorded exit edge;
+    """docs/model.md sections 4, 5: every crossing starts with an ``enter`` decision at its entry
+    time; hold timeouts continue the chain of exits; the last one is the recorded exit edge;
     ``map_records`` counts the traversals recorded before the decision (the
     aircraft's own previous traversal included), and no record stamped after it."""
     ix.require("aircraft", "traversals", "decisions")
@@ -300,11 +300,11 @@ def _decision_map_times(ix: RunIndex) -> None:
                           f"{tv_exit_by_seq[m]:.3f} s, a step before the decision")
 
 
-# -- holding (SPEC 5) ---------------------------------------------------------------------
+# -- holding (docs/model.md section 5) ---------------------------------------------------
 
 
 def check_holding(ix: RunIndex) -> None:
-    """SPEC 5: hold rows lie within a crossing and end by a hold timeout (after
+    """docs/model.md section 5: hold rows lie within a crossing and end by a hold timeout (after
     ``t_hold_s``) or by crossing through the held edge; a held aircraft enters at once
     (within a step) when the cell ahead empties; the aircraft table's hold counts
     match the holds table; the cells a hold timeout excludes are the ones the
@@ -455,12 +455,12 @@ def _exclusions(ix: RunIndex) -> None:
                               f"does not exclude {g.coord(n)}, occupied then")
 
 
-# -- entries (SPEC 5) -------------------------------------------------------------------
+# -- entries (docs/model.md section 5) ---------------------------------------------------
 
 
 def check_entries(ix: RunIndex) -> None:
-    """SPEC 5: entrants queue first come first served per origin, never take a cell an
-    airborne aircraft is holding for, respect ``max_in_airspace``."""
+    """docs/model.md section 5: entrants queue first come first served per origin, never take a cell
+    an airborne aircraft is holding for, respect ``max_in_airspace``."""
     ix.require("aircraft", "holds")
     tol, dt = ix.tol, ix.dt
     h_start, h_end, h_edge, h_cell = ix.h.start, ix.h.end, ix.h.edge, ix.h.cell
@@ -523,7 +523,7 @@ def _in_airspace_at_entries(ix: RunIndex) -> Iterator[tuple[Aircraft, int]]:
 
 
 def _density_entries(ix: RunIndex) -> None:
-    """SPEC section 10: with ``holding.max_density_at_origin`` and a range disc that
+    """docs/model.md, Extensions: with ``holding.max_density_at_origin`` and a range disc that
     covers the airspace (the density is then the aircraft in the airspace over the
     clipped area, the same at every origin), no entrant was admitted at or above it.
     (With a smaller disc the density needs positions, which the tables do not hold.)"""
@@ -540,12 +540,12 @@ def _density_entries(ix: RunIndex) -> None:
                           f"its origin, max_density_at_origin is {mdo:g}")
 
 
-# -- flight (SPEC 6) --------------------------------------------------------------------
+# -- flight (docs/model.md section 7) ----------------------------------------------------
 
 
 def check_flight(ix: RunIndex) -> None:
-    """SPEC 6: a crossing lasts at least its flown distance (edge-midpoint distances,
-    ``4 s`` for a U-turn, hold-timeout moves included) over the speed plus its holds;
+    """docs/model.md section 7: a crossing lasts at least its flown distance (edge-midpoint
+    distances, ``4 s`` for a U-turn, hold-timeout moves included) over the speed plus its holds;
     an arrived aircraft's ``path_miles`` is that distance summed."""
     ix.require("aircraft", "traversals", "decisions", "holds")
     g, tol = ix.g, ix.tol
@@ -582,11 +582,11 @@ def check_flight(ix: RunIndex) -> None:
                               f"{total:.6f}")
 
 
-# -- timeseries (SPEC 9), pattern map (SPEC 2, 8) ---------------------------------------
+# -- timeseries (docs/model.md section 10), pattern map (docs/model.md sections 2, 9) ----
 
 
 def check_timeseries(ix: RunIndex) -> None:
-    """SPEC 9: the timeseries counts (in the airspace, arrived, waiting, holding)
+    """docs/model.md section 10: the timeseries counts (in the airspace, arrived, waiting, holding)
     agree with the aircraft and holds tables at every sample and at the last."""
     ix.require("aircraft", "traversals", "decisions", "holds")
     ts = ix.t["timeseries"]
@@ -657,7 +657,7 @@ def check_timeseries(ix: RunIndex) -> None:
 
 
 def check_pattern_map(ix: RunIndex) -> None:
-    """SPEC 2, 8: the traversals fed to a :class:`PatternMap` give the cumulative
+    """docs/model.md sections 2, 9: the traversals fed to a :class:`PatternMap` give the cumulative
     counts and the last timeseries row's three entropies."""
     ix.require("traversals")
     tv = ix.t["traversals"]
@@ -695,12 +695,12 @@ def check_pattern_map(ix: RunIndex) -> None:
                           f"give {val!r}")
 
 
-# -- k_t (SPEC 7) -----------------------------------------------------------------------
+# -- k_t (docs/model.md section 8) -------------------------------------------------------
 
 
 def check_kt(ix: RunIndex) -> None:
-    """SPEC 7: the k_t history follows the update period and the curve (or the fixed
-    value); each decision used the aircraft's current k_t."""
+    """docs/model.md section 8: the k_t history follows the update period and the curve (or the
+    fixed value); each decision used the aircraft's current k_t."""
     ix.require("aircraft", "decisions")
     sc, tol, dt = ix.sc, ix.tol, ix.dt
     by_ac = {aid: list(rows) for aid, rows in ix.kt_rows.items()}
@@ -715,7 +715,7 @@ def check_kt(ix: RunIndex) -> None:
                               "never entered but has k_t updates")
             continue
         rows.sort(key=lambda r: r[0])
-        if a.direct:  # SPEC section 10: k_t = 0 for good, never updated
+        if a.direct:  # docs/model.md, Extensions: k_t = 0 for good, never updated
             if rows:
                 raise ix.fail("k_t", a.id, None, rows[0][0],
                               "a direct aircraft has k_t updates")
@@ -761,11 +761,11 @@ def check_kt(ix: RunIndex) -> None:
                           f"{' or '.join(map(repr, sorted(ok))) or 'never set'}")
 
 
-# -- decisions optimal (SPEC 3, 4, 5) ---------------------------------------------------
+# -- decisions optimal (docs/model.md sections 3, 4, 5) ----------------------------------
 
 
 def check_optimal(ix: RunIndex) -> None:
-    """SPEC 3, 4, 5: every decision's ``path_cost`` is the optimum of the model's
+    """docs/model.md sections 3, 4, 5: every decision's ``path_cost`` is the optimum of the model's
     routing query rebuilt from the first ``map_records`` traversals, and its exit edge
     starts an optimal path; the recorded tied exits are the query's tied first exits,
     the exit taken is one of them and, under ``routing.tie_break = "lowest-edge"``
@@ -879,7 +879,7 @@ def _optimal_first_arc(ix: RunIndex, router: Router, C: np.ndarray, fac: np.ndar
 
 def _tie(ix: RunIndex, aid: str, c: int, t: float, j: int, recorded: tuple[int, ...],
          tied: tuple[int, ...], lowest: bool) -> None:
-    """SPEC section 4: the decision's tied exits are the query's, it took one of them
+    """docs/model.md section 4: the decision's tied exits are the query's, it took one of them
     (the lowest under the lowest-edge rule)."""
     if recorded != tied:
         raise ix.fail("decision", aid, c, t,

@@ -91,7 +91,7 @@ class Aircraft:
     dest_edge: int
     dest_boundary: int  # -1 when the destination is not a boundary edge
     crossings: list[Crossing] = field(default_factory=list)
-    direct: bool = False  # a direct (non-equipped) aircraft, SPEC section 10
+    direct: bool = False  # a direct (non-equipped) aircraft, docs/model.md, Extensions
     v_mps: float = math.nan  # its speed, miles per second (nan: the scenario's)
 
 
@@ -376,7 +376,7 @@ def match_decisions(a: Aircraft, drows: list[int], de: Decisions, g: HexGrid, fa
     prev_seq = -1
     ahead: list[int] = []  # a direct aircraft's planned exits still to fly
     for xi, x in enumerate(a.crossings):
-        if a.direct and xi > 0:  # SPEC section 10: no decision, the plan goes on
+        if a.direct and xi > 0:  # docs/model.md, Extensions: no decision, the plan goes on
             if not ahead:
                 raise fail("decisions", a.id, x.cell, x.enter_s,
                            "direct aircraft entered a cell its plan does not reach")
