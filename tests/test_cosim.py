@@ -44,7 +44,7 @@ FIXED_K0 = {"mode": "fixed", "value": 0.0}  # traffic term 1 everywhere: static 
 
 
 def spec_u(i: int, j: int, s: float) -> float:
-    """SPEC section 3: midpoint distance of edges i and j (miles); U-turn 4 s."""
+    """docs/model.md section 3: midpoint distance of edges i and j (miles); U-turn 4 s."""
     if i == j:
         return 4.0 * s
     d = min(abs(i - j), 6 - abs(i - j))

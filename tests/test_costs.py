@@ -1,4 +1,4 @@
-"""Cell crossing costs (SPEC section 3) and the hold-timeout first arc (section 5)."""
+"""Cell crossing costs (docs/model.md section 3) and the hold-timeout first arc (section 5)."""
 
 from __future__ import annotations
 
@@ -222,7 +222,7 @@ def test_fast_paths_leave_inputs_alone_and_checked_path_still_validates():
         hold_first_arc_costs(U[0], T[0], 1.0, 0, 6)
 
 
-# -- the share T / max(sum(T), 1) (SPEC section 3, "Share under the decayed view") -----
+# -- the share T / max(sum(T), 1) (docs/model.md section 3, "The share") ---
 
 
 def test_decayed_cell_with_one_old_record_returns_to_traffic_term_one(grid7):

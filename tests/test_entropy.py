@@ -1,4 +1,4 @@
-"""Entropy order metric (SPEC section 8)."""
+"""Entropy order metric (docs/model.md section 9)."""
 
 from __future__ import annotations
 

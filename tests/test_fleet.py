@@ -1,5 +1,5 @@
-"""Fleet classes, direct (non-equipped) aircraft and density-limited entry (SPEC
-section 10), on real SUMO: every run checks its invariants (conftest), direct
+"""Fleet classes, direct (non-equipped) aircraft and density-limited entry
+(docs/model.md, Extensions), on real SUMO: every run checks its invariants (conftest), direct
 aircraft's decisions included (k_t = 0, decided at entry and hold timeouts only,
 flown as planned)."""
 

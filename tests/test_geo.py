@@ -1,4 +1,4 @@
-"""The geo-referenced airspace (SPEC section 10): ``grid.origin_lonlat`` gives the SUMO
+"""The geo-referenced airspace (docs/model.md, Extensions): ``grid.origin_lonlat`` gives the SUMO
 network a UTM projection (real netconvert, read back with sumolib), SUMO's fcd output
 longitude/latitude, and ``hexbridge export --geojson`` files that shapely reads back
 with the right coordinates. Needs the ``geo`` extra (pyproj, shapely)."""

@@ -1,4 +1,4 @@
-"""Tests of the hex airspace geometry (SPEC section 1, and U of section 3).
+"""Tests of the hex airspace geometry (docs/model.md section 1, and U of section 3).
 
 Expected values are recomputed here from the SPEC formulas (axial
 coordinates, flat-top centres, normals at 30 + 60 e degrees, DIRS), not read

@@ -1,4 +1,5 @@
-"""The hold-timeout scope, the stall rule and the tie rules, on real SUMO (SPEC 4, 5).
+"""The hold-timeout scope, the stall rule and the tie rules, on real SUMO (docs/model.md
+sections 4 to 6).
 
 Every run goes through ``run_scenario`` with the controller's run-time checks on and
 its tables checked by ``check_tables``, which replays every routing decision under
@@ -179,7 +180,7 @@ def test_decisions_record_the_tied_exits(tie_runs):
         tied = de["tied_exits"].map(lambda x: [int(e) for e in x])
         assert (de["n_tied"] == tied.map(len)).all()
         assert all(int(j) in ts for j, ts in zip(de["exit_edge"], tied, strict=True))
-        assert (de["n_tied"] >= 2).sum() >= 30, rule  # ties are common (SPEC section 4)
+        assert (de["n_tied"] >= 2).sum() >= 30, rule  # ties are common (docs/model.md section 4)
         lowest = [int(j) == min(ts) for j, ts in zip(de["exit_edge"], tied, strict=True)]
         if rule == "lowest-edge":
             assert all(lowest)

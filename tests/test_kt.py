@@ -1,4 +1,4 @@
-"""Adaptive k_t (SPEC section 7): fitted curve, density in range, clipped disc area."""
+"""Adaptive k_t (docs/model.md section 8): fitted curve, density in range, clipped disc area."""
 
 from __future__ import annotations
 

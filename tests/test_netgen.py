@@ -1,4 +1,4 @@
-"""Tests of the SUMO network generation (SPEC sections 1, 4, 5; SUMO_NOTES.md).
+"""Tests of the SUMO network generation (docs/model.md sections 1, 4, 5).
 
 Everything runs the real netconvert / sumo / libsumo. The expected network
 (edge ids, lengths, node positions, legal successions) is recomputed here

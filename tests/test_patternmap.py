@@ -1,4 +1,4 @@
-"""Pattern map (SPEC section 2): record, cumulative / windowed / decayed views."""
+"""Pattern map (docs/model.md section 2): record, cumulative / windowed / decayed views."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def brute_decayed(pm: PatternMap, now: float, tau: float) -> np.ndarray:
 
 
 def test_spec_example():
-    # SPEC section 2: enters by 1 leaves by 4, enters by 3 leaves by 0
+    # docs/model.md section 2: enters by 1 leaves by 4, enters by 3 leaves by 0
     pm = PatternMap(7)
     pm.record(2, 1, 4, 10.0)
     pm.record(2, 3, 0, 20.0)

@@ -1,4 +1,5 @@
-"""Router (SPEC section 4 and the hold-timeout replan of section 5) against a networkx oracle."""
+"""Router (docs/model.md section 4 and the hold-timeout replan of section 5) against a
+networkx oracle."""
 
 from __future__ import annotations
 
@@ -301,7 +302,7 @@ def test_fast_plan_does_not_leak_exclusions_between_calls():
     assert same_plan(free, router._plan_reference(costs, centre, 0, 3))
 
 
-# -- equal-cost first exits (SPEC section 4) ------------------------------------------
+# -- equal-cost first exits (docs/model.md section 4) ------------------------------------------
 
 
 def _tied_by_brute_force(grid, costs, cell, entry, dest, first=None):
