@@ -104,8 +104,15 @@ def _links(md: Path) -> list[str]:
     return [t for t in LINK.findall(text) if not re.match(r"[a-z]+:", t)]
 
 
-@pytest.mark.parametrize("name", ["README.md", "CHANGELOG.md", "docs/model.md",
-                                  "docs/studies.md"])
+def _markdown() -> list[str]:
+    return [p.relative_to(ROOT).as_posix() for p in _tracked("*.md", "**/*.md")]
+
+
+def test_the_readme_links_are_checked():
+    assert "README.md" in _markdown()
+
+
+@pytest.mark.parametrize("name", _markdown())
 def test_links_resolve(name: str):
     md = ROOT / name
     broken = []
