@@ -36,7 +36,9 @@ def _tracked(*patterns: str) -> list[Path]:
         out = subprocess.run(["git", "ls-files", *patterns], cwd=ROOT, capture_output=True,
                              text=True, check=True).stdout.split()
     except (OSError, subprocess.CalledProcessError):  # not a git checkout: the files there
-        out = [str(p.relative_to(ROOT)) for pat in patterns for p in ROOT.glob(pat)]
+        out = [str(p.relative_to(ROOT)) for pat in patterns for p in ROOT.glob(pat)
+               if not any(part.startswith(".") or part in ("runs", "build")
+                          for part in p.relative_to(ROOT).parts)]
     return sorted({ROOT / f for f in out if (ROOT / f).is_file()})
 
 
