@@ -675,7 +675,7 @@ PyDoc_STRVAR(cell_costs_doc,
 "cell_costs_counts(U, T, k, floor, out) -> bool\n"
 "\n"
 "out = max(U + (1 - (k * T) / s), floor) per cell, s = max(sum(T) of the cell, 1)\n"
-"(SPEC section 3; for counts the sum, or 1 when it is 0) (float64 arrays of n * 36 values; the operations of\n"
+"(docs/model.md, section 3; for counts the sum, or 1 when it is 0) (float64 arrays of n * 36 values; the operations of\n"
 "hexbridge.model.costs.cell_costs in its order). Only for whole-number counts below\n"
 "2**53, whose sum is exact in any order: returns False, with `out` undefined,\n"
 "if T holds anything else.");

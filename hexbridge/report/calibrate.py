@@ -325,7 +325,7 @@ def _figure(sweep: pd.DataFrame, best: pd.DataFrame, fit: Fit | None, area: floa
                            f"{fit.intercept:.3g})))")
         d = KtConfig()
         ax2.plot(xs, sigmoid(xs, d.k_max, d.slope, d.intercept), "--", color="0.5",
-                 label="publication curve (SPEC 7)")
+                 label="publication curve (docs/model.md, section 8)")
     ax2.set_xlabel(f"density rho = N / {area:.1f} sq mi (aircraft per sq mi)")
     ax2.set_ylabel("k_t")
     ax2.set_title("Best fixed k_t per density and the fitted sigmoid", fontsize=9)
