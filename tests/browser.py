@@ -12,17 +12,19 @@
 
 A report page is one line in a test: ``assert check_report_page(html) == []``. The
 browser is found as ``chromium``/``chromium-browser`` and ``chromedriver`` on PATH
-(or HEXBRIDGE_CHROMIUM / HEXBRIDGE_CHROMEDRIVER); when one is missing the test fails
-and says what to install. Nothing is downloaded.
+(or HEXBRIDGE_CHROMIUM / HEXBRIDGE_CHROMEDRIVER); a ``browser`` test is skipped when
+one is missing (failed with ``HEXBRIDGE_REQUIRE_VIEWERS=1``; tests/viewers.py), and a
+call from any other test fails and says what to install. Nothing is downloaded.
 """
 
 from __future__ import annotations
 
 import os
-import shutil
 from pathlib import Path
 
 import pytest
+
+from tests import viewers
 
 WIDTHS = (1280, 800)
 HEIGHT = 900
@@ -32,14 +34,11 @@ INSTALL = ("apt-get install chromium chromium-driver (Debian), and pip install -
 
 
 def _binary(env: str, *names: str) -> str:
-    if os.environ.get(env):
-        return os.environ[env]
-    for n in names:
-        found = shutil.which(n)
-        if found:
-            return found
-    pytest.fail(f"the browser tests need {names[0]} ({env} or PATH): {INSTALL}",
-                pytrace=False)
+    found = viewers.find_program(env, *names)
+    if found is None:
+        pytest.fail(f"the browser tests need {names[0]} ({env} or PATH): {INSTALL}",
+                    pytrace=False)
+    return found
 
 
 def start_browser():

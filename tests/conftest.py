@@ -10,6 +10,10 @@
   checks its invariants (see ``hexbridge.verify.invariants``).
 * ``hexbridge_cache``: points ``HEXBRIDGE_CACHE`` (where ``run_scenario`` and
   ``hexbridge run`` cache networks) at a session temp folder; returns it.
+* The ``gui`` and ``browser`` tests need programs outside Python (tests/viewers.py):
+  where one is missing they are skipped with one line naming it and its install
+  command, or fail when ``HEXBRIDGE_REQUIRE_VIEWERS=1`` (``.ci/run``); the summary's
+  end says how many were skipped so.
 
 Tests that use the networks must not modify the folders they get.
 """
@@ -20,6 +24,8 @@ import os
 from pathlib import Path
 
 import pytest
+
+from tests import viewers
 
 # Every run in the test suite checks its invariants (capacity, continuity,
 # conservation, optimal decisions) while running and on its tables at the end;
@@ -73,8 +79,35 @@ def hexbridge_cache(tmp_path_factory, sumo_home):
         os.environ["HEXBRIDGE_CACHE"] = old
 
 
-XVFB_INSTALL = ("apt-get install xvfb (Debian/Ubuntu), or run under a display, or deselect "
-                "these tests with -m 'not gui'")
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_setup(item):
+    """A ``gui`` or ``browser`` test whose programs are missing is skipped (one line:
+    the program and its install command) before any of its fixtures run; with
+    ``HEXBRIDGE_REQUIRE_VIEWERS=1`` it fails with that line instead."""
+    gap = viewers.missing_for(item)
+    if gap is None:
+        return
+    if viewers.required():
+        pytest.fail(f"{gap} ({viewers.REQUIRE_ENV}=1 requires these tests)", pytrace=False)
+    item.config.stash[_SKIPPED_VIEWERS] = item.config.stash.get(_SKIPPED_VIEWERS, 0) + 1
+    pytest.skip(gap)
+
+
+_SKIPPED_VIEWERS = pytest.StashKey[int]()
+
+
+@pytest.hookimpl(wrapper=True, tryfirst=True)
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    """One line at the end (after the short summary): how many tests were skipped for
+    want of a display or a browser, and how to run them."""
+    yield
+    n = config.stash.get(_SKIPPED_VIEWERS, 0)
+    if n:
+        terminalreporter.write_line(
+            f"{n} test{'s' if n != 1 else ''} skipped for want of a display or browser "
+            f"(gui, browser): {viewers.XVFB_INSTALL} chromium chromium-driver to run them; "
+            f"{viewers.REQUIRE_ENV}=1 makes them required")
+
 
 
 @pytest.fixture(scope="session")
@@ -82,7 +115,8 @@ def x_display(tmp_path_factory):
     """An X display for sumo-gui: ``$DISPLAY`` when set, else a private Xvfb server
     started for the session (on a free display number, ``Xvfb -displayfd``: it writes
     the number once it accepts connections, so no waiting on a clock). A machine with
-    neither fails the test and says what to install."""
+    neither fails the test and says what to install (the ``gui`` marker's check in
+    :func:`pytest_runtest_setup` skips or fails such a test before it gets here)."""
     import select
     import shutil
     import subprocess
@@ -93,7 +127,7 @@ def x_display(tmp_path_factory):
     xvfb = shutil.which("Xvfb")
     if xvfb is None:
         pytest.fail(f"the gui tests need an X display and DISPLAY is not set; Xvfb is not "
-                    f"installed: {XVFB_INSTALL}", pytrace=False)
+                    f"installed: {viewers.XVFB_INSTALL}", pytrace=False)
     log = tmp_path_factory.mktemp("xvfb") / "xvfb.log"
     r, w = os.pipe()
     with open(log, "wb") as fh:

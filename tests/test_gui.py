@@ -197,7 +197,7 @@ def test_a_new_run_removes_the_old_screenshots(tmp_path, hexbridge_cache):
     assert not (out / "screenshots").exists()
 
 
-@pytest.mark.gui
+@pytest.mark.gui(needs="xvfb-run")
 @pytest.mark.sumo
 def test_the_readme_xvfb_run_command(tmp_path, hexbridge_cache):
     """The README's `xvfb-run -a hexbridge run scenarios/demo.toml --gui --screenshot
