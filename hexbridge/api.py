@@ -185,12 +185,25 @@ def make_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
     return write_report(paths, out, reference=reference)
 
 
-def netgen(rings: int = 5, edge_miles: float = 2.5, out: PathLike = "sumo_net",
-           origin_lonlat: tuple[float, float] | None = None) -> Path:
+def netgen(rings: int = 5, edge_miles: float = 2.5, out: PathLike | None = None,
+           origin_lonlat: tuple[float, float] | None = None, *, force: bool = False) -> Path:
     """Write the SUMO network of the grid into ``out`` (``hex.net.xml``, its plain XML,
-    ``edges.parquet``); returns the network file. ``origin_lonlat``: geo-reference it
-    (the centre cell at that longitude, latitude). Raises NetgenError."""
-    from .sumo.netgen import generate_network
+    ``edges.parquet``); returns the network file. ``out`` is required, as
+    ``hexbridge netgen --out``: there is no default, so the committed ``sumo_net/`` is
+    never rewritten by accident; a folder holding a network is replaced, any other
+    non-empty folder refused unless ``force``. ``origin_lonlat``: geo-reference it (the
+    centre cell at that longitude, latitude). Raises NetgenError."""
+    from .errors import NetgenError
+    from .sumo.netgen import META_FILE, generate_network
 
-    return Path(generate_network(rings, edge_miles, out, origin_lonlat=tuple(
+    if out is None:
+        raise NetgenError("out: required, the folder to write the network into (there is "
+                          "no default, so the committed sumo_net/ is never rewritten by "
+                          "accident)")
+    folder = Path(out)
+    if (folder.is_dir() and any(folder.iterdir()) and not (folder / META_FILE).is_file()
+            and not force):
+        raise NetgenError(f"out: {folder} is not empty and holds no hexbridge network (no "
+                          f"{META_FILE}); give an empty or new folder, or force=True")
+    return Path(generate_network(rings, edge_miles, folder, origin_lonlat=tuple(
         origin_lonlat or ())))

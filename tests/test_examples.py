@@ -83,3 +83,66 @@ def test_run_study_runs_every_configuration_and_seed(tmp_path, hexbridge_cache):
     assert set(res.table["status"]) <= {"complete", "gridlock"}
     again = hexbridge.run_study(path, tmp_path / "study", seeds=2, workers=1)
     assert again.ran == 0 and again.reused == 4
+
+
+def test_the_study_example_runs(tmp_path, hexbridge_cache):
+    proc = subprocess.run([sys.executable, str(REPO / "examples" / "run_study_demo.py"),
+                           str(tmp_path)], capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = proc.stdout.splitlines()
+    assert sorted(lines[:4]) == ["adaptive seed 1: complete", "adaptive seed 2: complete",
+                                 "fixed3 seed 1: complete", "fixed3 seed 2: complete"]
+    assert lines[4].startswith("report: ") and Path(lines[4][8:]).is_file()
+
+
+UNGUARDED = """import hexbridge
+print("top level ran")
+hexbridge.run_study({study!r}, {out!r}, workers=1)
+"""
+
+
+def test_run_study_without_the_main_guard_fails_at_once(tmp_path, hexbridge_cache):
+    """A script calling run_study at its top level would be run again by every Dask
+    worker (spawn imports it): it stops before any worker starts, with one line saying
+    what to add, and writes nothing."""
+    study = tmp_path / "tiny.toml"
+    study.write_text(TINY_STUDY)
+    script = tmp_path / "unguarded.py"
+    script.write_text(UNGUARDED.format(study=str(study), out=str(tmp_path / "study")))
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=300, cwd=tmp_path)
+    assert proc.returncode == 1
+    assert proc.stdout.splitlines() == ["top level ran"]  # once: no worker ran it again
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last == (f"hexbridge.errors.StudyError: {script} (line 3) calls run_study outside "
+                    f"'if __name__ == \"__main__\":': the study's worker processes import the "
+                    f"script again and would run it again; put the script's calls under "
+                    f"'if __name__ == \"__main__\":' (see examples/run_study_demo.py)")
+    assert "Nanny" not in proc.stderr
+    assert not (tmp_path / "study").exists()
+
+
+def test_netgen_needs_out_and_keeps_other_folders(tmp_path, sumo_home):
+    """As `hexbridge netgen --out`: no default folder (the committed sumo_net/ is never
+    rewritten), a non-empty folder without a network is refused unless force."""
+    from hexbridge.errors import NetgenError
+
+    with pytest.raises(NetgenError, match="^out: required"):
+        hexbridge.netgen(rings=1, edge_miles=2.5)
+    other = tmp_path / "notes"
+    other.mkdir()
+    (other / "mine.txt").write_text("keep")
+    with pytest.raises(NetgenError, match="^out: .* holds no hexbridge network"):
+        hexbridge.netgen(1, 2.5, other)
+    assert sorted(p.name for p in other.iterdir()) == ["mine.txt"]
+    net = hexbridge.netgen(1, 2.5, other, force=True)
+    assert net.is_file()
+    assert hexbridge.netgen(1, 2.5, other).is_file()  # a network folder is replaced
+
+
+def test_the_readme_netgen_line_does_not_touch_sumo_net():
+    text = (REPO / "README.md").read_text()
+    snippet = text[text.index("```python\nimport hexbridge\n\nif __name__ == \"__main__\":"):]
+    snippet = snippet[:snippet.index("```\n", 10)]
+    line = next(ln for ln in snippet.splitlines() if "hexbridge.netgen(" in ln)
+    assert "out=" in line and "sumo_net" not in line

@@ -42,6 +42,7 @@ from ..outputs import (
     study_run_dir,
     write_marker,
 )
+from .guard import check_main_guard
 from .spec import Study, check_scheduler_address, dump_study
 
 STUDY_COLUMNS = ["config", "seed", "status", "error", "wall_s", "aircraft", "arrived", "end_s",
@@ -405,10 +406,14 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
 
     The study folder is locked while the study writes in it (and every run folder while
     its run runs): a study folder in use by another process raises
-    :class:`hexbridge.errors.FolderLocked` before anything is written.
+    :class:`hexbridge.errors.FolderLocked` before anything is written. A script that
+    calls this at its top level, outside ``if __name__ == "__main__":``, raises
+    StudyError at once (:mod:`hexbridge.study.guard`).
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    if scheduler is None:  # the local cluster's workers import the main script again
+        check_main_guard()
     t_start = time.time()
     t0 = time.perf_counter()
     client = cluster = lock = None
