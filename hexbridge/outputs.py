@@ -51,6 +51,19 @@ TABLE_COLUMNS: dict[str, tuple[str, ...]] = {
 TABLES = tuple(TABLE_COLUMNS)
 REQUIRED_TABLES = ("aircraft", "traversals", "decisions", "timeseries")  # kt, holds may be absent
 
+# what other commands write into a run folder, as (subfolder, file patterns): the run
+# report (`hexbridge report RUN_DIR`), the exports (`hexbridge export`), sumo-gui's
+# pictures (`--screenshot`). A new run into the folder removes these with the old run's
+# own outputs, so that nothing of an older run is left to be taken for the new one's
+# (other files stay). A command that writes something new into a run folder adds it here.
+RUN_DERIVED: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("report", ("report.html", "animation.gif", "figures/*.png")),
+    ("geojson", ("*.geojson", "pattern-lonlat.png")),
+    ("screenshots", ("t*s.png",)),
+    ("bluesky", ("*",)),
+    (".", ("trajectories*",)),
+)
+
 # a study folder: STUDY_DIR/{study.parquet, study.resolved.toml, study.json, runs/, net/}
 STUDY_TABLE = "study.parquet"
 STUDY_RESOLVED = "study.resolved.toml"

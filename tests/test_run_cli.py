@@ -285,3 +285,48 @@ def test_calibration_fit_file_is_taken_by_run(tmp_path, hexbridge_cache):
     p2 = hexbridge_run(str(DEMO), "--overrides", str(bad), "--out", str(tmp_path / "o2"),
                        "--no-progress", cwd=tmp_path)
     assert p2.returncode == 2 and "kt.k_maxx" in p2.stderr
+
+
+def _files(folder: Path) -> set[str]:
+    return {str(p.relative_to(folder)) for p in folder.rglob("*")
+            if p.is_file() and p.name != "hexbridge.lock"}
+
+
+def _store_true_flags(command: str) -> list[str]:
+    """The on/off options of one subcommand (export's: what it can write)."""
+    import argparse
+
+    from hexbridge.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return [a.option_strings[0] for a in sub.choices[command]._actions
+            if isinstance(a, argparse._StoreTrueAction)]
+
+
+def test_a_replacing_run_leaves_nothing_of_the_older_run(tmp_path, hexbridge_cache):
+    """A geo-referenced run with its report, every export and sumo-gui pictures, then the
+    demo run --out into the same folder: the folder holds exactly what the demo run
+    writes into an empty folder (and the user's own file), nothing of the older run."""
+    pytest.importorskip("pyproj")
+    from hexbridge.cli import main
+
+    old = tmp_path / "run"
+    geo = ["--set", "grid.rings=1", "--set", "grid.origin_lonlat=[8.570556, 50.033333]",
+           "--set", "end.max_time_s=900"]
+    assert main(["run", str(DEMO), *geo, "--out", str(old), "--no-progress"]) == 0
+    assert main(["report", str(old)]) == 0
+    flags = _store_true_flags("export")
+    assert main(["export", str(old), *flags]) == 0
+    (old / "screenshots").mkdir()
+    (old / "screenshots" / "t000300s.png").write_bytes(b"\x89PNG")
+    (old / "bluesky").mkdir()
+    (old / "bluesky" / "run.scn").write_text("00:00:00.00>CRE ...")
+    (old / "trajectories.csv").write_text("t,id\n")
+    (old / "notes.txt").write_text("mine")
+    before = _files(old)
+    assert {"geojson/cells.geojson", "report/report.html"} <= before
+    fresh = tmp_path / "fresh"
+    assert main(["run", str(DEMO), "--out", str(fresh), "--no-progress"]) == 0
+    assert main(["run", str(DEMO), "--out", str(old), "--no-progress"]) == 0
+    assert _files(old) == _files(fresh) | {"notes.txt"}
+    assert sorted(p.name for p in old.iterdir() if p.is_dir()) == []

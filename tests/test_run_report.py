@@ -137,14 +137,17 @@ def test_report_api_with_animation(gridlocked_run, tmp_path):
 
 
 def test_a_new_run_in_the_folder_removes_the_old_report(tmp_path, hex_net, sumo_home):
-    from hexbridge.sim.run import RUN_REPORT_FILES
+    from fnmatch import fnmatch
+
+    from hexbridge.outputs import RUN_DERIVED
 
     sc = load_scenario(ROOT / "scenarios" / "demo.toml", {"end.max_time_s": 700.0})
     out = tmp_path / "run"
     run_scenario(sc, out, net_dir=hex_net(2, 2.5))
     rep = rr.write_run_report(out)
     written = sorted(str(p.relative_to(rep.out)) for p in rep.out.rglob("*") if p.is_file())
-    assert set(written) <= set(RUN_REPORT_FILES)  # the run's list knows every file
+    patterns = dict(RUN_DERIVED)["report"]
+    assert all(any(fnmatch(w, p) for p in patterns) for w in written)  # every file is known
     (rep.out / "notes.txt").write_text("mine")
     run_scenario(sc, out, net_dir=hex_net(2, 2.5))
     assert [p.name for p in rep.out.iterdir()] == ["notes.txt"]

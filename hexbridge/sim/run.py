@@ -33,6 +33,7 @@ from ..outputs import (
     FILES_KEY,
     LOCK_FILE,
     RESOLVED_CONFIG,
+    RUN_DERIVED,
     RUN_MARKER,
     TABLES,
     FolderLock,
@@ -136,39 +137,38 @@ def _lock_run_folder(out: Path, force: bool) -> FolderLock:
 
 
 def _prepare_run_folder(out: Path, force: bool) -> None:
-    """Clear the outputs of the run ``out`` holds (its lock held); refuse a non-empty
-    folder that holds no run unless ``force``."""
+    """Clear the outputs of the run ``out`` holds (its lock held), and what other
+    commands derived from it (:data:`hexbridge.outputs.RUN_DERIVED`: its report, its
+    exports, its sumo-gui pictures); refuse a non-empty folder that holds no run unless
+    ``force``."""
     _refuse_foreign_folder(out, force)
     names = [p.name for p in out.iterdir()]
     for n in names:
         if _is_run_output(n) and (out / n).is_file():
             (out / n).unlink()
-    if any(_is_run_output(n) for n in names):  # an earlier run's sumo-gui pictures too
-        shots = out / gui_mod.SCREENSHOT_DIR
-        gui_mod.clear_screenshots(shots)
-        with contextlib.suppress(OSError):
-            shots.rmdir()  # if empty
-    _clear_run_report(out)
+    if any(_is_run_output(n) for n in names):
+        clear_derived(out)
 
 
-# what `hexbridge report RUN_DIR` writes into RUN_DIR/report (hexbridge.report.run_report)
-RUN_REPORT_FILES = ("report.html", "animation.gif", *(f"figures/{f}.png" for f in (
-    "traffic", "kt", "entropy", "histograms", "holds", "pattern")))
-
-
-def _clear_run_report(out: Path) -> None:
-    """The report of the run a folder held describes that run: remove its files (and the
-    folders they leave empty), nothing else."""
-    rep = out / "report"
-    if not (rep / "report.html").is_file():
-        return
-    for f in RUN_REPORT_FILES:
-        (rep / f).unlink(missing_ok=True)
-    for d in (rep / "figures", rep):
-        try:
-            d.rmdir()
-        except OSError:
-            pass
+def clear_derived(out: Path) -> None:
+    """Remove from the run folder ``out`` every file :data:`RUN_DERIVED` names (and the
+    folders that leaves empty), nothing else."""
+    for sub, patterns in RUN_DERIVED:
+        folder = out / sub
+        if not folder.is_dir() or folder.is_symlink():
+            continue
+        for pattern in patterns:
+            for p in folder.glob(pattern):
+                if p.is_file() or p.is_symlink():
+                    p.unlink()
+                elif p.is_dir() and sub != ".":
+                    shutil.rmtree(p)
+        if sub != ".":
+            for d in sorted((d for d in folder.rglob("*") if d.is_dir()), reverse=True):
+                with contextlib.suppress(OSError):
+                    d.rmdir()  # if empty
+            with contextlib.suppress(OSError):
+                folder.rmdir()
 
 
 def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
