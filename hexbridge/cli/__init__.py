@@ -18,7 +18,7 @@ from . import export as _export_cmd
 from . import netgen as _netgen_cmd
 from . import run as _run_cmd
 from . import study as _study_cmd
-from .common import CliError, positive_int
+from .common import CliError, OneLineParser, positive_int
 
 COMMAND_MODULES = (_netgen_cmd, _run_cmd, _study_cmd, _export_cmd)
 
@@ -32,7 +32,7 @@ FAST_EXIT_COMMANDS = ("run",)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="hexbridge",
         description="SUMO co-simulation of self-organising air traffic on a hex airspace",
     )

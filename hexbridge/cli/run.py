@@ -18,13 +18,14 @@ from ..sumo.gui import (
     check_every,
     is_screenshot,
 )
-from .common import CliError
+from .common import CliError, seed_int
 
 
 def add_commands(sub) -> None:
     r = sub.add_parser("run", help="run one scenario in SUMO with the hexbridge controller")
     r.add_argument("scenario", help="scenario TOML file (e.g. scenarios/paper.toml)")
-    r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    r.add_argument("--seed", type=seed_int, default=None,
+                   help="override the scenario's seed (an integer >= 0)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key, e.g. --set kt.mode=fixed (repeatable)")
     r.add_argument("--out", default=None, help="run folder (default runs/<scenario>-s<seed>); "
@@ -109,16 +110,17 @@ def _cmd_run(args) -> int:
     sc = load_cli_scenario(args.scenario, args.set, args.seed, args.overrides)
     out = Path(args.out) if args.out else default_run_dir(sc)
     bar = None
-    if not args.no_progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=None, unit="ac", desc=f"{sc.name} s{sc.seed}", file=sys.stderr,
-                   dynamic_ncols=True, mininterval=0.5)
     last = [0]
 
     def progress(t: float, arrived: int, total: int) -> None:
-        if bar is None:
+        nonlocal bar
+        if args.no_progress:
             return
+        if bar is None:  # made once the run really runs: no empty bar before an error
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, unit="ac", desc=f"{sc.name} s{sc.seed}", file=sys.stderr,
+                       dynamic_ncols=True, mininterval=0.5)
         if bar.total != total:
             bar.total = total
         if arrived != last[0]:

@@ -44,7 +44,7 @@ from ..outputs import (
     write_marker,
 )
 from ..sumo import gui as gui_mod
-from ..sumo.adapter import SumoAdapter, sumo_options, sumo_version
+from ..sumo.adapter import SumoAdapter, no_display, sumo_options, sumo_version
 from ..sumo.netgen import NET_FILE, generate_network, network_matches
 from ..sumo.replay import write_routes, write_sumocfg
 from .controller import Controller, RunResult
@@ -191,6 +191,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     A folder that holds an earlier run is cleared of that run's outputs first (no stale
     file is left beside the new ones); any other non-empty folder is refused unless
     ``force``, and then only the run's own outputs are written (other files stay).
+    ``gui`` without a display raises SumoError before anything is written.
 
     Raises :class:`SumoError` if SUMO fails, :class:`RunError` if the controller cannot
     go on; in both cases the folder is marked incomplete. A KeyboardInterrupt ends the
@@ -208,6 +209,8 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
             gui_mod.check_every(screenshot_every_s)
     except ValueError as exc:
         raise RunError(str(exc)) from None
+    if gui and (why := no_display()) is not None:  # before anything is written
+        raise SumoError(why)
     if screenshots is True:
         screenshots = out / gui_mod.SCREENSHOT_DIR
     # the test suite turns the checks on for every run through the environment

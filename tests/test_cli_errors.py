@@ -1,0 +1,90 @@
+"""The command line's errors as a newcomer meets them: one line on stderr, no usage
+block, no empty progress bar before it, nothing written by a run that cannot start,
+and a file or folder of the wrong kind named for what it is."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hexbridge.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
+DEMO = REPO / "scenarios" / "demo.toml"
+
+
+def _cli(*args: str, cwd: Path, env: dict | None = None) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in (os.environ if env is None else env).items() if k != "COLUMNS"}
+    return subprocess.run([sys.executable, "-m", "hexbridge.cli", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+def _one_line(capsys, argv: list[str]) -> str:
+    """main(argv)'s error: exit status 2 and exactly one line on stderr (returned)."""
+    try:
+        rc = main(argv)
+    except SystemExit as exc:  # argparse's errors exit
+        rc = exc.code
+    out, err = capsys.readouterr()
+    assert rc == 2, (out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+@pytest.mark.parametrize(("argv", "line"), [
+    (["run", "x.toml", "--seed", "abc"],
+     "hexbridge run: error: argument --seed: must be an integer >= 0, got 'abc' "
+     "(see hexbridge run --help)"),
+    (["study", "x.toml", "--seeds", "0"],
+     "hexbridge study: error: argument --seeds: must be an integer >= 1, got 0 "
+     "(see hexbridge study --help)"),
+    (["study", "x.toml", "--workers", "two"],
+     "hexbridge study: error: argument --workers: must be an integer >= 1, got 'two' "
+     "(see hexbridge study --help)"),
+    (["run"], "hexbridge run: error: the following arguments are required: scenario "
+              "(see hexbridge run --help)"),
+    (["frobnicate"], None),
+])
+def test_argument_errors_are_one_line(capsys, argv, line):
+    got = _one_line(capsys, argv)
+    if line is None:
+        assert got.startswith("hexbridge: error: argument command: invalid choice: "
+                              "'frobnicate'"), got
+    else:
+        assert got == line
+    assert "usage:" not in got
+
+
+@pytest.mark.sumo
+@pytest.mark.parametrize("case", ["non-empty", "a-file", "gui-no-display"])
+def test_no_empty_progress_bar_before_an_error(tmp_path, hexbridge_cache, case):
+    """stderr is not a terminal here (captured): the error is the only line on it, and
+    --gui without a display writes nothing at all (no folder)."""
+    out = tmp_path / "out"
+    env = dict(os.environ)
+    args = ["run", str(DEMO), "--out", str(out)]
+    if case == "non-empty":
+        out.mkdir()
+        (out / "notes.txt").write_text("mine")
+    elif case == "a-file":
+        out.write_text("a file")
+    else:
+        env = {k: v for k, v in env.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+        args.append("--gui")
+    proc = _cli(*args, cwd=tmp_path, env=env)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hexbridge run: error: "), proc.stderr
+    assert "ac/s" not in proc.stderr
+    if case == "gui-no-display":
+        assert "--gui needs a display" in lines[0]
+        assert not out.exists()  # no config.resolved.toml, gui-settings.xml, network, run.json
+    elif case == "non-empty":
+        assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    else:
+        assert out.read_text() == "a file"
