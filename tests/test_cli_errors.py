@@ -88,3 +88,55 @@ def test_no_empty_progress_bar_before_an_error(tmp_path, hexbridge_cache, case):
         assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
     else:
         assert out.read_text() == "a file"
+
+
+@pytest.mark.parametrize(("argv", "line"), [
+    (["run", "scenarios/studies/discounting.toml"],
+     "hexbridge run: error: scenarios/studies/discounting.toml: this is a study file, not "
+     "for hexbridge run: use hexbridge study scenarios/studies/discounting.toml"),
+    (["run", "scenarios/studies/audit.toml"],
+     "hexbridge run: error: scenarios/studies/audit.toml: this is an audit file (kind = "
+     "\"audit\"), not for hexbridge run: use hexbridge study scenarios/studies/audit.toml"),
+    (["run", "scenarios/claims/paper.toml"],
+     "hexbridge run: error: scenarios/claims/paper.toml: this is a claims file (kind = "
+     "\"claims\"), not for hexbridge run: use hexbridge study scenarios/claims/paper.toml"),
+    (["run", "scenarios/studies/calibration.toml"],
+     "hexbridge run: error: scenarios/studies/calibration.toml: this is a calibration study "
+     "file (kind = \"calibration\"), not for hexbridge run: use hexbridge calibrate "
+     "scenarios/studies/calibration.toml"),
+    (["study", "scenarios/demo.toml"],
+     "hexbridge study: error: scenarios/demo.toml: this is a scenario file, not for "
+     "hexbridge study: use hexbridge run scenarios/demo.toml"),
+    (["calibrate", "scenarios/demo.toml"],
+     "hexbridge calibrate: error: scenarios/demo.toml: this is a scenario file, not for "
+     "hexbridge calibrate: use hexbridge run scenarios/demo.toml"),
+    (["report", "runs/papr-s1"],
+     "hexbridge report: error: runs/papr-s1: no such folder (hexbridge report takes a run, "
+     "study or audit folder)"),
+    (["report", "scenarios/demo.toml"],
+     "hexbridge report: error: scenarios/demo.toml: this is a scenario file, not a folder: "
+     "run it with hexbridge run scenarios/demo.toml, then report the folder it writes"),
+    (["report", "scenarios"],
+     "hexbridge report: error: scenarios: not a run, study or audit folder: this is a folder "
+     "that holds no hexbridge run, study or audit (no run.json, study.parquet)"),
+    (["report", "sumo_net"],
+     "hexbridge report: error: sumo_net: not a run, study or audit folder: this is a network "
+     "folder (written by hexbridge netgen)"),
+])
+def test_the_wrong_kind_of_file_or_folder_says_what_it_is(capsys, monkeypatch, argv, line):
+    monkeypatch.chdir(REPO)
+    assert _one_line(capsys, argv) == line
+
+
+def test_a_report_or_runs_folder_given_to_report_says_what_it_is(tmp_path, capsys):
+    run = tmp_path / "runs" / "demo-s1"
+    (run / "report").mkdir(parents=True)
+    (run / "run.json").write_text("{}")
+    (run / "report" / "report.html").write_text("<html></html>")
+    assert _one_line(capsys, ["report", str(run / "report")]) == (
+        f"hexbridge report: error: {run / 'report'}: not a run, study or audit folder: this "
+        f"is a report folder; report the folder it belongs to: hexbridge report {run}")
+    got = _one_line(capsys, ["report", str(tmp_path / "runs")])
+    assert got == (f"hexbridge report: error: {tmp_path / 'runs'}: not a run, study or audit "
+                   f"folder: this is a folder of run folders; report one of them (hexbridge "
+                   f"report {run}) or the study folder it belongs to")

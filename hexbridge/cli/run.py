@@ -19,6 +19,7 @@ from ..sumo.gui import (
     is_screenshot,
 )
 from .common import CliError, seed_int
+from .kinds import check_file_for
 
 
 def add_commands(sub) -> None:
@@ -90,6 +91,7 @@ def load_cli_scenario(path: str, sets: list[str], seed: int | None,
                       files: list[str] | tuple[str, ...] = ()):
     from ..model.config import ConfigError, load_overrides, load_scenario, parse_override
 
+    check_file_for(path, "run", "scenario")  # a study file: say so, and which command
     try:
         overrides: dict = {}
         for f in files:  # --overrides FILE, before any --set

@@ -16,6 +16,7 @@ from ..errors import CalibrationError, ConfigError, FolderLocked, ReportError, S
 from ..outputs import STUDY_TABLE
 from . import report_run as _report_run
 from .common import CliError, positive_int
+from .kinds import check_file_for, check_report_dirs
 
 
 def add_commands(sub) -> None:
@@ -71,6 +72,7 @@ def _load(args):
             check_scheduler_address(args.scheduler)
         except ValueError as exc:
             raise CliError(str(exc)) from None
+    check_file_for(args.study, args.command, "comparison", "audit", "claims", "calibration")
     try:
         st = load_study(args.study)
         if args.seeds is not None:
@@ -197,6 +199,7 @@ def _audit_report(dirs, out, reference) -> None:
 def _cmd_report(args) -> int:
     if _report_run.is_for_runs(args):  # a run folder: hexbridge/cli/report_run.py
         return _report_run.report_run(args)
+    check_report_dirs(args.study_dirs)  # missing, a file, or a folder of another kind
     if len(args.study_dirs) > 2:
         raise CliError(f"at most two study folders, got {len(args.study_dirs)}")
     _report([Path(d) for d in args.study_dirs], args.out, args.reference)
