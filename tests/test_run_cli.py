@@ -330,3 +330,32 @@ def test_a_replacing_run_leaves_nothing_of_the_older_run(tmp_path, hexbridge_cac
     assert main(["run", str(DEMO), "--out", str(old), "--no-progress"]) == 0
     assert _files(old) == _files(fresh) | {"notes.txt"}
     assert sorted(p.name for p in old.iterdir() if p.is_dir()) == []
+
+
+def test_check_invariants_says_what_passed(tmp_path, hexbridge_cache):
+    """--check-invariants lists in the summary and in run.json which checks ran and that
+    they passed; without it (and without the suite's HEXBRIDGE_CHECK_INVARIANTS) neither
+    claims a check."""
+    from hexbridge.verify.invariants import CHECKS
+
+    env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS",
+                                                            "HEXBRIDGE_CHECK_INVARIANTS")}
+    small = ["--set", "grid.rings=1", "--set", "end.max_time_s=900", "--no-progress"]
+    runs = {}
+    for name, extra in (("checked", ["--check-invariants"]), ("plain", [])):
+        out = tmp_path / name
+        runs[name] = subprocess.run(
+            [sys.executable, "-m", "hexbridge.cli", "run", str(DEMO), *small, *extra, "--out",
+             str(out)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+        assert runs[name].returncode == 0, runs[name].stderr
+    inv = json.loads((tmp_path / "checked" / "run.json").read_text())["invariants"]
+    tables = [c.__name__.removeprefix("check_") for c in CHECKS]
+    assert inv == {"passed": True, "sumo": ["no teleports"], "tables": tables,
+                   "while_running": ["capacity", "conservation", "holds stand still",
+                                     "k_t density"]}
+    line = next(ln for ln in runs["checked"].stdout.splitlines() if "invariants" in ln)
+    assert line == (f"  invariants      all {4 + 1 + len(tables)} passed: while running "
+                    f"capacity, conservation, holds stand still, k_t density; SUMO no "
+                    f"teleports; on the tables {', '.join(tables)}")
+    assert "invariants" not in json.loads((tmp_path / "plain" / "run.json").read_text())
+    assert "  invariants  " not in runs["plain"].stdout

@@ -163,9 +163,24 @@ def _cmd_run(args) -> int:
           f"files); "
           f"{res.wall_s:.2f} s of it the simulation loop (run.json wall_s); "
           f"sim end t={res.end_s:,.0f} s")
+    _print_invariants(out)
     if args.screenshot is not None:
         folder = out / SCREENSHOT_DIR if args.screenshot is True else Path(args.screenshot)
         n = sum(1 for p in folder.iterdir() if is_screenshot(p.name)) if folder.is_dir() else 0
         print(f"  screenshots     {n} in {folder}")
     print(f"  results         {out}")
     return 0 if res.status in FINAL_STATUSES else 130
+
+
+def _print_invariants(out: Path) -> None:
+    """The summary's line of the invariants checked (``run.json``'s ``invariants``, there
+    with --check-invariants): which ran, and that they passed."""
+    from ..outputs import read_marker
+
+    inv = (read_marker(out) or {}).get("invariants")
+    if not inv:
+        return
+    n = len(inv["while_running"]) + len(inv["sumo"]) + len(inv["tables"])
+    print(f"  invariants      all {n} passed: while running "
+          f"{', '.join(inv['while_running'])}; SUMO {', '.join(inv['sumo'])}; on the tables "
+          f"{', '.join(inv['tables'])}")

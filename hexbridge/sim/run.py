@@ -117,6 +117,13 @@ def _is_run_output(name: str) -> bool:
 CHECKED_OUTPUTS = RUN_OUTPUTS - {RUN_MARKER, "sumo-errors.log"}
 
 
+# the invariants the controller checks while running with check_invariants (the
+# InvariantErrors of hexbridge/sim/: a cell entered while occupied, the aircraft counts
+# each step, a holding aircraft that SUMO moved, the whole-airspace density of k_t
+# against SUMO's positions); run.json's "invariants" lists them with the tables' checks
+RUNTIME_CHECKS = ("capacity", "conservation", "holds stand still", "k_t density")
+
+
 def _refuse_foreign_folder(out: Path, force: bool) -> None:
     """Refuse a non-empty folder that holds no run unless ``force`` (before anything is
     written in it, the lock file included)."""
@@ -305,7 +312,7 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
                       else float(info.get("sumo_end_s", res.end_s)))
     phases.update(tables_s=t1 - t0, replay_files_s=_time.perf_counter() - t1)
     if check_invariants:
-        from ..verify.invariants import check_tables
+        from ..verify.invariants import CHECKS, check_tables
 
         try:
             _check_no_teleports(out / "statistics.xml")
@@ -314,6 +321,10 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
             info.update({"status": "error", "error": str(exc), "tables_written": True})
             write_marker(out, info)
             raise
+        # what was checked, and that it passed (a broken check raised above)
+        info["invariants"] = {"passed": True, "while_running": list(RUNTIME_CHECKS),
+                              "sumo": ["no teleports"],
+                              "tables": [c.__name__.removeprefix("check_") for c in CHECKS]}
     ac = tables["aircraft"]
     info.update({
         # an interrupted run keeps its tables but is not finished: studies rerun it
