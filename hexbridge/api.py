@@ -137,13 +137,14 @@ def load_run(run_dir: PathLike) -> Run:
 
 
 def run_study(study_or_path: Any, out: PathLike | None = None, *, seeds: int | None = None,
-              workers: int = 2, scheduler: str | None = None,
+              workers: int | None = None, scheduler: str | None = None,
               progress: Callable[[int, int, dict[str, Any]], None] | None = None,
               notify: Callable[[str], None] | None = None) -> Any:
     """Run a study file (or a :class:`hexbridge.study.Study`) on Dask, resuming what a
     previous call left unfinished; returns its :class:`hexbridge.study.StudyResult`
     (``.table``: one row per run, ``.study_dir``). ``seeds``: the study's first N seeds;
-    ``out``: the study folder (default ``runs/studies/<name>``); ``notify(line)``: what
+    ``out``: the study folder (default ``runs/studies/<name>``); ``workers``: local
+    worker processes (default one per CPU, as ``hexbridge study``); ``notify(line)``: what
     the user should know before the runs start (damaged runs run again)."""
     from .study import Study, default_study_dir, load_study
     from .study import run_study as _run_study

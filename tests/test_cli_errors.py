@@ -140,3 +140,8 @@ def test_a_report_or_runs_folder_given_to_report_says_what_it_is(tmp_path, capsy
     assert got == (f"hexbridge report: error: {tmp_path / 'runs'}: not a run, study or audit "
                    f"folder: this is a folder of run folders; report one of them (hexbridge "
                    f"report {run}) or the study folder it belongs to")
+
+
+def test_export_without_a_flag_says_what_to_give(capsys, tmp_path):
+    assert _one_line(capsys, ["export", str(tmp_path)]).startswith(
+        "hexbridge export: error: say what to export: --geojson")

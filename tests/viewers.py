@@ -1,9 +1,10 @@
 """The programs the viewer tests need, and what is missing of them.
 
 Two markers need programs outside Python: ``gui`` (sumo-gui under an X display:
-``DISPLAY``, else ``Xvfb``; the README's example also ``xvfb-run``: ``@pytest.mark.gui(needs="xvfb-run")``) and ``browser``
-(headless Chromium: ``chromium`` and ``chromedriver``, found on PATH or through
-HEXBRIDGE_CHROMIUM / HEXBRIDGE_CHROMEDRIVER, and selenium from the ``test`` extra).
+``DISPLAY``, else ``Xvfb``; the README's example also ``xvfb-run``, marked
+``@pytest.mark.gui(needs="xvfb-run")``) and ``browser`` (headless Chromium:
+``chromium`` and ``chromedriver``, found on PATH or through HEXBRIDGE_CHROMIUM /
+HEXBRIDGE_CHROMEDRIVER, and selenium from the ``test`` extra).
 :func:`missing_for` says, in one line, which program a test lacks and how to install
 it; conftest.py skips the test with that line, or fails it when
 ``HEXBRIDGE_REQUIRE_VIEWERS=1`` (as ``.ci/run`` sets), so CI never skips them.

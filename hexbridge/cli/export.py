@@ -10,7 +10,9 @@ from .common import CliError
 
 
 def add_commands(sub) -> None:
-    ex = sub.add_parser("export", help="export a run folder (GeoJSON of a geo-referenced run)")
+    ex = sub.add_parser("export", help="export a run folder (GeoJSON of a geo-referenced run)",
+                        description="Export a run folder: give at least one of the flags "
+                                    "that say what to write (--geojson, --pattern-figure).")
     ex.add_argument("run_dir", help="run folder (hexbridge run --out)")
     ex.add_argument("--geojson", action="store_true",
                     help="write cells.geojson, patternmap.geojson and tracks.geojson "

@@ -12,8 +12,10 @@ from .common import CliError
 
 def add_commands(sub) -> None:
     ng = sub.add_parser("netgen", help="generate the SUMO network of a hex airspace")
-    ng.add_argument("--rings", type=int, default=5, help="rings around the centre cell (>= 1)")
-    ng.add_argument("--edge-miles", type=float, default=2.5, help="hexagon edge length, miles")
+    ng.add_argument("--rings", type=int, default=5, metavar="R",
+                    help="rings around the centre cell (>= 1; default 5, as sumo_net/)")
+    ng.add_argument("--edge-miles", type=float, default=2.5, metavar="S",
+                    help="hexagon edge length, miles (default 2.5, as sumo_net/)")
     ng.add_argument("--out", required=True,
                     help="output folder (required: there is no default, so the committed "
                          "sumo_net/ is never rewritten by accident)")

@@ -7,7 +7,6 @@ through callbacks and return values.
 
 from __future__ import annotations
 
-import os
 import signal
 import sys
 from pathlib import Path
@@ -55,7 +54,8 @@ def _run_args(p) -> None:
     p.add_argument("--seeds", type=positive_int("--seeds"), default=None,
                    help="number of seeds (the study's first N; default: all of them)")
     p.add_argument("--workers", type=positive_int("--workers"), default=None,
-                   help="local worker processes (default: the number of CPUs)")
+                   help="local worker processes (default: the number of CPUs, as "
+                        "hexbridge.run_study)")
     p.add_argument("--scheduler", default=None, metavar="ADDR",
                    help="send the runs to this Dask scheduler (tcp://host:port) instead of a "
                         "local cluster; its workers must run one thread each and see --out")
@@ -90,7 +90,9 @@ def _run(st, args):
     if lock_holder(out) is not None:  # in use: the one line, before the study's header
         raise CliError(f"{out}: in use by {holder_text(out)}; nothing was written (wait for "
                        f"it to finish, or use another folder)")
-    workers = args.workers or os.cpu_count() or 1
+    from ..study import default_workers
+
+    workers = args.workers or default_workers()
     n_total = len(st.configs) * len(st.seeds)
     where = args.scheduler or f"{workers} local worker{'s' if workers != 1 else ''}"
     print(f"study {st.name}: {len(st.configs)} configurations x {len(st.seeds)} seeds = "

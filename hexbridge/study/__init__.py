@@ -13,6 +13,7 @@ from .execute import (
     StudyResult,
     code_fingerprint,
     default_study_dir,
+    default_workers,
     prepare_networks,
     reusable_row,
     run_dir_for,
@@ -38,7 +39,8 @@ __all__ = [
     "FINAL_STATUSES", "STUDY_COLUMNS", "STUDY_INFO", "STUDY_RESOLVED", "STUDY_TABLE",
     "CalibrationSpec", "ConfigSpec", "RunTask", "Study", "StudyError", "StudyResult",
     "calibration_config_name", "calibration_configs", "check_scheduler_address",
-    "code_fingerprint", "default_study_dir", "dump_study", "flatten_overrides", "load_study",
+    "code_fingerprint", "default_study_dir", "default_workers", "dump_study",
+    "flatten_overrides", "load_study",
     "prepare_networks", "read_study_dir", "reusable_row", "run_dir_for", "run_study",
     "run_task", "study_from_dict", "study_table",
 ]

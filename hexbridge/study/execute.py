@@ -12,6 +12,7 @@ import functools
 import hashlib
 import json
 import math
+import os
 import threading
 import time
 import uuid
@@ -391,12 +392,19 @@ def _ignore_sigint_plugin():
     return IgnoreSigint()
 
 
-def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
+def default_workers() -> int:
+    """The local worker processes of a study by default: one per CPU (``hexbridge study``
+    and ``hexbridge.run_study`` alike)."""
+    return os.cpu_count() or 1
+
+
+def run_study(st: Study, study_dir: str | Path, *, workers: int | None = None,
               scheduler: str | None = None, progress: ProgressFn | None = None,
               notify: NotifyFn | None = None) -> StudyResult:
     """Run every (configuration, seed) of ``st`` not finished yet in ``study_dir``.
 
-    ``workers`` local single-threaded worker processes, or the Dask scheduler at
+    ``workers`` local single-threaded worker processes (default one per CPU,
+    :func:`default_workers`), or the Dask scheduler at
     ``scheduler`` (connected to first: a wrong address leaves nothing behind).
     ``progress(done, total, row)`` is called once per run finished in this call (``done``
     counts kept runs too). Writes ``study.resolved.toml``, the shared network, the run
@@ -410,6 +418,8 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
     calls this at its top level, outside ``if __name__ == "__main__":``, raises
     StudyError at once (:mod:`hexbridge.study.guard`).
     """
+    if workers is None:
+        workers = default_workers()
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     if scheduler is None:  # the local cluster's workers import the main script again

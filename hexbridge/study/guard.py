@@ -86,7 +86,9 @@ def check_main_guard() -> None:
         return
     frame = _top_level_frame(vars(main))
     path = getattr(main, "__file__", None)
-    if frame is None or path is None or Path(frame.f_code.co_filename).resolve() != Path(path).resolve():
+    if frame is None or path is None:
+        return
+    if Path(frame.f_code.co_filename).resolve() != Path(path).resolve():
         return
     try:
         ranges = _guarded_lines(Path(path).read_text(encoding="utf-8"))
