@@ -285,3 +285,77 @@ def test_calibration_fit_file_is_taken_by_run(tmp_path, hexbridge_cache):
     p2 = hexbridge_run(str(DEMO), "--overrides", str(bad), "--out", str(tmp_path / "o2"),
                        "--no-progress", cwd=tmp_path)
     assert p2.returncode == 2 and "kt.k_maxx" in p2.stderr
+
+
+def _files(folder: Path) -> set[str]:
+    return {str(p.relative_to(folder)) for p in folder.rglob("*")
+            if p.is_file() and p.name != "hexbridge.lock"}
+
+
+def _store_true_flags(command: str) -> list[str]:
+    """The on/off options of one subcommand (export's: what it can write)."""
+    import argparse
+
+    from hexbridge.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return [a.option_strings[0] for a in sub.choices[command]._actions
+            if isinstance(a, argparse._StoreTrueAction)]
+
+
+def test_a_replacing_run_leaves_nothing_of_the_older_run(tmp_path, hexbridge_cache):
+    """A geo-referenced run with its report, every export and sumo-gui pictures, then the
+    demo run --out into the same folder: the folder holds exactly what the demo run
+    writes into an empty folder (and the user's own file), nothing of the older run."""
+    pytest.importorskip("pyproj")
+    from hexbridge.cli import main
+
+    old = tmp_path / "run"
+    geo = ["--set", "grid.rings=1", "--set", "grid.origin_lonlat=[8.570556, 50.033333]",
+           "--set", "end.max_time_s=900"]
+    assert main(["run", str(DEMO), *geo, "--out", str(old), "--no-progress"]) == 0
+    assert main(["report", str(old)]) == 0
+    flags = _store_true_flags("export")
+    assert main(["export", str(old), *flags]) == 0
+    (old / "screenshots").mkdir()
+    (old / "screenshots" / "t000300s.png").write_bytes(b"\x89PNG")
+    (old / "bluesky").mkdir()
+    (old / "bluesky" / "run.scn").write_text("00:00:00.00>CRE ...")
+    (old / "trajectories.csv").write_text("t,id\n")
+    (old / "notes.txt").write_text("mine")
+    before = _files(old)
+    assert {"geojson/cells.geojson", "report/report.html"} <= before
+    fresh = tmp_path / "fresh"
+    assert main(["run", str(DEMO), "--out", str(fresh), "--no-progress"]) == 0
+    assert main(["run", str(DEMO), "--out", str(old), "--no-progress"]) == 0
+    assert _files(old) == _files(fresh) | {"notes.txt"}
+    assert sorted(p.name for p in old.iterdir() if p.is_dir()) == []
+
+
+def test_check_invariants_says_what_passed(tmp_path, hexbridge_cache):
+    """--check-invariants lists in the summary and in run.json which checks ran and that
+    they passed; without it (and without the suite's HEXBRIDGE_CHECK_INVARIANTS) neither
+    claims a check."""
+    from hexbridge.verify.invariants import CHECKS
+
+    env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS",
+                                                            "HEXBRIDGE_CHECK_INVARIANTS")}
+    small = ["--set", "grid.rings=1", "--set", "end.max_time_s=900", "--no-progress"]
+    runs = {}
+    for name, extra in (("checked", ["--check-invariants"]), ("plain", [])):
+        out = tmp_path / name
+        runs[name] = subprocess.run(
+            [sys.executable, "-m", "hexbridge.cli", "run", str(DEMO), *small, *extra, "--out",
+             str(out)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+        assert runs[name].returncode == 0, runs[name].stderr
+    inv = json.loads((tmp_path / "checked" / "run.json").read_text())["invariants"]
+    tables = [c.__name__.removeprefix("check_") for c in CHECKS]
+    assert inv == {"passed": True, "sumo": ["no teleports"], "tables": tables,
+                   "while_running": ["capacity", "conservation", "holds stand still",
+                                     "k_t density"]}
+    line = next(ln for ln in runs["checked"].stdout.splitlines() if "invariants" in ln)
+    assert line == (f"  invariants      all {4 + 1 + len(tables)} passed: while running "
+                    f"capacity, conservation, holds stand still, k_t density; SUMO no "
+                    f"teleports; on the tables {', '.join(tables)}")
+    assert "invariants" not in json.loads((tmp_path / "plain" / "run.json").read_text())
+    assert "  invariants  " not in runs["plain"].stdout

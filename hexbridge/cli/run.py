@@ -18,13 +18,15 @@ from ..sumo.gui import (
     check_every,
     is_screenshot,
 )
-from .common import CliError
+from .common import CliError, seed_int
+from .kinds import check_file_for
 
 
 def add_commands(sub) -> None:
     r = sub.add_parser("run", help="run one scenario in SUMO with the hexbridge controller")
     r.add_argument("scenario", help="scenario TOML file (e.g. scenarios/paper.toml)")
-    r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    r.add_argument("--seed", type=seed_int, default=None,
+                   help="override the scenario's seed (an integer >= 0)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key, e.g. --set kt.mode=fixed (repeatable)")
     r.add_argument("--out", default=None, help="run folder (default runs/<scenario>-s<seed>); "
@@ -89,6 +91,7 @@ def load_cli_scenario(path: str, sets: list[str], seed: int | None,
                       files: list[str] | tuple[str, ...] = ()):
     from ..model.config import ConfigError, load_overrides, load_scenario, parse_override
 
+    check_file_for(path, "run", "scenario")  # a study file: say so, and which command
     try:
         overrides: dict = {}
         for f in files:  # --overrides FILE, before any --set
@@ -109,16 +112,17 @@ def _cmd_run(args) -> int:
     sc = load_cli_scenario(args.scenario, args.set, args.seed, args.overrides)
     out = Path(args.out) if args.out else default_run_dir(sc)
     bar = None
-    if not args.no_progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=None, unit="ac", desc=f"{sc.name} s{sc.seed}", file=sys.stderr,
-                   dynamic_ncols=True, mininterval=0.5)
     last = [0]
 
     def progress(t: float, arrived: int, total: int) -> None:
-        if bar is None:
+        nonlocal bar
+        if args.no_progress:
             return
+        if bar is None:  # made once the run really runs: no empty bar before an error
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, unit="ac", desc=f"{sc.name} s{sc.seed}", file=sys.stderr,
+                       dynamic_ncols=True, mininterval=0.5)
         if bar.total != total:
             bar.total = total
         if arrived != last[0]:
@@ -159,9 +163,24 @@ def _cmd_run(args) -> int:
           f"files); "
           f"{res.wall_s:.2f} s of it the simulation loop (run.json wall_s); "
           f"sim end t={res.end_s:,.0f} s")
+    _print_invariants(out)
     if args.screenshot is not None:
         folder = out / SCREENSHOT_DIR if args.screenshot is True else Path(args.screenshot)
         n = sum(1 for p in folder.iterdir() if is_screenshot(p.name)) if folder.is_dir() else 0
         print(f"  screenshots     {n} in {folder}")
     print(f"  results         {out}")
     return 0 if res.status in FINAL_STATUSES else 130
+
+
+def _print_invariants(out: Path) -> None:
+    """The summary's line of the invariants checked (``run.json``'s ``invariants``, there
+    with --check-invariants): which ran, and that they passed."""
+    from ..outputs import read_marker
+
+    inv = (read_marker(out) or {}).get("invariants")
+    if not inv:
+        return
+    n = len(inv["while_running"]) + len(inv["sumo"]) + len(inv["tables"])
+    print(f"  invariants      all {n} passed: while running "
+          f"{', '.join(inv['while_running'])}; SUMO {', '.join(inv['sumo'])}; on the tables "
+          f"{', '.join(inv['tables'])}")

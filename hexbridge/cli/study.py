@@ -7,7 +7,6 @@ through callbacks and return values.
 
 from __future__ import annotations
 
-import os
 import signal
 import sys
 from pathlib import Path
@@ -16,6 +15,7 @@ from ..errors import CalibrationError, ConfigError, FolderLocked, ReportError, S
 from ..outputs import STUDY_TABLE
 from . import report_run as _report_run
 from .common import CliError, positive_int
+from .kinds import check_file_for, check_report_dirs
 
 
 def add_commands(sub) -> None:
@@ -54,7 +54,8 @@ def _run_args(p) -> None:
     p.add_argument("--seeds", type=positive_int("--seeds"), default=None,
                    help="number of seeds (the study's first N; default: all of them)")
     p.add_argument("--workers", type=positive_int("--workers"), default=None,
-                   help="local worker processes (default: the number of CPUs)")
+                   help="local worker processes (default: the number of CPUs, as "
+                        "hexbridge.run_study)")
     p.add_argument("--scheduler", default=None, metavar="ADDR",
                    help="send the runs to this Dask scheduler (tcp://host:port) instead of a "
                         "local cluster; its workers must run one thread each and see --out")
@@ -71,6 +72,7 @@ def _load(args):
             check_scheduler_address(args.scheduler)
         except ValueError as exc:
             raise CliError(str(exc)) from None
+    check_file_for(args.study, args.command, "comparison", "audit", "claims", "calibration")
     try:
         st = load_study(args.study)
         if args.seeds is not None:
@@ -88,7 +90,9 @@ def _run(st, args):
     if lock_holder(out) is not None:  # in use: the one line, before the study's header
         raise CliError(f"{out}: in use by {holder_text(out)}; nothing was written (wait for "
                        f"it to finish, or use another folder)")
-    workers = args.workers or os.cpu_count() or 1
+    from ..study import default_workers
+
+    workers = args.workers or default_workers()
     n_total = len(st.configs) * len(st.seeds)
     where = args.scheduler or f"{workers} local worker{'s' if workers != 1 else ''}"
     print(f"study {st.name}: {len(st.configs)} configurations x {len(st.seeds)} seeds = "
@@ -197,6 +201,7 @@ def _audit_report(dirs, out, reference) -> None:
 def _cmd_report(args) -> int:
     if _report_run.is_for_runs(args):  # a run folder: hexbridge/cli/report_run.py
         return _report_run.report_run(args)
+    check_report_dirs(args.study_dirs)  # missing, a file, or a folder of another kind
     if len(args.study_dirs) > 2:
         raise CliError(f"at most two study folders, got {len(args.study_dirs)}")
     _report([Path(d) for d in args.study_dirs], args.out, args.reference)

@@ -33,6 +33,7 @@ from ..outputs import (
     FILES_KEY,
     LOCK_FILE,
     RESOLVED_CONFIG,
+    RUN_DERIVED,
     RUN_MARKER,
     TABLES,
     FolderLock,
@@ -43,7 +44,7 @@ from ..outputs import (
     write_marker,
 )
 from ..sumo import gui as gui_mod
-from ..sumo.adapter import SumoAdapter, sumo_options, sumo_version
+from ..sumo.adapter import SumoAdapter, no_display, sumo_options, sumo_version
 from ..sumo.netgen import NET_FILE, generate_network, network_matches
 from ..sumo.replay import write_routes, write_sumocfg
 from .controller import Controller, RunResult
@@ -116,6 +117,13 @@ def _is_run_output(name: str) -> bool:
 CHECKED_OUTPUTS = RUN_OUTPUTS - {RUN_MARKER, "sumo-errors.log"}
 
 
+# the invariants the controller checks while running with check_invariants (the
+# InvariantErrors of hexbridge/sim/: a cell entered while occupied, the aircraft counts
+# each step, a holding aircraft that SUMO moved, the whole-airspace density of k_t
+# against SUMO's positions); run.json's "invariants" lists them with the tables' checks
+RUNTIME_CHECKS = ("capacity", "conservation", "holds stand still", "k_t density")
+
+
 def _refuse_foreign_folder(out: Path, force: bool) -> None:
     """Refuse a non-empty folder that holds no run unless ``force`` (before anything is
     written in it, the lock file included)."""
@@ -136,39 +144,38 @@ def _lock_run_folder(out: Path, force: bool) -> FolderLock:
 
 
 def _prepare_run_folder(out: Path, force: bool) -> None:
-    """Clear the outputs of the run ``out`` holds (its lock held); refuse a non-empty
-    folder that holds no run unless ``force``."""
+    """Clear the outputs of the run ``out`` holds (its lock held), and what other
+    commands derived from it (:data:`hexbridge.outputs.RUN_DERIVED`: its report, its
+    exports, its sumo-gui pictures); refuse a non-empty folder that holds no run unless
+    ``force``."""
     _refuse_foreign_folder(out, force)
     names = [p.name for p in out.iterdir()]
     for n in names:
         if _is_run_output(n) and (out / n).is_file():
             (out / n).unlink()
-    if any(_is_run_output(n) for n in names):  # an earlier run's sumo-gui pictures too
-        shots = out / gui_mod.SCREENSHOT_DIR
-        gui_mod.clear_screenshots(shots)
-        with contextlib.suppress(OSError):
-            shots.rmdir()  # if empty
-    _clear_run_report(out)
+    if any(_is_run_output(n) for n in names):
+        clear_derived(out)
 
 
-# what `hexbridge report RUN_DIR` writes into RUN_DIR/report (hexbridge.report.run_report)
-RUN_REPORT_FILES = ("report.html", "animation.gif", *(f"figures/{f}.png" for f in (
-    "traffic", "kt", "entropy", "histograms", "holds", "pattern")))
-
-
-def _clear_run_report(out: Path) -> None:
-    """The report of the run a folder held describes that run: remove its files (and the
-    folders they leave empty), nothing else."""
-    rep = out / "report"
-    if not (rep / "report.html").is_file():
-        return
-    for f in RUN_REPORT_FILES:
-        (rep / f).unlink(missing_ok=True)
-    for d in (rep / "figures", rep):
-        try:
-            d.rmdir()
-        except OSError:
-            pass
+def clear_derived(out: Path) -> None:
+    """Remove from the run folder ``out`` every file :data:`RUN_DERIVED` names (and the
+    folders that leaves empty), nothing else."""
+    for sub, patterns in RUN_DERIVED:
+        folder = out / sub
+        if not folder.is_dir() or folder.is_symlink():
+            continue
+        for pattern in patterns:
+            for p in folder.glob(pattern):
+                if p.is_file() or p.is_symlink():
+                    p.unlink()
+                elif p.is_dir() and sub != ".":
+                    shutil.rmtree(p)
+        if sub != ".":
+            for d in sorted((d for d in folder.rglob("*") if d.is_dir()), reverse=True):
+                with contextlib.suppress(OSError):
+                    d.rmdir()  # if empty
+            with contextlib.suppress(OSError):
+                folder.rmdir()
 
 
 def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
@@ -191,6 +198,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     A folder that holds an earlier run is cleared of that run's outputs first (no stale
     file is left beside the new ones); any other non-empty folder is refused unless
     ``force``, and then only the run's own outputs are written (other files stay).
+    ``gui`` without a display raises SumoError before anything is written.
 
     Raises :class:`SumoError` if SUMO fails, :class:`RunError` if the controller cannot
     go on; in both cases the folder is marked incomplete. A KeyboardInterrupt ends the
@@ -208,6 +216,8 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
             gui_mod.check_every(screenshot_every_s)
     except ValueError as exc:
         raise RunError(str(exc)) from None
+    if gui and (why := no_display()) is not None:  # before anything is written
+        raise SumoError(why)
     if screenshots is True:
         screenshots = out / gui_mod.SCREENSHOT_DIR
     # the test suite turns the checks on for every run through the environment
@@ -302,7 +312,7 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
                       else float(info.get("sumo_end_s", res.end_s)))
     phases.update(tables_s=t1 - t0, replay_files_s=_time.perf_counter() - t1)
     if check_invariants:
-        from ..verify.invariants import check_tables
+        from ..verify.invariants import CHECKS, check_tables
 
         try:
             _check_no_teleports(out / "statistics.xml")
@@ -311,6 +321,10 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
             info.update({"status": "error", "error": str(exc), "tables_written": True})
             write_marker(out, info)
             raise
+        # what was checked, and that it passed (a broken check raised above)
+        info["invariants"] = {"passed": True, "while_running": list(RUNTIME_CHECKS),
+                              "sumo": ["no teleports"],
+                              "tables": [c.__name__.removeprefix("check_") for c in CHECKS]}
     ac = tables["aircraft"]
     info.update({
         # an interrupted run keeps its tables but is not finished: studies rerun it
