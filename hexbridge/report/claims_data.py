@@ -1,0 +1,153 @@
+"""A claims folder read back: its plan and one row of measures per run (docs/claims.md).
+
+Reads ``claims.json`` (the plan :mod:`hexbridge.study.claims` wrote), ``study.json``,
+``study.parquet`` and, for each finished run, what the measures need: the study table's
+measure columns when it has them, else the run's ``aircraft`` and ``timeseries`` tables
+(:func:`hexbridge.study.measures.run_measures`). The arrived aircraft's travel times of
+every finished run are kept for the publication's pooled test. Nothing is computed here
+but the measures; times in seconds, entropy in bits.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..errors import ReportError
+from ..outputs import FINAL_STATUSES, STUDY_INFO, STUDY_TABLE, study_run_dir
+from ..study.measures import entropy_decreases, run_measures
+
+CLAIMS_PLAN = "claims.json"  # = hexbridge.study.claims.CLAIMS_PLAN
+NOT_REACHED = ("pending", "not_run")  # a run not made yet: its look is not reached
+MEASURE_COLUMNS = ("travel", "congestion", "entropy", "entropy_final", "entropy_drops",
+                   "entropy_max_drop")
+RUN_COLUMNS = ["form", "config", "seed", "status", "finished", "failed", *MEASURE_COLUMNS]
+
+
+def is_claims_dir(d: str | Path) -> bool:
+    return (Path(d) / CLAIMS_PLAN).is_file()
+
+
+@dataclass
+class ClaimsData:
+    """A claims (or audit) folder's plan and runs. ``runs``: one row per run
+    (:data:`RUN_COLUMNS`); ``travel``: (run configuration, seed) -> the arrived
+    aircraft's travel times (s); ``seeds``: the study's seeds in order; ``forms``: the
+    columns of the verdict table (a claims file's forms, an audit's variants)."""
+
+    dir: Path
+    plan: dict[str, Any]
+    info: dict[str, Any]
+    runs: pd.DataFrame
+    travel: dict[tuple[str, int], np.ndarray]
+    seeds: list[int]
+    forms: list[str]
+
+    @property
+    def looks(self) -> list[int]:
+        return [int(x) for x in self.plan.get("looks", [])]
+
+    def run_config(self, form: str, config: str) -> str:
+        """The run configuration serving ``config`` (``study:config``) in ``form``."""
+        return self.plan["runs"][form][config]
+
+
+def _read_json(p: Path) -> dict[str, Any]:
+    try:
+        return json.loads(p.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _from_files(run_dir: Path, period_end_s: float
+                ) -> tuple[dict[str, float], np.ndarray] | None:
+    """The measures of one finished run from its tables, and its arrived travel times."""
+    try:
+        ac = pd.read_parquet(run_dir / "aircraft.parquet", columns=["status", "travel_s"])
+        ts = pd.read_parquet(run_dir / "timeseries.parquet",
+                             columns=["t_s", "in_airspace", "entropy"])
+    except (OSError, ValueError):
+        return None
+    vals = run_measures(ac, ts, period_end_s)
+    drops, big = entropy_decreases(ts)
+    vals.update({"entropy_drops": float(drops), "entropy_max_drop": big})
+    return vals, _arrived(ac)
+
+
+def _arrived(ac: pd.DataFrame) -> np.ndarray:
+    tt = ac.loc[ac["status"] == "arrived", "travel_s"].to_numpy(float)
+    return tt[np.isfinite(tt)]
+
+
+def _travel_times(run_dir: Path) -> np.ndarray | None:
+    try:
+        return _arrived(pd.read_parquet(run_dir / "aircraft.parquet",
+                                        columns=["status", "travel_s"]))
+    except (OSError, ValueError):
+        return None
+
+
+def load_runs(d: Path, table: pd.DataFrame, form_of: Mapping[str, str],
+              period_end_s: float, need_travel: bool = True
+              ) -> tuple[pd.DataFrame, dict[tuple[str, int], np.ndarray]]:
+    """One row per run of ``table`` (a study table) whose configuration is in
+    ``form_of``: its status, whether it finished or failed, and its measures (NaN when it
+    did not finish); and the arrived travel times of the finished runs."""
+    has = all(c in table.columns for c in MEASURE_COLUMNS)
+    rows, travel = [], {}
+    for r in table[table["config"].isin(list(form_of))].to_dict("records"):
+        cfg, seed, status = str(r["config"]), int(r["seed"]), str(r["status"])
+        finished = status in FINAL_STATUSES
+        vals = {c: math.nan for c in MEASURE_COLUMNS}
+        if finished:
+            rd = study_run_dir(d, cfg, seed)
+            if has:
+                vals = {c: float(r[c]) for c in MEASURE_COLUMNS}
+                tt = _travel_times(rd) if need_travel else np.array([], float)
+            else:
+                got = _from_files(rd, period_end_s)
+                vals, tt = got if got is not None else (vals, None)
+            if tt is None:  # the run's tables cannot be read: it counts as failed
+                finished, status = False, "error"
+            else:
+                travel[(cfg, seed)] = tt
+        rows.append({"form": form_of[cfg], "config": cfg, "seed": seed, "status": status,
+                     "finished": finished, "failed": not finished and status not in
+                     NOT_REACHED, **vals})
+    return pd.DataFrame(rows, columns=RUN_COLUMNS), travel
+
+
+def load_claims(claims_dir: str | Path) -> ClaimsData:
+    """Read a claims folder (written by ``hexbridge study`` on a claims file)."""
+    d = Path(claims_dir)
+    if not is_claims_dir(d):
+        raise ReportError(f"{d}: not a claims folder (no {CLAIMS_PLAN}); run hexbridge "
+                          f"study on a claims file")
+    plan = _read_json(d / CLAIMS_PLAN)
+    if "claims" not in plan or "runs" not in plan:
+        raise ReportError(f"{d / CLAIMS_PLAN}: not a claims plan (no claims or runs)")
+    try:
+        table = pd.read_parquet(d / STUDY_TABLE)
+    except (OSError, ValueError) as exc:
+        raise ReportError(f"{d}: cannot read {STUDY_TABLE} ({exc})") from None
+    info = _read_json(d / STUDY_INFO)
+    forms = list(plan.get("forms") or plan["runs"])
+    return from_plan(d, plan, info, table, forms)
+
+
+def from_plan(d: Path, plan: dict[str, Any], info: dict[str, Any], table: pd.DataFrame,
+              forms: list[str]) -> ClaimsData:
+    """The ClaimsData of a folder whose plan maps each of ``forms`` to its run
+    configurations (``plan["runs"]``) and holds ``claims`` (a claims folder, or an audit
+    that names a claims file)."""
+    form_of = {rc: f for f in forms for rc in plan["runs"][f].values()}
+    runs, travel = load_runs(d, table, form_of, float(plan.get("period_end_s", 12_000.0)))
+    seeds = [int(s) for s in info.get("seeds", [])] or sorted({int(s) for s in table["seed"]})
+    return ClaimsData(d, plan, info, runs, travel, seeds, forms)
