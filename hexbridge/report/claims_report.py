@@ -1,0 +1,235 @@
+"""The verdict page of a claims folder: ``CLAIMS_DIR/report/`` (docs/claims.md).
+
+Three steps, each usable alone: :mod:`.claims_eval` computes the verdicts and
+comparisons as tidy tables (written as ``verdicts.csv`` and ``comparisons.csv``),
+:mod:`.claims_figures` draws one forest plot per claim from them, and the HTML here
+only lays them out: one table, claims down and forms across, each cell a coloured
+verdict with its effect and interval, then the forest plots. The report is evaluated
+at the largest planned look that every run has reached. ``looks.csv`` (written by
+``hexbridge study --until-decided``) holds the verdicts of every look reached.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from .. import __version__
+from ..errors import ReportError
+from ..outputs import atomic_write_text
+from . import verdicts as V
+from .claims_data import ClaimsData, load_claims
+from .claims_eval import evaluate, reached_look
+from .claims_figures import fig_claim, short
+from .study_report import CSS, html_img, report_folders
+
+LOOKS_TABLE = "looks.csv"
+VERDICTS_TABLE = "verdicts.csv"
+COMPARISONS_TABLE = "comparisons.csv"
+
+
+@dataclass
+class ClaimsReport:
+    out: Path
+    html: Path
+    tables: list[Path]
+    figures: list[Path]
+    verdicts: pd.DataFrame
+    comparisons: pd.DataFrame
+    seeds: int
+    look_note: str
+
+
+def look_note(data: ClaimsData, seeds: int, planned: bool) -> str:
+    """Which look the page is evaluated at, and why (one sentence)."""
+    looks = ", ".join(map(str, data.looks)) or "none"
+    if planned:
+        later = [k for k in data.looks if k > seeds]
+        why = (f"the largest planned look that every run has reached (the next, {later[0]} "
+               f"seeds, is not complete)" if later else "the last planned look")
+        return f"Evaluated at {seeds} seeds: {why}. Planned looks: {looks} seeds."
+    if seeds:
+        return (f"Evaluated at {seeds} seeds, which is not a planned look: no planned look "
+                f"({looks} seeds) has all its runs yet, and the first {seeds} seeds have. "
+                f"The level is that of the planned looks, so a verdict here is provisional.")
+    return f"No seed has all its runs yet: nothing to evaluate. Planned looks: {looks} seeds."
+
+
+def write_claims_report(claims_dir: str | Path, out: str | Path | None = None
+                        ) -> ClaimsReport:
+    """``verdicts.csv``, ``comparisons.csv``, one forest plot per claim and
+    ``report.html`` of a claims folder (default folder ``CLAIMS_DIR/report``)."""
+    data = load_claims(claims_dir)
+    seeds, planned = reached_look(data)
+    if not seeds:
+        raise ReportError(f"{data.dir}: no seed has all its runs finished yet; nothing to "
+                          f"report")
+    verdicts, comps = evaluate(data, seeds)
+    outd = Path(out) if out is not None else data.dir / "report"
+    note = look_note(data, seeds, planned)
+    return write_pages(data, verdicts, comps, outd, seeds, note)
+
+
+def write_pages(data: ClaimsData, verdicts: pd.DataFrame, comps: pd.DataFrame, outd: Path,
+                seeds: int, note: str) -> ClaimsReport:
+    figd = report_folders(outd)
+    tables = [outd / VERDICTS_TABLE, outd / COMPARISONS_TABLE]
+    atomic_write_text(tables[0], verdicts.to_csv(index=False))
+    atomic_write_text(tables[1], comps.to_csv(index=False))
+    figs = []
+    for claim in data.plan["claims"]:
+        if not claim["comparisons"]:
+            continue
+        cc = comps[comps["claim"] == claim["id"]]
+        figs.append(fig_claim(claim | {"tolerance": cc["tolerance"].iloc[0]}, cc, data.forms,
+                              figd / f"claim-{claim['id']}.png"))
+    looks = outd / LOOKS_TABLE
+    page = claims_page(data, verdicts, comps, figs, note,
+                       pd.read_csv(looks) if looks.is_file() else None)
+    html_path = outd / "report.html"
+    atomic_write_text(html_path, page)
+    return ClaimsReport(outd, html_path, tables, figs, verdicts, comps, seeds, note)
+
+
+def append_look(outd: Path, seeds: int, verdicts: pd.DataFrame) -> Path:
+    """Add the verdicts of one look to ``looks.csv`` (a look already there is replaced:
+    a resumed study evaluates its looks again, to the same verdicts)."""
+    report_folders(outd)
+    path = outd / LOOKS_TABLE
+    cols = ["look", "claim", "form", "verdict", "magnitude", "alpha", "seeds_used",
+            "seeds_dropped", "seeds_needed", "deciding", "effect", "lo", "hi", "gridlocked",
+            "runs"]
+    rows = verdicts.assign(look=seeds)[cols]
+    if path.is_file():
+        old = pd.read_csv(path, dtype={"seeds_needed": str})
+        rows = pd.concat([old[old["look"] != seeds], rows], ignore_index=True)
+    atomic_write_text(path, rows.sort_values("look", kind="stable").to_csv(index=False))
+    return path
+
+
+# -- HTML -------------------------------------------------------------------------
+
+CLAIMS_CSS = CSS + """
+table.verdicts td{text-align:left;white-space:normal;vertical-align:top}
+table.verdicts td.v{min-width:9em}
+td.holds{background:#d9f0d3}td.fails{background:#f4c7c3}td.undecided{background:#eeeeee}
+.verdict{font-weight:700;font-size:1.05em}
+.small{font-size:.85em;color:#333;overflow-wrap:anywhere}
+.cols{--n:1}
+"""
+
+
+def _pct(x: Any) -> str:
+    x = float(x)
+    return f"{100 * x:+.1f}%" if math.isfinite(x) else "&ndash;"
+
+
+def _interval(r: Mapping[str, Any]) -> str:
+    return f"{_pct(r['effect'])} [{_pct(r['lo'])}, {_pct(r['hi'])}]"
+
+
+def verdict_cell(v: Mapping[str, Any], comps: pd.DataFrame) -> str:
+    """One cell: the verdict, its magnitude or the seeds it needs, each comparison's
+    effect and interval, and the runs that gridlocked."""
+    lines = [f"<span class='verdict'>{html.escape(v['verdict'])}</span>"]
+    if v["magnitude"]:
+        lines[0] += f" ({html.escape(v['magnitude'])})"
+    if v["expected"] == "never-decreases":
+        lines.append(f"{int(v['runs_decreasing'])} of {int(v['runs'])} runs decrease, "
+                     f"{int(v['decreasing_samples'])} samples, largest drop "
+                     f"{float(v['largest_drop_bits']):.3g} bits")
+    for r in comps.to_dict("records"):
+        label = (f"{html.escape(short(r['b']))}/{html.escape(short(r['a']))}: "
+                 if len(comps) > 1 else "")
+        lines.append(f"{label}{_interval(r)}")
+    if v["verdict"] == V.UNDECIDED and v["seeds_needed"]:
+        lines.append(f"needs {html.escape(str(v['seeds_needed']))} seeds")
+    lines.append(f"{int(v['gridlocked'])} of {int(v['runs'])} runs gridlocked")
+    return (f"<td class='v {html.escape(v['verdict'])}'>{lines[0]}<br><span class='small'>"
+            + "<br>".join(lines[1:]) + "</span></td>")
+
+
+def verdict_table(verdicts: pd.DataFrame, comps: pd.DataFrame, forms: Sequence[str],
+                  claims: Sequence[Mapping[str, Any]]) -> str:
+    """The one table: claims down, forms (or an audit's variants) across."""
+    head = "<th>claim</th>" + "".join(f"<th>{html.escape(f)}</th>" for f in forms)
+    vi = verdicts.set_index(["claim", "form"])
+    body = []
+    for c in claims:
+        cells = [f"<td><b>{html.escape(c['id'])}</b><br><span class='small'>"
+                 f"{html.escape(c.get('says', ''))}</span></td>"]
+        for f in forms:
+            cc = comps[(comps["claim"] == c["id"]) & (comps["form"] == f)] if len(comps) \
+                else comps
+            cells.append(verdict_cell({**vi.loc[(c["id"], f)].to_dict()}, cc))
+        body.append("<tr>" + "".join(cells) + "</tr>")
+    return (f"<table class='verdicts'><thead><tr>{head}</tr></thead><tbody>"
+            f"{''.join(body)}</tbody></table>")
+
+
+LEGEND = (
+    "Each cell: the verdict (green holds, red fails, grey undecided), then the effect of "
+    "each comparison b/a - 1 (the geometric mean over seeds of the per-seed ratio of the "
+    "measure, minus 1) with its interval at the claim's level (familywise 95%: alpha 0.05 "
+    "split over the claim's comparisons and the planned looks), the seeds an undecided "
+    "claim would need at the observed mean and spread, and how many of the runs involved "
+    "gridlocked. A comparison holds when its interval lies on the expected side of 0; "
+    "it fails when it lies on the other side, or when it contains 0 and excludes the "
+    "publication's figure, or (without a figure) lies inside +-2%. The rule and its "
+    "statistics are in docs/claims.md; every number is in verdicts.csv and comparisons.csv.")
+
+GRIDLOCK_NOTE = (
+    "Gridlock: a run that gridlocks ends with aircraft stuck in the airspace or never "
+    "admitted. Its travel time is the mean of the aircraft that got through, so in a form "
+    "where many runs gridlock (the profile as written) the travel verdicts compare the "
+    "aircraft that got through, not all of the traffic: a configuration that gridlocks "
+    "sooner may look faster. Congestion counts the stuck aircraft to the end of the "
+    "release period, so it does not have this bias.")
+
+
+def _looks_html(looks: pd.DataFrame | None) -> list[str]:
+    if looks is None or not len(looks):
+        return []
+    t = looks.pivot_table(index=["claim", "form"], columns="look", values="verdict",
+                          aggfunc="first", sort=False)
+    rows = "".join("<tr><td>" + html.escape(f"{c} ({f})") + "</td>" + "".join(
+        f"<td class='{html.escape(str(x))}'>{html.escape(str(x))}</td>" for x in r) + "</tr>"
+        for (c, f), r in t.iterrows())
+    head = "".join(f"<th>{int(k)} seeds</th>" for k in t.columns)
+    return ["<h2>Verdicts at each look</h2><p class='note'>From looks.csv: the verdict "
+            "of every claim and form at each look the study reached.</p>",
+            f"<table class='verdicts'><thead><tr><th>claim (form)</th>{head}</tr></thead>"
+            f"<tbody>{rows}</tbody></table>"]
+
+
+def claims_page(data: ClaimsData, verdicts: pd.DataFrame, comps: pd.DataFrame,
+                figs: Sequence[Path], note: str, looks: pd.DataFrame | None = None) -> str:
+    name = data.info.get("name", data.dir.name)
+    counts = verdicts["verdict"].value_counts()
+    tally = ", ".join(f"{int(counts.get(k, 0))} {k}" for k in (V.HOLDS, V.FAILS, V.UNDECIDED))
+    parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><meta name='viewport' "
+             f"content='width=device-width'><title>hexbridge claims: {html.escape(name)}"
+             f"</title><style>{CLAIMS_CSS}</style></head><body>",
+             f"<h1>hexbridge claims: {html.escape(name)}</h1>",
+             f"<p class='note'>hexbridge {__version__}, written "
+             f"{time.strftime('%Y-%m-%d %H:%M:%S')} from <code>{html.escape(str(data.dir))}"
+             f"</code>. {len(data.plan['claims'])} claims in {len(data.forms)} forms: "
+             f"{tally}.</p>", f"<p><b>{html.escape(note)}</b></p>",
+             verdict_table(verdicts, comps, data.forms, data.plan["claims"]),
+             f"<p class='note'>{html.escape(LEGEND)}</p>",
+             f"<p class='note'>{html.escape(GRIDLOCK_NOTE)}</p>", *_looks_html(looks),
+             "<h2>Forest plots</h2><p class='note'>One per claim: each comparison in each "
+             "form, its effect with its interval at the claim's level, coloured by its "
+             "verdict; the dashed line is the publication's figure, the shaded band the "
+             "rule's +-2% (or the claim's tolerance). Bounds beyond +-100% are drawn at "
+             "the edge.</p><div class='cols'>"]
+    parts += [f"<figure>{html_img(f, f.stem)}</figure>" for f in figs]
+    parts.append("</div></body></html>")
+    return "\n".join(parts)
