@@ -194,3 +194,43 @@ def netgen(rings: int = 5, edge_miles: float = 2.5, out: PathLike = "sumo_net",
 
     return Path(generate_network(rings, edge_miles, out, origin_lonlat=tuple(
         origin_lonlat or ())))
+
+
+def run_until_decided(study_or_path: Any, out: PathLike | None = None, *, workers: int = 2,
+                      scheduler: str | None = None,
+                      progress: Callable[[int, int, dict[str, Any]], None] | None = None,
+                      notify: Callable[[str], None] | None = None,
+                      run_look: Callable[[Any], Any] | None = None,
+                      on_look: Callable[[int, pd.DataFrame], None] | None = None
+                      ) -> tuple[Any, int, pd.DataFrame]:
+    """Run a claims file look by look until every claim is decided in every form, or the
+    last planned look is done (``hexbridge study CLAIMS --until-decided``).
+
+    Each look runs the study's first N seeds (finished runs are kept, as on any resume),
+    evaluates the verdicts, adds them to ``STUDY_DIR/report/looks.csv`` and calls
+    ``on_look(seeds, verdicts)``. ``run_look(study)`` runs one look (default
+    :func:`run_study` with ``out``, ``workers``, ``scheduler``, ``progress``, ``notify``)
+    and returns its StudyResult. Returns (the last look's StudyResult, its seeds, its
+    verdicts: one row per claim x form). Raises ConfigError for a study that is not a claims file."""
+    from .report.claims_eval import all_decided, evaluate_claims
+    from .report.claims_report import append_look
+    from .study import Study, load_study
+
+    st = study_or_path if isinstance(study_or_path, Study) else load_study(study_or_path)
+    if st.kind != "claims" or not st.audit:
+        raise ConfigError(f"--until-decided: for a claims file (kind = \"claims\"); "
+                          f"{st.name} is a {st.kind} study")
+    if run_look is None:
+        def run_look(s: Any) -> Any:
+            return run_study(s, out, workers=workers, scheduler=scheduler,
+                             progress=progress, notify=notify)
+    res, n, verdicts = None, 0, pd.DataFrame()
+    for n in st.audit["looks"]:
+        res = run_look(st.with_seeds(int(n)))
+        verdicts = evaluate_claims(res.study_dir, int(n))
+        append_look(res.study_dir / "report", int(n), verdicts)
+        if on_look is not None:
+            on_look(int(n), verdicts)
+        if all_decided(verdicts):
+            break
+    return res, int(n), verdicts

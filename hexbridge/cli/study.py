@@ -25,6 +25,10 @@ def add_commands(sub) -> None:
     _run_args(st)
     st.add_argument("--report", action="store_true",
                     help="write the report (STUDY_DIR/report) when the runs are done")
+    st.add_argument("--until-decided", action="store_true",
+                    help="a claims file: run its planned looks (seeds) one after another "
+                         "until every claim is decided or the last look is done; the "
+                         "verdicts of each look go in STUDY_DIR/report/looks.csv")
     st.set_defaults(func=_cmd_study)
 
     rp = sub.add_parser("report", help="tables, tests, figures and an HTML report of one study "
@@ -147,7 +151,12 @@ def _run(st, args):
 
 
 def _cmd_study(args) -> int:
+    if args.until_decided and args.seeds is not None:
+        raise CliError("--until-decided: the seeds are the claims file's looks; give no "
+                       "--seeds")
     st = _load(args)
+    if args.until_decided:
+        return _until_decided(st, args)
     res = _run(st, args)
     if st.kind == "calibration":
         _fit(res.study_dir)
@@ -158,10 +167,39 @@ def _cmd_study(args) -> int:
     return 1 if (res.table["status"] == "error").any() else 0
 
 
+def _until_decided(st, args) -> int:
+    from ..api import run_until_decided
+    from ..report.claims_report import write_claims_report
+
+    if st.kind != "claims":
+        raise CliError(f"--until-decided: for a claims file (kind = \"claims\"); "
+                       f"{args.study} is a {st.kind} study")
+
+    def on_look(n: int, verdicts) -> None:
+        c = verdicts["verdict"].value_counts()
+        print(f"look {n} seeds: " + ", ".join(f"{int(c.get(k, 0))} {k}" for k in
+                                               ("holds", "fails", "undecided"))
+              + f" (of {len(verdicts)} claim x form)")
+
+    try:
+        res, n, _verdicts = run_until_decided(st, run_look=lambda s: _run(s, args),
+                                              on_look=on_look)
+        rep = write_claims_report(res.study_dir, seeds=n)
+    except (ReportError, ConfigError) as exc:
+        raise CliError(str(exc)) from None
+    print(f"claims report: {rep.html}")
+    print(f"  {rep.look_note}")
+    print(f"  looks   {rep.out / 'looks.csv'}")
+    return 1 if (res.table["status"] == "error").any() else 0
+
+
 def _report(dirs, out, reference) -> None:
     from ..report import write_report
     from ..report.audit_report import is_audit_dir
+    from ..report.claims_data import is_claims_dir
 
+    if any(is_claims_dir(d) for d in dirs):
+        return _claims_report(dirs, out, reference)
     if any(is_audit_dir(d) for d in dirs):
         return _audit_report(dirs, out, reference)
     try:
@@ -191,6 +229,25 @@ def _audit_report(dirs, out, reference) -> None:
         raise CliError(str(exc)) from None
     print(f"audit report: {rep.html}")
     print(f"  tables  {len(rep.tables)} CSV files in {rep.out}")
+    print(f"  figures {len(rep.figures)} forest plots in {rep.out / 'figures'}")
+
+
+def _claims_report(dirs, out, reference) -> None:
+    from ..report.claims_report import write_claims_report
+
+    if len(dirs) != 1 or reference is not None:
+        raise CliError(f"{dirs[0]}: a claims folder is reported alone, without --reference")
+    try:
+        rep = write_claims_report(dirs[0], out)
+    except (ReportError, ConfigError) as exc:
+        raise CliError(str(exc)) from None
+    c = rep.verdicts["verdict"].value_counts()
+    print(f"claims report: {rep.html}")
+    print(f"  {rep.look_note}")
+    print("  verdicts: " + ", ".join(f"{int(c.get(k, 0))} {k}" for k in
+                                     ("holds", "fails", "undecided")))
+    for p in rep.tables:
+        print(f"  table   {p}")
     print(f"  figures {len(rep.figures)} forest plots in {rep.out / 'figures'}")
 
 

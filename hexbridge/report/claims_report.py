@@ -47,9 +47,14 @@ class ClaimsReport:
     look_note: str
 
 
-def look_note(data: ClaimsData, seeds: int, planned: bool) -> str:
+def look_note(data: ClaimsData, seeds: int, planned: bool, stopped: bool = False) -> str:
     """Which look the page is evaluated at, and why (one sentence)."""
     looks = ", ".join(map(str, data.looks)) or "none"
+    if planned and stopped:
+        last = seeds == data.looks[-1]
+        return (f"Evaluated at {seeds} seeds: the look at which the until-decided run "
+                f"stopped ({'the last planned look' if last else 'every claim decided'}). "
+                f"Planned looks: {looks} seeds.")
     if planned:
         later = [k for k in data.looks if k > seeds]
         why = (f"the largest planned look that every run has reached (the next, {later[0]} "
@@ -62,18 +67,24 @@ def look_note(data: ClaimsData, seeds: int, planned: bool) -> str:
     return f"No seed has all its runs yet: nothing to evaluate. Planned looks: {looks} seeds."
 
 
-def write_claims_report(claims_dir: str | Path, out: str | Path | None = None
-                        ) -> ClaimsReport:
+def write_claims_report(claims_dir: str | Path, out: str | Path | None = None, *,
+                        seeds: int | None = None) -> ClaimsReport:
     """``verdicts.csv``, ``comparisons.csv``, one forest plot per claim and
-    ``report.html`` of a claims folder (default folder ``CLAIMS_DIR/report``)."""
+    ``report.html`` of a claims folder (default folder ``CLAIMS_DIR/report``), at the
+    largest planned look every run has reached, or at the first ``seeds`` seeds (the
+    look an until-decided run stopped at)."""
     data = load_claims(claims_dir)
-    seeds, planned = reached_look(data)
+    given = seeds is not None
+    if seeds is None:
+        seeds, planned = reached_look(data)
+    else:
+        planned = seeds in data.looks
     if not seeds:
         raise ReportError(f"{data.dir}: no seed has all its runs finished yet; nothing to "
                           f"report")
     verdicts, comps = evaluate(data, seeds)
     outd = Path(out) if out is not None else data.dir / "report"
-    note = look_note(data, seeds, planned)
+    note = look_note(data, seeds, planned, stopped=given)
     return write_pages(data, verdicts, comps, outd, seeds, note)
 
 

@@ -1,0 +1,232 @@
+"""Claims files (kind = "claims"): errors as one line naming the key, the shipped file,
+and a tiny claims file run with --until-decided on real SUMO (19-cell demo grid, 2 looks)
+and reported: looks.csv, verdicts.csv, comparisons.csv and the page, the page in a
+browser, and the verdicts against a direct scipy computation on the run tables."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hexbridge.model.config import ConfigError
+from hexbridge.study import load_study
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO = ROOT / "scenarios" / "demo.toml"
+
+STUDY = f"""
+name = "kt"
+base = "{DEMO}"
+seeds = 3
+reference = "adaptive"
+
+[configs.adaptive]
+
+[configs.fixed3]
+"kt.mode" = "fixed"
+"kt.value" = 3.0
+"""
+
+CLAIMS = """
+name = "tiny-claims"
+kind = "claims"
+studies = ["kt.toml"]
+looks = [2, 3]
+
+[forms.published]
+
+[forms.limited]
+"holding.max_in_airspace" = 6
+
+[[claims]]
+id = "adaptive-faster"
+says = "adaptive beats fixed k_t = 3"
+measure = "travel"
+expected = "< 0"
+figure = -0.1
+comparisons = [["adaptive", "fixed3"]]
+
+[[claims]]
+id = "same-order"
+says = "entropy about the same"
+measure = "entropy"
+expected = "within 5%"
+comparisons = [["adaptive", "fixed3"], {b = "fixed3", a = "adaptive"}]
+
+[[claims]]
+id = "congestion"
+says = "fixed k_t = 3 at least as congested"
+measure = "congestion"
+expected = ">= 0"
+comparisons = [["fixed3", "adaptive"]]
+
+[[claims]]
+id = "never"
+measure = "entropy"
+expected = "never decreases"
+"""
+
+
+def write_claims(d: Path, text: str = CLAIMS) -> Path:
+    (d / "kt.toml").write_text(STUDY)
+    p = d / "claims.toml"
+    p.write_text(text)
+    return p
+
+
+def test_the_tiny_claims_file_compiles(tmp_path):
+    st = load_study(write_claims(tmp_path))
+    assert st.kind == "claims" and st.seeds == (1, 2)
+    assert st.config_names == ["published+adaptive", "published+fixed3", "limited+adaptive",
+                               "limited+fixed3"]
+    c = {x["id"]: x for x in st.audit["claims"]}
+    assert c["same-order"]["comparisons"][0]["tolerance"] == pytest.approx(0.05)
+    assert c["same-order"]["comparisons"][1] == {"b": "kt:fixed3", "a": "kt:adaptive",
+                                                 "expected": "within", "tolerance": 0.05}
+
+
+@pytest.mark.parametrize("old,new,message", [
+    ('comparisons = [["adaptive", "fixed3"]]', 'comparisons = [["adaptive", "fixed9"]]',
+     "claims.adaptive-faster.comparisons[0].a: unknown configuration 'fixed9'"),
+    ('measure = "travel"', 'measure = "speed"',
+     "claims.adaptive-faster.measure: must be one of travel, congestion, entropy"),
+    ('expected = "< 0"', 'expected = "lower"', "claims.adaptive-faster.expected: must be"),
+    ('expected = ">= 0"', 'expected = 5', "claims.congestion.expected: must be"),
+    ('id = "same-order"', 'id = "adaptive-faster"',
+     "claims.adaptive-faster: duplicate claim id"),
+    ('looks = [2, 3]', 'looks = [3, 2]', "looks[1]: must be larger"),
+    ('figure = -0.1', 'figure = "big"', "claims.adaptive-faster.figure: must be a number"),
+])
+def test_claims_file_errors_are_one_line_naming_the_key(tmp_path, capsys, old, new, message):
+    from hexbridge.cli import main
+
+    assert old in CLAIMS
+    p = write_claims(tmp_path, CLAIMS.replace(old, new, 1))
+    with pytest.raises(ConfigError) as exc:
+        load_study(p)
+    assert str(exc.value).startswith(message) and "\n" not in str(exc.value)
+    out = tmp_path / "out"
+    assert main(["study", str(p), "--until-decided", "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not out.exists()
+
+
+def test_the_shipped_claims_file_is_the_publications_thirteen():
+    st = load_study(ROOT / "scenarios" / "claims" / "paper.toml")
+    claims = st.audit["claims"]
+    assert len(claims) == 13 and st.audit["looks"] == [15, 30, 60, 120]
+    assert sum(len(c["comparisons"]) for c in claims) == 1 + 1 + 1 + 3 + 1 + 1 + 4 + 7 + 7 \
+        + 3 + 5 + 3
+
+
+def test_until_decided_is_for_claims_files(tmp_path, capsys):
+    from hexbridge.cli import main
+
+    (tmp_path / "kt.toml").write_text(STUDY)
+    assert main(["study", str(tmp_path / "kt.toml"), "--until-decided", "--no-progress",
+                 "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--until-decided: for a claims file" in err[0]
+    p = write_claims(tmp_path)
+    assert main(["study", str(p), "--until-decided", "--seeds", "3", "--no-progress",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "give no --seeds" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+# -- a tiny claims file on real SUMO ------------------------------------------------
+
+@pytest.fixture(scope="module")
+def decided(tmp_path_factory, sumo_home):
+    from hexbridge.cli import main
+
+    d = tmp_path_factory.mktemp("claims")
+    p = write_claims(d)
+    out = d / "out"
+    rc = main(["study", str(p), "--until-decided", "--workers", "2", "--out", str(out),
+               "--no-progress"])
+    return out, rc
+
+
+@pytest.mark.sumo
+def test_until_decided_runs_the_looks_and_records_each(decided):
+    out, rc = decided
+    assert rc == 0
+    looks = pd.read_csv(out / "report" / "looks.csv")
+    at2 = looks[looks["look"] == 2]
+    assert len(at2) == 4 * 2  # 4 claims x 2 forms
+    stopped_early = bool((at2["verdict"] != "undecided").all())
+    assert sorted(set(looks["look"])) == ([2] if stopped_early else [2, 3])
+    table = pd.read_parquet(out / "study.parquet")
+    assert len(table) == 4 * looks["look"].max()  # 4 run configurations x the seeds run
+    for f in ("verdicts.csv", "comparisons.csv", "report.html"):
+        assert (out / "report" / f).is_file()
+    v = pd.read_csv(out / "report" / "verdicts.csv")
+    assert len(v) == 8 and set(v["verdict"]) <= {"holds", "fails", "undecided"}
+    last = looks[looks["look"] == looks["look"].max()].set_index(["claim", "form"])
+    assert (v.set_index(["claim", "form"])["verdict"] == last["verdict"]).all()
+    assert len(list((out / "report" / "figures").glob("claim-*.png"))) == 3
+
+
+@pytest.mark.sumo
+def test_the_verdicts_equal_scipy_on_the_run_tables(decided, tmp_path):
+    from scipy import stats
+
+    from hexbridge.report.claims_report import write_claims_report
+
+    out, _rc = decided
+    rep = write_claims_report(out, tmp_path / "rep")
+    c = rep.comparisons.set_index(["claim", "form"])
+    n = rep.seeds
+    for form in ("published", "limited"):
+        tt = {}
+        for cfg in ("adaptive", "fixed3"):
+            for s in range(1, n + 1):
+                ac = pd.read_parquet(out / "runs" / f"{form}+{cfg}-s{s}" / "aircraft.parquet")
+                tt[(cfg, s)] = ac.loc[ac["status"] == "arrived", "travel_s"].to_numpy(float)
+        logs = np.log([tt[("adaptive", s)].mean() / tt[("fixed3", s)].mean()
+                       for s in range(1, n + 1)])
+        alpha = 0.05 / 1 / 2
+        lo, hi = stats.t.interval(1 - alpha, n - 1, loc=logs.mean(), scale=stats.sem(logs))
+        r = c.loc[("adaptive-faster", form)]
+        assert r["n"] == n and r["alpha"] == pytest.approx(alpha)
+        assert r["lo"] == pytest.approx(math.expm1(lo)) and r["hi"] == pytest.approx(
+            math.expm1(hi))
+        pooled = stats.ttest_ind(np.concatenate([tt[("adaptive", s)] for s in range(1, n + 1)]),
+                                 np.concatenate([tt[("fixed3", s)] for s in range(1, n + 1)]),
+                                 equal_var=False)
+        assert r["pooled_welch_p"] == pytest.approx(pooled.pvalue)
+    v = rep.verdicts.set_index(["claim", "form"])
+    assert v.loc[[("same-order", f) for f in ("published", "limited")], "alpha"].tolist() \
+        == pytest.approx([0.05 / 2 / 2] * 2)
+    plan = json.loads((out / "claims.json").read_text())
+    assert plan["looks"] == [2, 3]
+
+
+@pytest.mark.sumo
+def test_hexbridge_report_finds_a_claims_folder(decided, tmp_path, capsys):
+    from hexbridge.cli import main
+
+    out, _rc = decided
+    assert main(["report", str(out), "--out", str(tmp_path / "cli")]) == 0
+    text = capsys.readouterr().out
+    assert "claims report:" in text and "Evaluated at" in text
+    page = (tmp_path / "cli" / "report.html").read_text()
+    assert page.count("<table class='verdicts'>") == 1  # looks.csv is in out/report only
+    assert "gridlocked" in page and "adaptive-faster" in page
+    assert main(["report", str(out), str(out)]) == 2
+
+
+@pytest.mark.sumo
+@pytest.mark.browser
+def test_the_claims_page_in_a_browser(decided):
+    from tests.browser import check_report_page
+
+    out, _rc = decided
+    assert check_report_page(out / "report" / "report.html") == []
