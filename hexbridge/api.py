@@ -211,7 +211,8 @@ def run_until_decided(study_or_path: Any, out: PathLike | None = None, *, worker
     ``on_look(seeds, verdicts)``. ``run_look(study)`` runs one look (default
     :func:`run_study` with ``out``, ``workers``, ``scheduler``, ``progress``, ``notify``)
     and returns its StudyResult. Returns (the last look's StudyResult, its seeds, its
-    verdicts: one row per claim x form). Raises ConfigError for a study that is not a claims file."""
+    verdicts: one row per claim x form). Raises ConfigError for a study that is not a
+    claims file."""
     from .report.claims_eval import all_decided, evaluate_claims
     from .report.claims_report import append_look
     from .study import Study, load_study
