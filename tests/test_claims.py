@@ -230,3 +230,66 @@ def test_the_claims_page_in_a_browser(decided):
 
     out, _rc = decided
     assert check_report_page(out / "report" / "report.html") == []
+
+
+# -- an audit that names a claims file ------------------------------------------------
+
+AUDIT = """
+name = "tiny-audit-claims"
+kind = "audit"
+seeds = 2
+comparisons = ["kt.toml"]
+claims = "claims.toml"
+
+[variants.baseline]
+
+[variants.limit6]
+"holding.max_in_airspace" = 6
+"""
+
+
+def test_an_audits_claims_must_name_its_configurations(tmp_path, capsys):
+    from hexbridge.cli import main
+
+    write_claims(tmp_path)
+    (tmp_path / "audit.toml").write_text(AUDIT)
+    st = load_study(tmp_path / "audit.toml")
+    assert [c["id"] for c in st.audit["claims"]] == ["adaptive-faster", "same-order",
+                                                     "congestion", "never"]
+    assert load_study(ROOT / "scenarios" / "studies" / "audit.toml").audit["claims"]
+    (tmp_path / "other.toml").write_text(STUDY.replace('"kt"', '"other"').replace(
+        "fixed3", "fixed4"))
+    (tmp_path / "audit.toml").write_text(AUDIT.replace('["kt.toml"]', '["other.toml"]'))
+    out = tmp_path / "out"
+    assert main(["study", str(tmp_path / "audit.toml"), "--out", str(out),
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and ("claims: claims.toml: claims.adaptive-faster.comparisons[0].a: "
+                              "unknown configuration 'fixed3'") in err[0], err
+    assert not out.exists()
+    (tmp_path / "audit.toml").write_text(AUDIT.replace('"claims.toml"', '"nope.toml"'))
+    with pytest.raises(ConfigError, match=r"^claims: .*nope\.toml"):
+        load_study(tmp_path / "audit.toml")
+
+
+@pytest.mark.sumo
+def test_the_audit_report_adds_the_verdict_table(tmp_path, sumo_home):
+    from hexbridge.cli import main
+    from hexbridge.report.audit_report import write_audit_report
+    from tests.browser import check_report_page
+
+    write_claims(tmp_path)
+    (tmp_path / "audit.toml").write_text(AUDIT)
+    out = tmp_path / "out"
+    assert main(["study", str(tmp_path / "audit.toml"), "--workers", "2", "--out", str(out),
+                 "--no-progress"]) == 0
+    rep = write_audit_report(out)
+    v = pd.read_csv(rep.out / "audit-verdicts.csv")
+    assert len(v) == 4 * 2 and set(v["form"]) == {"baseline", "limit6"}
+    assert (v.loc[v["claim"] == "adaptive-faster", "alpha"] == 0.05).all()  # one look
+    c = pd.read_csv(rep.out / "audit-verdict-comparisons.csv")
+    assert set(c["run_b"]) <= {"baseline+adaptive", "limit6+adaptive", "baseline+fixed3",
+                               "limit6+fixed3"}
+    page = rep.html.read_text()
+    assert "Verdicts of the claims" in page and page.count("<table class='verdicts'>") == 1
+    assert check_report_page(rep.html) == []

@@ -43,6 +43,8 @@ from ..outputs import (
     read_marker,
     study_run_dir,
 )
+from .claims_report import GRIDLOCK_NOTE, VERDICT_CSS, verdict_tables
+from .claims_report import LEGEND as CLAIMS_LEGEND
 from .study_report import (
     CSS,
     holm,
@@ -292,6 +294,23 @@ def fig_forest(effects: pd.DataFrame, comp: Mapping[str, str], variants: Sequenc
     return save_figure(fig, path)
 
 
+def claims_verdicts(data: AuditData) -> tuple[pd.DataFrame, pd.DataFrame, int] | None:
+    """(verdicts, comparisons, seeds) of the claims file the audit names, one form per
+    variant, over the most seeds every run has reached (one look), or None."""
+    if not data.plan.get("claims"):
+        return None
+    from .claims_data import from_plan
+    from .claims_eval import evaluate, reached_look
+
+    table = pd.read_parquet(data.dir / STUDY_TABLE)
+    cd = from_plan(data.dir, {**data.plan, "looks": []}, data.info, table, data.variants)
+    n, _planned = reached_look(cd)
+    if not n:
+        return None
+    verdicts, comps = evaluate(cd, n, n_looks=1)
+    return verdicts, comps, n
+
+
 # -- the report -------------------------------------------------------------------
 
 @dataclass
@@ -339,7 +358,13 @@ def write_audit_report(audit_dir: str | Path, out: str | Path | None = None) -> 
         data.plan.get("notes", []),
         columns=["variant", "study", "config", "key", "rule", "config_value",
                  "variant_value"]).to_csv(index=False))
-    page = _html(data, effects, outcomes, robust, figs)
+    claims = claims_verdicts(data)
+    if claims is not None:
+        for name, df in (("audit-verdicts.csv", claims[0]),
+                         ("audit-verdict-comparisons.csv", claims[1])):
+            tables.append(outd / name)
+            atomic_write_text(tables[-1], df.to_csv(index=False))
+    page = _html(data, effects, outcomes, robust, figs, claims)
     html_path = outd / "report.html"
     atomic_write_text(html_path, page)
     return AuditReport(outd, html_path, tables, figs, effects, outcomes, robust["travel"])
@@ -347,7 +372,7 @@ def write_audit_report(audit_dir: str | Path, out: str | Path | None = None) -> 
 
 # -- HTML -------------------------------------------------------------------------
 
-AUDIT_CSS = CSS + """
+AUDIT_CSS = CSS + VERDICT_CSS + """
 td.cell{text-align:left;font-size:.95em;line-height:1.25;white-space:normal;min-width:8em}
 td:first-child{white-space:normal}
 table.wrap td{white-space:normal;overflow-wrap:anywhere}
@@ -435,7 +460,51 @@ def _robust_html(rb: pd.DataFrame) -> str:
 
 
 def _html(data: AuditData, effects: Mapping[str, pd.DataFrame], outcomes: pd.DataFrame,
-          robust: Mapping[str, pd.DataFrame], figs: Sequence[Path]) -> str:
+          robust: Mapping[str, pd.DataFrame], figs: Sequence[Path],
+          claims: tuple[pd.DataFrame, pd.DataFrame, int] | None = None) -> str:
+    """The page: what was run, the claims' verdicts (if the audit names a claims file),
+    the effect tables, the forest plots, the notes, the outcomes and the failed runs."""
+    parts = [*_html_head(data), *_html_claims(data, claims)]
+    titles = {"travel": "Mean travel time (arrived aircraft)",
+              "airspace": "Time in the airspace (every aircraft that entered)",
+              "entropy": "Final airspace entropy"}
+    for m, df in effects.items():
+        parts += [f"<h2>{titles[m]}</h2>", LEGEND,
+                  _main_tables(data, df, outcomes if m == "travel" else None)]
+        if m == "travel":
+            parts.append(OUTCOMES_NOTE)
+        parts += ["<h3>Which comparisons hold under every variant</h3>",
+                  _robust_html(robust[m])]
+    parts.append("<h2>Forest plots (mean travel time)</h2><p class='note'>Per comparison, "
+                 "one row per variant: the per-seed effect (dot, filled when significant "
+                 "per seed) with its 95% interval, and the pooled effect (diamond).</p>"
+                 "<div class='cols' style='--n:2'>")
+    parts += [f"<figure>{html_img(f, f.stem)}</figure>" for f in figs]
+    parts.append("</div>")
+    parts += [*_html_notes(data), *_html_outcomes(outcomes), *_html_failed(data),
+              "</body></html>"]
+    return "\n".join(parts)
+
+
+LEGEND = ("<p class='note'>Each cell: the per-seed effect, mean over seeds of "
+          "m_b(s)/m_a(s) - 1 (b the configuration named first, a the study's "
+          "reference), with its 95% t-interval over the seeds; t p: paired t-test, W p: "
+          "Wilcoxon signed-rank test, both on the per-seed values and Holm-adjusted over "
+          "the cells of this table; n: seeds both runs finished; pooled: mean of b over "
+          "mean of a over every aircraft of the finished runs (for entropy one value per "
+          "run) - 1, Welch p Holm-adjusted over the table. Red: b higher than the "
+          "reference, blue: b lower; strong colour: significant per seed (paired t p "
+          f"(Holm) &lt; {ALPHA}). &dagger;: the variant replaced a setting of the study "
+          "or a configuration kept its own key (hover for the note; all notes below "
+          "and in audit-notes.csv).</p>")
+OUTCOMES_NOTE = ("<p class='note'>Run outcomes per variant: shares of all its runs "
+                 "(every configuration and seed) that ended complete, gridlocked, "
+                 "stalled or at max_time, failed runs in brackets; never arrived: "
+                 "aircraft of its finished runs still in the airspace or waiting at "
+                 "the run end.</p>")
+
+
+def _html_head(data: AuditData) -> list[str]:
     plan = data.plan
     seeds = sorted(set(data.runs["seed"]))
     n_ok = int(data.runs["ok"].sum())
@@ -448,9 +517,9 @@ def _html(data: AuditData, effects: Mapping[str, pd.DataFrame], outcomes: pd.Dat
              f"<code>{html.escape(str(data.dir))}</code>. {len(data.variants)} variants x "
              f"{len(plan['comparisons'])} comparisons of {len(plan['studies'])} studies; "
              f"{len(seeds)} seeds ({html.escape(', '.join(map(str, seeds)))}); {n_ok} of "
-             f"{len(data.runs)} runs finished.</p>"]
-    parts.append("<h2>Variants</h2><table><thead><tr><th>variant</th><th>overrides</th>"
-                 "<th>configurations run</th></tr></thead><tbody>")
+             f"{len(data.runs)} runs finished.</p>",
+             "<h2>Variants</h2><table><thead><tr><th>variant</th><th>overrides</th>"
+             "<th>configurations run</th></tr></thead><tbody>"]
     for v in plan["variants"]:
         ov = "; ".join(f"{k} = {val!r}" for k, val in v["overrides"].items()) or "none"
         parts.append(f"<tr><td>{html.escape(v['name'])}</td><td>{html.escape(ov)}</td>"
@@ -459,41 +528,27 @@ def _html(data: AuditData, effects: Mapping[str, pd.DataFrame], outcomes: pd.Dat
     parts.append("<p class='note'><b>How a variant combines with a study.</b> "
                  f"{html.escape(plan.get('rule', ''))} Configurations whose resolved "
                  "scenarios are equal in two studies run once per variant.</p>")
-    legend = ("<p class='note'>Each cell: the per-seed effect, mean over seeds of "
-              "m_b(s)/m_a(s) - 1 (b the configuration named first, a the study's "
-              "reference), with its 95% t-interval over the seeds; t p: paired t-test, W p: "
-              "Wilcoxon signed-rank test, both on the per-seed values and Holm-adjusted over "
-              "the cells of this table; n: seeds both runs finished; pooled: mean of b over "
-              "mean of a over every aircraft of the finished runs (for entropy one value per "
-              "run) - 1, Welch p Holm-adjusted over the table. Red: b higher than the "
-              "reference, blue: b lower; strong colour: significant per seed (paired t p "
-              f"(Holm) &lt; {ALPHA}). &dagger;: the variant replaced a setting of the study "
-              "or a configuration kept its own key (hover for the note; all notes below "
-              "and in audit-notes.csv).</p>")
-    titles = {"travel": "Mean travel time (arrived aircraft)",
-              "airspace": "Time in the airspace (every aircraft that entered)",
-              "entropy": "Final airspace entropy"}
-    for m, df in effects.items():
-        parts.append(f"<h2>{titles[m]}</h2>")
-        parts.append(legend)
-        parts.append(_main_tables(data, df, outcomes if m == "travel" else None))
-        if m == "travel":
-            parts.append("<p class='note'>Run outcomes per variant: shares of all its runs "
-                         "(every configuration and seed) that ended complete, gridlocked, "
-                         "stalled or at max_time, failed runs in brackets; never arrived: "
-                         "aircraft of its finished runs still in the airspace or waiting at "
-                         "the run end.</p>")
-        parts.append("<h3>Which comparisons hold under every variant</h3>")
-        parts.append(_robust_html(robust[m]))
-    parts.append("<h2>Forest plots (mean travel time)</h2><p class='note'>Per comparison, "
-                 "one row per variant: the per-seed effect (dot, filled when significant "
-                 "per seed) with its 95% interval, and the pooled effect (diamond).</p>"
-                 "<div class='cols' style='--n:2'>")
-    for f in figs:
-        parts.append(f"<figure>{html_img(f, f.stem)}</figure>")
-    parts.append("</div>")
-    notes = plan.get("notes", [])
-    parts.append(f"<h2>Notes: variants and the studies' own settings ({len(notes)})</h2>")
+    return parts
+
+
+def _html_claims(data: AuditData, claims: tuple[pd.DataFrame, pd.DataFrame, int] | None
+                 ) -> list[str]:
+    if claims is None:
+        return []
+    verdicts, comps, n = claims
+    src = Path(data.plan.get("claims_source", "")).name
+    return [f"<h2>Verdicts of the claims ({html.escape(src)})</h2><p class='note'>The "
+            f"claims judged under every variant over the first {n} seeds (one look: alpha "
+            f"0.05 split over each claim's comparisons only); in audit-verdicts.csv and "
+            f"audit-verdict-comparisons.csv.</p>",
+            verdict_tables(verdicts, comps, data.variants, data.plan["claims"]),
+            f"<p class='note'>{html.escape(CLAIMS_LEGEND)}</p>",
+            f"<p class='note'>{html.escape(GRIDLOCK_NOTE)}</p>"]
+
+
+def _html_notes(data: AuditData) -> list[str]:
+    notes = data.plan.get("notes", [])
+    parts = [f"<h2>Notes: variants and the studies' own settings ({len(notes)})</h2>"]
     if notes:
         parts.append("<table class='wrap'><thead><tr><th>variant</th><th>study</th>"
                      "<th>configuration</th>"
@@ -506,7 +561,11 @@ def _html(data: AuditData, effects: Mapping[str, pd.DataFrame], outcomes: pd.Dat
                 n["variant"], n["study"], n["config"], n["key"], rule,
                 repr(n["config_value"]), repr(n["variant_value"]))) + "</tr>")
         parts.append("</tbody></table>")
-    parts.append("<h2>Outcomes per variant</h2>")
+    return parts
+
+
+def _html_outcomes(outcomes: pd.DataFrame) -> list[str]:
+    parts = ["<h2>Outcomes per variant</h2>"]
     cols = ["variant", "runs", "runs_ok", *STATUSES, "failed", "aircraft", "never_arrived",
             "never_arrived_share"]
     parts.append("<table><thead><tr>" + "".join(f"<th>{c.replace('_', '_<wbr>')}</th>"
@@ -517,9 +576,13 @@ def _html(data: AuditData, effects: Mapping[str, pd.DataFrame], outcomes: pd.Dat
         parts.append("<tr>" + "".join(f"<td>{html.escape(str(x))}</td>" for x in vals)
                      + "</tr>")
     parts.append("</tbody></table>")
+    return parts
+
+
+def _html_failed(data: AuditData) -> list[str]:
     failed = data.runs[~data.runs["ok"]]
-    parts.append(f"<h2>Runs</h2><p>{len(data.runs)} runs, {len(failed)} not finished "
-                 "(every run in audit-runs.csv)</p>")
+    parts = [f"<h2>Runs</h2><p>{len(data.runs)} runs, {len(failed)} not finished "
+             "(every run in audit-runs.csv)</p>"]
     if len(failed):  # a table only when there is a row to show
         parts.append("<table><thead><tr><th>run</th><th>seed</th><th>status</th>"
                      "<th>error</th></tr></thead><tbody>")
@@ -527,5 +590,4 @@ def _html(data: AuditData, effects: Mapping[str, pd.DataFrame], outcomes: pd.Dat
             parts.append(f"<tr><td>{html.escape(r.config)}</td><td>{r.seed}</td>"
                          f"<td>{html.escape(r.status)}</td><td>{html.escape(r.error)}</td></tr>")
         parts.append("</tbody></table>")
-    parts.append("</body></html>")
-    return "\n".join(parts)
+    return parts

@@ -127,14 +127,15 @@ def append_look(outd: Path, seeds: int, verdicts: pd.DataFrame) -> Path:
 
 # -- HTML -------------------------------------------------------------------------
 
-CLAIMS_CSS = CSS + """
+VERDICT_CSS = """
+table.verdicts th{text-align:left}
 table.verdicts td{text-align:left;white-space:normal;vertical-align:top}
 table.verdicts td.v{min-width:9em}
 td.holds{background:#d9f0d3}td.fails{background:#f4c7c3}td.undecided{background:#eeeeee}
 .verdict{font-weight:700;font-size:1.05em}
 .small{font-size:.85em;color:#333;overflow-wrap:anywhere}
-.cols{--n:1}
 """
+CLAIMS_CSS = CSS + VERDICT_CSS + ".cols{--n:1}\n"
 
 
 def _pct(x: Any) -> str:
@@ -165,6 +166,17 @@ def verdict_cell(v: Mapping[str, Any], comps: pd.DataFrame) -> str:
     lines.append(f"{int(v['gridlocked'])} of {int(v['runs'])} runs gridlocked")
     return (f"<td class='v {html.escape(v['verdict'])}'>{lines[0]}<br><span class='small'>"
             + "<br>".join(lines[1:]) + "</span></td>")
+
+
+def verdict_tables(verdicts: pd.DataFrame, comps: pd.DataFrame, forms: Sequence[str],
+                   claims: Sequence[Mapping[str, Any]], per_table: int = 3) -> str:
+    """The verdict table cut into parts of at most ``per_table`` forms (an audit's
+    variants), so that each part reads on an 800 px screen."""
+    parts = [list(forms[k:k + per_table]) for k in range(0, len(forms), per_table)]
+    if len(parts) == 1:
+        return verdict_table(verdicts, comps, forms, claims)
+    return "\n".join(f"<h3>{html.escape(', '.join(p))}</h3>"
+                     + verdict_table(verdicts, comps, p, claims) for p in parts)
 
 
 def verdict_table(verdicts: pd.DataFrame, comps: pd.DataFrame, forms: Sequence[str],

@@ -12,6 +12,10 @@ An audit file (``kind = "audit"``) names comparison studies and variants::
     [variants.hold-whole-plan]
     "holding.exclude_scope" = "whole-plan"
 
+An audit may name a claims file (``claims = "../claims/paper.toml"``): its claims are
+then judged under every variant too (their configuration names must exist in the
+audit's studies), and the audit report adds their verdict table, one column per variant.
+
 ``comparisons`` is a list of study files (relative to the audit file), or a table
 ``[comparisons.NAME]`` of study files (a string) or inline study tables (``base``,
 ``base_overrides``, ``configs``, ``reference``). Every study needs a ``reference``: its
@@ -55,7 +59,7 @@ from .spec import (
 )
 
 AUDIT_PLAN = "audit.json"
-AUDIT_KEYS = {"name", "kind", "description", "seeds", "comparisons", "variants"}
+AUDIT_KEYS = {"name", "kind", "description", "seeds", "comparisons", "variants", "claims"}
 BASELINE = "baseline"
 RUN_SEP = "+"  # run configuration = <variant>+<configuration>
 
@@ -153,6 +157,10 @@ def audit_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
     studies, base0 = load_comparison_studies(data["comparisons"], folder)
     seeds = _seeds(data["seeds"]) if "seeds" in data else studies[0][1].seeds
     plan, run_configs = plan_variant_runs(studies, base0, variants)
+    if "claims" in data:  # the verdicts of a claims file, one column per variant
+        from .claims import claims_for_audit
+
+        plan.update(claims_for_audit(data["claims"], folder, studies))
     return Study(name=name, base={**base0}, seeds=tuple(seeds), configs=tuple(run_configs),
                  kind="audit", reference=None, description=desc, source=source, audit=plan)
 

@@ -225,6 +225,48 @@ def _claim(c: Any, k: int, index: Mapping[str, str], ids: set[str]) -> dict[str,
             "figure_p": _figure(c, "figure_p", key), "comparisons": comps}
 
 
+def parse_claims(raw: Any, studies: list[tuple[str, Study, dict[str, Any], str]]
+                 ) -> list[dict[str, Any]]:
+    """The ``[[claims]]`` tables of a claims file, validated against the configurations
+    of ``studies`` (as :func:`~hexbridge.study.audit.load_comparison_studies` gives
+    them): one dict per claim, configurations as ``study:config``."""
+    if not isinstance(raw, list) or not raw:
+        raise ConfigError("claims: must hold at least one [[claims]] table")
+    index = _config_index(studies)
+    ids: set[str] = set()
+    claims = []
+    for k, c in enumerate(raw):
+        claims.append(_claim(c, k, index, ids))
+        ids.add(claims[-1]["id"])
+    return claims
+
+
+def claims_for_audit(path: Any, folder: Path,
+                     studies: list[tuple[str, Study, dict[str, Any], str]]) -> dict[str, Any]:
+    """The claims of the claims file an audit names (``claims = "..."``, relative to the
+    audit file), judged on the audit's own studies: its configuration names must exist
+    there. Returns the plan's additions: ``claims``, ``claims_source``, ``period_end_s``
+    (the claims file's studies, forms and looks are not used: the audit's variants are
+    the columns and its seeds one look)."""
+    from ..model.config import load_toml
+
+    if not isinstance(path, str) or not path:
+        raise ConfigError(f"claims: must be the path of a claims file, got {path!r}")
+    p = Path(path) if Path(path).is_absolute() else folder / path
+    try:
+        data = load_toml(p)
+    except ConfigError as exc:
+        raise ConfigError(f"claims: {exc}") from None
+    if data.get("kind") != "claims":
+        raise ConfigError(f"claims: {p} is not a claims file (kind = \"claims\")")
+    try:
+        claims = parse_claims(data.get("claims"), studies)
+        period = _period(data.get("period_end_s"))
+    except ConfigError as exc:
+        raise ConfigError(f"claims: {p.name}: {exc} (in the audit's studies)") from None
+    return {"claims": claims, "claims_source": str(p.resolve()), "period_end_s": period}
+
+
 def claims_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
                      default_name: str = "claims", source: str | None = None) -> Study:
     """Build and validate a claims file (see the module docstring) as a Study of kind
@@ -238,15 +280,7 @@ def claims_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
     looks = _looks(data.get("looks"))
     period = _period(data.get("period_end_s"))
     studies, base0 = load_comparison_studies(data["studies"], folder)
-    raw = data.get("claims")
-    if not isinstance(raw, list) or not raw:
-        raise ConfigError("claims: must hold at least one [[claims]] table")
-    index = _config_index(studies)
-    ids: set[str] = set()
-    claims = []
-    for k, c in enumerate(raw):
-        claims.append(_claim(c, k, index, ids))
-        ids.add(claims[-1]["id"])
+    claims = parse_claims(data.get("claims"), studies)
     plan, run_configs = plan_variant_runs(studies, base0, forms, what="forms")
     plan.update({"forms": [f for f, _ in forms], "claims": claims, "looks": list(looks),
                  "period_end_s": period})
