@@ -143,6 +143,13 @@ def _pct(x: Any) -> str:
     return f"{100 * x:+.1f}%" if math.isfinite(x) else "&ndash;"
 
 
+def _p(x: Any) -> str:
+    x = float(x)
+    if not math.isfinite(x):
+        return "&ndash;"
+    return f"{x:.2g}" if x >= 1e-4 else f"{x:.1e}"
+
+
 def _interval(r: Mapping[str, Any]) -> str:
     return f"{_pct(r['effect'])} [{_pct(r['lo'])}, {_pct(r['hi'])}]"
 
@@ -161,6 +168,12 @@ def verdict_cell(v: Mapping[str, Any], comps: pd.DataFrame) -> str:
         label = (f"{html.escape(short(r['b']))}/{html.escape(short(r['a']))}: "
                  if len(comps) > 1 else "")
         lines.append(f"{label}{_interval(r)}")
+    if len(comps) == 1:
+        r = comps.iloc[0]
+        pub = (f"; publication p {_p(v['figure_p'])}"
+               if v.get("figure_p") is not None and math.isfinite(float(v["figure_p"])) else "")
+        lines.append(f"pooled Welch p {_p(r['pooled_welch_p'])}, design effect "
+                     f"{float(r['pooled_design_effect']):.3g}{pub}")
     if v["verdict"] == V.UNDECIDED and v["seeds_needed"]:
         lines.append(f"needs {html.escape(str(v['seeds_needed']))} seeds")
     lines.append(f"{int(v['gridlocked'])} of {int(v['runs'])} runs gridlocked")
@@ -203,7 +216,9 @@ LEGEND = (
     "measure, minus 1) with its interval at the claim's level (familywise 95%: alpha 0.05 "
     "split over the claim's comparisons and the planned looks), the seeds an undecided "
     "claim would need at the observed mean and spread, and how many of the runs involved "
-    "gridlocked. A comparison holds when its interval lies on the expected side of 0; "
+    "gridlocked; for a claim of one comparison, the publication's own test beside it "
+    "(Welch on the aircraft of all runs pooled, which treats aircraft of one run as "
+    "independent) with its design effect 1 + (m - 1) ICC. A comparison holds when its interval lies on the expected side of 0; "
     "it fails when it lies on the other side, or when it contains 0 and excludes the "
     "publication's figure, or (without a figure) lies inside +-2%. The rule and its "
     "statistics are in docs/claims.md; every number is in verdicts.csv and comparisons.csv.")
