@@ -303,10 +303,12 @@ def claims_verdicts(data: AuditData) -> tuple[pd.DataFrame, pd.DataFrame, int] |
     from .claims_eval import evaluate, reached_look
 
     table = pd.read_parquet(data.dir / STUDY_TABLE)
-    cd = from_plan(data.dir, {**data.plan, "looks": []}, data.info, table, data.variants)
-    n, _planned = reached_look(cd)
+    plan = {**data.plan, "looks": []}
+    n, _planned = reached_look(from_plan(data.dir, plan, data.info, table, data.variants,
+                                         read=False))
     if not n:
         return None
+    cd = from_plan(data.dir, plan, data.info, table, data.variants, n_seeds=n)
     verdicts, comps = evaluate(cd, n, n_looks=1)
     return verdicts, comps, n
 

@@ -95,22 +95,23 @@ def _travel_times(run_dir: Path) -> np.ndarray | None:
 
 
 def load_runs(d: Path, table: pd.DataFrame, form_of: Mapping[str, str],
-              period_end_s: float, need_travel: bool = True
+              period_end_s: float, read: bool = True
               ) -> tuple[pd.DataFrame, dict[tuple[str, int], np.ndarray]]:
     """One row per run of ``table`` (a study table) whose configuration is in
     ``form_of``: its status, whether it finished or failed, and its measures (NaN when it
-    did not finish); and the arrived travel times of the finished runs."""
+    did not finish, or when ``read`` is False: the statuses alone, no file is read); and
+    the arrived travel times of the finished runs."""
     has = all(c in table.columns for c in MEASURE_COLUMNS)
     rows, travel = [], {}
     for r in table[table["config"].isin(list(form_of))].to_dict("records"):
         cfg, seed, status = str(r["config"]), int(r["seed"]), str(r["status"])
         finished = status in FINAL_STATUSES
         vals = {c: math.nan for c in MEASURE_COLUMNS}
-        if finished:
+        if finished and read:
             rd = study_run_dir(d, cfg, seed)
             if has:
                 vals = {c: float(r[c]) for c in MEASURE_COLUMNS}
-                tt = _travel_times(rd) if need_travel else np.array([], float)
+                tt = _travel_times(rd)
             else:
                 got = _from_files(rd, period_end_s)
                 vals, tt = got if got is not None else (vals, None)
@@ -124,8 +125,10 @@ def load_runs(d: Path, table: pd.DataFrame, form_of: Mapping[str, str],
     return pd.DataFrame(rows, columns=RUN_COLUMNS), travel
 
 
-def load_claims(claims_dir: str | Path) -> ClaimsData:
-    """Read a claims folder (written by ``hexbridge study`` on a claims file)."""
+def load_claims(claims_dir: str | Path, seeds: int | None = None, read: bool = True
+                ) -> ClaimsData:
+    """Read a claims folder (written by ``hexbridge study`` on a claims file): the runs of
+    its first ``seeds`` seeds (default all), their measures unless ``read`` is False."""
     d = Path(claims_dir)
     if not is_claims_dir(d):
         raise ReportError(f"{d}: not a claims folder (no {CLAIMS_PLAN}); run hexbridge "
@@ -139,15 +142,18 @@ def load_claims(claims_dir: str | Path) -> ClaimsData:
         raise ReportError(f"{d}: cannot read {STUDY_TABLE} ({exc})") from None
     info = _read_json(d / STUDY_INFO)
     forms = list(plan.get("forms") or plan["runs"])
-    return from_plan(d, plan, info, table, forms)
+    return from_plan(d, plan, info, table, forms, seeds, read)
 
 
 def from_plan(d: Path, plan: dict[str, Any], info: dict[str, Any], table: pd.DataFrame,
-              forms: list[str]) -> ClaimsData:
+              forms: list[str], n_seeds: int | None = None, read: bool = True) -> ClaimsData:
     """The ClaimsData of a folder whose plan maps each of ``forms`` to its run
     configurations (``plan["runs"]``) and holds ``claims`` (a claims folder, or an audit
-    that names a claims file)."""
+    that names a claims file); ``n_seeds``, ``read``: as :func:`load_claims`."""
     form_of = {rc: f for f in forms for rc in plan["runs"][f].values()}
-    runs, travel = load_runs(d, table, form_of, float(plan.get("period_end_s", 12_000.0)))
     seeds = [int(s) for s in info.get("seeds", [])] or sorted({int(s) for s in table["seed"]})
+    if n_seeds is not None:
+        table = table[table["seed"].isin(seeds[:n_seeds])]
+    runs, travel = load_runs(d, table, form_of, float(plan.get("period_end_s", 12_000.0)),
+                             read)
     return ClaimsData(d, plan, info, runs, travel, seeds, forms)

@@ -181,7 +181,7 @@ def evaluate(data: ClaimsData, seeds: int, n_looks: int | None = None
 def evaluate_claims(claims_dir: str | Path, seeds: int) -> pd.DataFrame:
     """The verdicts (one row per claim x form) of a claims folder over its first
     ``seeds`` seeds: what the until-decided loop reads after each look."""
-    return evaluate(load_claims(claims_dir), seeds)[0]
+    return evaluate(load_claims(claims_dir, seeds=seeds), seeds)[0]
 
 
 def all_decided(verdicts: pd.DataFrame) -> bool:

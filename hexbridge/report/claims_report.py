@@ -73,11 +73,11 @@ def write_claims_report(claims_dir: str | Path, out: str | Path | None = None, *
     ``report.html`` of a claims folder (default folder ``CLAIMS_DIR/report``), at the
     largest planned look every run has reached, or at the first ``seeds`` seeds (the
     look an until-decided run stopped at)."""
-    data = load_claims(claims_dir)
     given = seeds is not None
-    if seeds is None:
-        seeds, planned = reached_look(data)
-    else:
+    if seeds is None:  # the statuses first: only the runs of the look are read
+        seeds, planned = reached_look(load_claims(claims_dir, read=False))
+    data = load_claims(claims_dir, seeds=seeds)
+    if given:
         planned = seeds in data.looks
     if not seeds:
         raise ReportError(f"{data.dir}: no seed has all its runs finished yet; nothing to "
@@ -218,8 +218,9 @@ LEGEND = (
     "claim would need at the observed mean and spread, and how many of the runs involved "
     "gridlocked; for a claim of one comparison, the publication's own test beside it "
     "(Welch on the aircraft of all runs pooled, which treats aircraft of one run as "
-    "independent) with its design effect 1 + (m - 1) ICC. A comparison holds when its interval lies on the expected side of 0; "
-    "it fails when it lies on the other side, or when it contains 0 and excludes the "
+    "independent) with its design effect 1 + (m - 1) ICC. A comparison holds when its "
+    "interval lies on the expected side of 0; it fails when it lies on the other side, "
+    "or when it contains 0 and excludes the "
     "publication's figure, or (without a figure) lies inside +-2%. The rule and its "
     "statistics are in docs/claims.md; every number is in verdicts.csv and comparisons.csv.")
 
