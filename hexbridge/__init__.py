@@ -13,7 +13,8 @@ Layers (each a package; tests/test_layers.py checks the arrows):
 * beside them :mod:`hexbridge.errors` (the user-facing errors) and
   :mod:`hexbridge.outputs` (the run and study folder layout), and the Python API
   (:mod:`hexbridge.api`): ``hexbridge.run``, ``hexbridge.load_run``,
-  ``hexbridge.run_study``, ``hexbridge.make_report``, ``hexbridge.netgen``.
+  ``hexbridge.run_study``, ``hexbridge.run_until_decided``, ``hexbridge.make_report``,
+  ``hexbridge.netgen``.
 """
 
 __version__ = "0.1.0"
@@ -21,7 +22,7 @@ __version__ = "0.1.0"
 # the Python API (hexbridge.api, docs/api.md), imported on first use so that
 # ``import hexbridge`` stays light
 __all__ = ["Run", "__version__", "load_run", "make_report", "netgen", "run", "run_study",
-           "scenario"]
+           "run_until_decided", "scenario"]
 
 
 def __getattr__(name: str):
@@ -30,7 +31,8 @@ def __getattr__(name: str):
 
         exports = {"Run": api.Run, "load_run": api.load_run, "netgen": api.netgen,
                    "run": api.run, "run_study": api.run_study, "scenario": api.scenario,
-                   "make_report": api.make_report}
+                   "make_report": api.make_report,
+                   "run_until_decided": api.run_until_decided}
         if name in exports:
             return exports[name]
     raise AttributeError(f"module 'hexbridge' has no attribute {name!r}")

@@ -1,9 +1,9 @@
 """The Python API: drive hexbridge from Python as the command line does from a shell.
 
 ``hexbridge.run``, ``hexbridge.load_run``, ``hexbridge.run_study``,
-``hexbridge.make_report`` and ``hexbridge.netgen`` (exposed by the package, imported on
-first use); see docs/api.md. Errors are those of :mod:`hexbridge.errors`, each one line (for bad
-input, naming the field).
+``hexbridge.run_until_decided``, ``hexbridge.make_report`` and ``hexbridge.netgen``
+(exposed by the package, imported on first use); see docs/api.md. Errors are those of
+:mod:`hexbridge.errors`, each one line (for bad input, naming the field).
 """
 
 from __future__ import annotations
@@ -166,8 +166,9 @@ def make_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
     ``.figures``, ``.animation`` with ``animate``: ``frame_s`` simulated seconds between
     frames, by default a multiple of 10 s keeping it to 300 frames; ``.screenshots``: the
     PNGs of ``RUN_DIR/screenshots``); study folders give a
-    :class:`hexbridge.report.Report` (``reference`` as ``--reference``). Raises
-    ReportError."""
+    :class:`hexbridge.report.Report` (``reference`` as ``--reference``), a claims folder
+    a :class:`hexbridge.report.claims_report.ClaimsReport` (``.verdicts``,
+    ``.comparisons``, ``.html``). Raises ReportError."""
     from .errors import ReportError
     from .report.run_report import is_run_dir, write_run_report
 
@@ -180,6 +181,12 @@ def make_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
         return write_run_report(paths[0], out, animate=animate, frame_s=frame_s)
     if animate:
         raise ReportError(f"animate: for a run folder; {paths[0]} is not one")
+    from .report.claims_data import is_claims_dir
+
+    if len(paths) == 1 and is_claims_dir(paths[0]) and reference is None:
+        from .report.claims_report import write_claims_report
+
+        return write_claims_report(paths[0], out)
     from .report import write_report
 
     return write_report(paths, out, reference=reference)
