@@ -248,6 +248,17 @@ def _looks_html(looks: pd.DataFrame | None) -> list[str]:
             f"<tbody>{rows}</tbody></table>"]
 
 
+def gridlock_shares(data: ClaimsData) -> str:
+    """One sentence: per form, how many of its finished runs gridlocked."""
+    parts = []
+    for f in data.forms:
+        r = data.runs[(data.runs["form"] == f) & data.runs["finished"]]
+        g = int((r["status"] == "gridlock").sum())
+        parts.append(f"{html.escape(f)}: {g} of {len(r)} runs gridlocked"
+                     + (f" ({100 * g / len(r):.0f}%)" if len(r) else ""))
+    return "Here, " + "; ".join(parts) + "."
+
+
 def claims_page(data: ClaimsData, verdicts: pd.DataFrame, comps: pd.DataFrame,
                 figs: Sequence[Path], note: str, looks: pd.DataFrame | None = None) -> str:
     name = data.info.get("name", data.dir.name)
@@ -263,7 +274,8 @@ def claims_page(data: ClaimsData, verdicts: pd.DataFrame, comps: pd.DataFrame,
              f"{tally}.</p>", f"<p><b>{html.escape(note)}</b></p>",
              verdict_table(verdicts, comps, data.forms, data.plan["claims"]),
              f"<p class='note'>{html.escape(LEGEND)}</p>",
-             f"<p class='note'>{html.escape(GRIDLOCK_NOTE)}</p>", *_looks_html(looks),
+             f"<p class='note'>{html.escape(GRIDLOCK_NOTE)} {gridlock_shares(data)}</p>",
+             *_looks_html(looks),
              "<h2>Forest plots</h2><p class='note'>One per claim: each comparison in each "
              "form, its effect with its interval at the claim's level, coloured by its "
              "verdict; the dashed line is the publication's figure, the shaded band the "
