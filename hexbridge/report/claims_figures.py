@@ -53,7 +53,7 @@ def fig_claim(claim: Mapping[str, Any], comps: pd.DataFrame, forms: Sequence[str
             ax.plot([_clip(eff, limit_pct)], [yy], FORM_MARKERS[forms.index(f) % 7],
                     color=colour, ms=5)
     ax.axvline(0, color="0.4", lw=0.8)
-    _rule_marks(ax, claim)
+    _rule_marks(ax, claim, bool(comps["expected"].isin(["<0", ">0"]).any()))
     ax.set_yticks(y)
     ax.set_yticklabels([f"{short(b)} vs {short(a)} ({f})" for (b, a), f in rows], fontsize=7)
     ax.set_xlabel(f"b / a - 1 (%), {claim['measure']}; interval at "
@@ -71,15 +71,18 @@ def _pairs(comps: pd.DataFrame) -> list[tuple[str, str]]:
     return seen
 
 
-def _rule_marks(ax, claim: Mapping[str, Any]) -> None:
+def _rule_marks(ax, claim: Mapping[str, Any], strict: bool) -> None:
+    """The figure, and the band of the rule: +-X for within, +-2% for a strict sign
+    (< 0, > 0) without a figure; none for <= 0 and >= 0."""
     fig_val = claim.get("figure")
     if claim["expected"] == "within":
         x = 100 * float(claim["tolerance"])
         ax.axvspan(-x, x, color="#d9f0d3", alpha=0.6, lw=0, label=f"within +-{x:g}%")
-    elif fig_val is None:
+    elif fig_val is None and strict:
         ax.axvspan(-100 * V.NO_EFFECT, 100 * V.NO_EFFECT, color="0.9", lw=0,
                    label="+-2% (no effect worth the name)")
     if fig_val is not None:
         ax.axvline(100 * fig_val, color="#762a83", ls="--", lw=1.2,
                    label=f"publication: {100 * fig_val:+g}%")
-    ax.legend(fontsize=7, loc="best", frameon=False)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="best", frameon=False)
