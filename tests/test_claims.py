@@ -293,3 +293,54 @@ def test_the_audit_report_adds_the_verdict_table(tmp_path, sumo_home):
     page = rep.html.read_text()
     assert "Verdicts of the claims" in page and page.count("<table class='verdicts'>") == 1
     assert check_report_page(rep.html) == []
+
+
+def _synthetic_folder(d: Path, travel: dict[tuple[str, int], float]) -> Path:
+    """A claims folder without SUMO: the tiny file's plan, a study table that carries the
+    measures (as the executor writes them), and each run's aircraft table."""
+    st = load_study(write_claims(d))
+    out = d / "out"
+    (out / "runs").mkdir(parents=True)
+    (out / "claims.json").write_text(json.dumps(st.audit))
+    (out / "study.json").write_text(json.dumps({"name": st.name, "seeds": [1, 2, 3, 4]}))
+    rows = []
+    for c in st.config_names:
+        for s in (1, 2, 3, 4):
+            t = travel[(c, s)]
+            status = "error" if math.isnan(t) else ("gridlock" if s == 4 else "complete")
+            rows.append({"config": c, "seed": s, "status": status, "travel": t,
+                         "congestion": 5.0 + s, "entropy": 10.0 + s, "entropy_final": 12.0,
+                         "entropy_drops": 0.0, "entropy_max_drop": 0.0})
+            rd = out / "runs" / f"{c}-s{s}"
+            rd.mkdir()
+            pd.DataFrame({"status": ["arrived"] * 3, "travel_s": [t - 1, t, t + 1]}).to_parquet(
+                rd / "aircraft.parquet")
+    pd.DataFrame(rows).to_parquet(out / "study.parquet")
+    return out
+
+
+def test_a_failed_run_drops_its_seed_from_the_claims_that_need_it(tmp_path):
+    from scipy import stats
+
+    from hexbridge.report.claims_eval import evaluate_claims
+
+    travel = {}
+    for form in ("published", "limited"):
+        for s, (ad, fx) in enumerate([(90, 100), (95, 100), (80, 100), (85, 101)], start=1):
+            travel[(f"{form}+adaptive", s)] = float(ad)
+            travel[(f"{form}+fixed3", s)] = float(fx)
+    travel[("published+fixed3", 2)] = math.nan  # failed
+    out = _synthetic_folder(tmp_path, travel)
+    v = evaluate_claims(out, 4).set_index(["claim", "form"])
+    pub, lim = v.loc[("adaptive-faster", "published")], v.loc[("adaptive-faster", "limited")]
+    assert (pub["seeds_used"], pub["seeds_dropped"]) == (3, 1)
+    assert (lim["seeds_used"], lim["seeds_dropped"]) == (4, 0)
+    assert pub["gridlocked"] == 2 and pub["runs"] == 7  # the failed run is not counted
+    logs = np.log([90 / 100, 80 / 100, 85 / 101])
+    lo, hi = stats.t.interval(1 - 0.025, 2, loc=logs.mean(), scale=stats.sem(logs))
+    assert pub["lo"] == pytest.approx(math.expm1(lo)) and pub["hi"] == pytest.approx(
+        math.expm1(hi))
+    # the measures came from the study table: every run's entropy is 10 + seed, so the
+    # per-seed ratios are 1 and the entropy claim holds (inside +-5%)
+    assert v.loc[("same-order", "limited"), "verdict"] == "holds"
+    assert v.loc[("never", "published"), "verdict"] == "holds"

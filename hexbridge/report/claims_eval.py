@@ -154,7 +154,8 @@ def claim_rows(data: ClaimsData, runs: pd.DataFrame, form: str, claim: Mapping[s
             "seeds_used": len(used_seeds - dropped), "seeds_dropped": len(dropped),
             "seeds_needed": needed, "deciding": f"{d['b']} vs {d['a']}",
             "effect": d["effect"], "lo": d["lo"], "hi": d["hi"],
-            "runs": int(len(used)), "gridlocked": int((used["status"] == "gridlock").sum()),
+            "runs": int(used["finished"].sum()),
+            "gridlocked": int((used["status"] == "gridlock").sum()),
             "stalled": int((used["status"] == "stalled").sum()),
             "runs_decreasing": math.nan, "decreasing_samples": math.nan,
             "largest_drop_bits": math.nan}, rows
