@@ -217,8 +217,8 @@ def netgen(rings: int = 5, edge_miles: float = 2.5, out: PathLike | None = None,
         origin_lonlat or ())))
 
 
-def run_until_decided(study_or_path: Any, out: PathLike | None = None, *, workers: int | None = None,
-                      scheduler: str | None = None,
+def run_until_decided(study_or_path: Any, out: PathLike | None = None, *,
+                      workers: int | None = None, scheduler: str | None = None,
                       progress: Callable[[int, int, dict[str, Any]], None] | None = None,
                       notify: Callable[[str], None] | None = None,
                       run_look: Callable[[Any], Any] | None = None,
