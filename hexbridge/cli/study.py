@@ -164,6 +164,10 @@ def _report(dirs, out, reference) -> None:
 
     if any(is_audit_dir(d) for d in dirs):
         return _audit_report(dirs, out, reference)
+    from ..report.capacity_report import is_capacity_dir
+
+    if any(is_capacity_dir(d) for d in dirs):
+        return _capacity_report(dirs, out, reference)
     try:
         rep = write_report(dirs, out, reference=reference)
     except (ReportError, ConfigError) as exc:
@@ -192,6 +196,24 @@ def _audit_report(dirs, out, reference) -> None:
     print(f"audit report: {rep.html}")
     print(f"  tables  {len(rep.tables)} CSV files in {rep.out}")
     print(f"  figures {len(rep.figures)} forest plots in {rep.out / 'figures'}")
+
+
+def _capacity_report(dirs, out, reference) -> None:
+    from ..report.capacity_report import write_capacity_report
+
+    if len(dirs) != 1 or reference is not None:
+        raise CliError(f"{dirs[0]}: a capacity study folder is reported alone, without "
+                       f"--reference")
+    try:
+        rep = write_capacity_report(dirs[0], out)
+    except (ReportError, ConfigError) as exc:
+        raise CliError(str(exc)) from None
+    print(f"capacity report: {rep.html}")
+    for b in rep.agreement.itertuples(index=False):
+        print(f"  {b.config} / {b.demand}: best limit {b.best_limit:g}, MFD critical "
+              f"accumulation {b.critical_accumulation:.1f}: agrees {b.agrees}")
+    print(f"  tables  {len(rep.tables)} CSV files in {rep.out}")
+    print(f"  figures {len(rep.figures)} in {rep.out / 'figures'}")
 
 
 def _cmd_report(args) -> int:

@@ -495,6 +495,10 @@ def _prepare_folder(st: Study, sdir: Path) -> Path:
 
         plan_file = CLAIMS_PLAN if st.kind == "claims" else AUDIT_PLAN
         atomic_write_text(sdir / plan_file, json.dumps(st.audit, indent=1) + "\n")
+    if st.capacity is not None:  # a capacity study's plan, for its report
+        from .capacity import CAPACITY_PLAN
+
+        atomic_write_text(sdir / CAPACITY_PLAN, json.dumps(st.capacity, indent=1) + "\n")
     return sdir
 
 

@@ -51,7 +51,7 @@ from ..model.config import (
 )
 from ..outputs import STUDY_RESOLVED
 
-STUDY_KINDS = ("comparison", "calibration", "audit", "claims")
+STUDY_KINDS = ("comparison", "calibration", "audit", "claims", "capacity")
 SCHEDULER_SCHEMES = ("tcp", "tls", "inproc", "ws", "wss")
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}$")
 _TOP_KEYS = {
@@ -63,6 +63,8 @@ _TOP_KEYS = {
     "audit": {"name", "kind", "description", "base", "seeds", "configs"},
     # a claims file's resolved form: the same (its plan is claims.json)
     "claims": {"name", "kind", "description", "base", "seeds", "configs"},
+    # a capacity file's resolved form: the same (its plan is capacity.json)
+    "capacity": {"name", "kind", "description", "base", "seeds", "configs"},
 }
 
 
@@ -103,6 +105,8 @@ class Study:
     source: str | None = None
     # an audit's plan (hexbridge.study.audit): variants, studies, comparisons, runs, notes
     audit: dict[str, Any] | None = field(default=None, hash=False, compare=False)
+    # a capacity study's plan (hexbridge.study.capacity): limit, values, demands, mfd, runs
+    capacity: dict[str, Any] | None = field(default=None, hash=False, compare=False)
 
     @property
     def config_names(self) -> list[str]:
@@ -292,6 +296,10 @@ def study_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
         from .claims import claims_from_dict
 
         return claims_from_dict(data, folder=folder, default_name=default_name, source=source)
+    if kind == "capacity" and ("capacity" in data or "configs" not in data):
+        from .capacity import capacity_from_dict
+
+        return capacity_from_dict(data, folder=folder, default_name=default_name, source=source)
     name, desc = _check_header(data, _TOP_KEYS[kind], f"a {kind} study", default_name)
     if "base" not in data:
         raise ConfigError("base: missing; give a scenario file (base = \"../paper.toml\") or "
