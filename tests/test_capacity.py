@@ -1,0 +1,143 @@
+"""Capacity studies: the file (no SUMO) and one small study end to end (real SUMO, Dask)."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from hexbridge.model.config import ConfigError
+from hexbridge.study import dump_study, load_study, study_from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO = ROOT / "scenarios" / "demo.toml"
+
+
+def _data(**over):
+    data = {
+        "name": "cap", "kind": "capacity", "base": str(DEMO), "seeds": 1,
+        "configs": {"adaptive": {"kt.mode": "adaptive"},
+                    "fixed0": {"kt.mode": "fixed", "kt.value": 0.0}},
+        "capacity": {"limit": "max_in_airspace", "values": [4, 12],
+                     "demands": {"demo": {}},
+                     "mfd": {"volumes": [3, 8], "duration_s": 900.0, "warmup_s": 300.0}},
+    }
+    for k, v in over.items():
+        if k.startswith("capacity."):
+            data["capacity"][k.split(".", 1)[1]] = v
+        else:
+            data[k] = v
+    return data
+
+
+def test_a_capacity_file_compiles_into_run_configurations():
+    st = study_from_dict(_data())
+    assert st.kind == "capacity"
+    assert st.config_names == ["adaptive+demo+L4", "adaptive+demo+L12", "adaptive+mfd+n3",
+                               "adaptive+mfd+n8", "fixed0+demo+L4", "fixed0+demo+L12",
+                               "fixed0+mfd+n3", "fixed0+mfd+n8"]
+    sc = st.scenario("fixed0+demo+L12", 1)
+    assert sc.holding.max_in_airspace == 12 and sc.kt.mode == "fixed"
+    assert sc.traffic.kind == "batches"
+    m = st.scenario("adaptive+mfd+n8", 1)
+    assert m.traffic.kind == "constant" and m.traffic.volume == 8
+    assert m.end.max_time_s == 900.0 and m.traffic.warmup_s == 300.0
+    assert m.holding.max_in_airspace == 0
+    plan = {r["run"]: r for r in st.capacity["runs"]}
+    assert plan["fixed0+demo+L4"] == {"run": "fixed0+demo+L4", "config": "fixed0",
+                                      "demand": "demo", "limit": 4, "volume": None}
+    # the resolved form reads back as the same runs
+    again = study_from_dict(tomllib.loads(dump_study(st)))
+    assert again.kind == "capacity" and again.config_names == st.config_names
+    assert again.scenario("fixed0+demo+L12", 1) == sc
+
+
+def test_the_shipped_capacity_study():
+    st = load_study(ROOT / "scenarios" / "studies" / "capacity.toml")
+    plan = st.capacity
+    assert plan["limit"] == "max_in_airspace"
+    assert plan["values"] == list(range(10, 100, 10))
+    assert plan["configs"] == ["adaptive", "fixed0", "fixed6"]
+    doubled = st.scenario("fixed6+doubled+L50", 1)
+    paper = st.scenario("fixed6+paper+L50", 1)
+    assert doubled.traffic.batch_sizes == tuple(2 * n for n in paper.traffic.batch_sizes)
+    assert doubled.traffic.batch_times_s == paper.traffic.batch_times_s
+    assert sum(paper.traffic.batch_sizes) == 279
+    assert doubled.kt.value == 6.0 and doubled.routing.window_s == 500.0
+
+
+@pytest.mark.parametrize("over, message", [
+    ({"capacity.limit": "max_speed"}, "capacity.limit: must be one of"),
+    ({"capacity.values": [4, 4]}, "capacity.values[1]: 4 is listed twice"),
+    ({"capacity.values": [4.5]}, "capacity.values[0]: must be an integer >= 0"),
+    ({"capacity.demands": {}}, "capacity.demands: must hold at least one"),
+    ({"capacity.demands": {"c": {"traffic.kind": "constant"}}},
+     "capacity.demands.c: traffic.kind is constant"),
+    ({"capacity.demands": {"c": {"holding.max_in_airspace": 3}}},
+     "capacity.demands.c.holding.max_in_airspace: set by the sweep"),
+    ({"configs": {"a": {"holding.max_in_airspace": 3}}},
+     "configs.a.holding.max_in_airspace: set by the capacity sweep"),
+    ({"capacity.mfd": {"volumes": [30]}}, "capacity.mfd.volumes[0]: must be an integer in 1..19"),
+    ({"capacity.mfd": {"volumes": [3], "warmup_s": 900.0, "duration_s": 600.0}},
+     "capacity.mfd.warmup_s: must be below duration_s"),
+    ({"capacity.extra": 1}, "capacity.extra: unknown key"),
+    ({"reference": "adaptive"}, "reference: unknown key for a capacity study"),
+])
+def test_capacity_errors_name_the_key(over, message):
+    with pytest.raises(ConfigError) as exc:
+        study_from_dict(_data(**over))
+    assert message in str(exc.value) and "\n" not in str(exc.value)
+
+
+@pytest.mark.sumo
+def test_a_small_capacity_study_end_to_end(tmp_path, sumo_home, capsys):
+    from hexbridge.cli import main
+    from hexbridge.report.capacity_report import write_capacity_report
+
+    p = tmp_path / "cap.toml"
+    d = _data()
+    lines = [f'name = "cap"', 'kind = "capacity"', f'base = "{DEMO}"', "seeds = 1",
+             "[configs.adaptive]", '"kt.mode" = "adaptive"',
+             "[configs.fixed0]", '"kt.mode" = "fixed"', '"kt.value" = 0.0',
+             "[capacity]", 'limit = "max_in_airspace"', "values = [4, 12]",
+             "[capacity.demands.demo]",
+             "[capacity.mfd]", "volumes = [3, 8]", "duration_s = 900.0", "warmup_s = 300.0"]
+    assert d["capacity"]["values"] == [4, 12]
+    p.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "study"
+    assert main(["study", str(p), "--workers", "2", "--out", str(out), "--no-progress"]) == 0
+    assert (out / "capacity.json").is_file()
+    assert main(["report", str(out)]) == 0
+    assert "capacity report:" in capsys.readouterr().out
+    rep = write_capacity_report(out)
+    runs = rep.tables["capacity-runs"]
+    table = pd.read_csv(runs)
+    sweep = table[table["volume"].isna()]
+    assert len(sweep) == 4 and table["ok"].all()
+    for r in sweep.itertuples():
+        ts = pd.read_parquet(out / "runs" / f"{r.run}-s1" / "timeseries.parquet")
+        assert ts["in_airspace"].max() <= r.limit  # the swept limit is what the run used
+        ac = pd.read_parquet(out / "runs" / f"{r.run}-s1" / "aircraft.parquet")
+        arrived = ac[ac["status"] == "arrived"]
+        assert r.never_arrived == len(ac) - len(arrived)
+        assert r.time_in_system_s == pytest.approx(
+            (arrived["exit_s"] - arrived["release_s"]).mean())
+        assert r.throughput_per_h == pytest.approx(len(arrived) / r.busy_h)
+        assert 0 < r.busy_h <= ts["t_s"].max() / 3600.0
+    cells = rep.cells
+    assert len(cells) == 4
+    shares = cells[["share_complete", "share_gridlock", "share_stalled", "share_max_time"]]
+    assert shares.sum(axis=1).tolist() == pytest.approx([1.0] * 4)
+    assert set(rep.best["config"]) == {"adaptive", "fixed0"}
+    for b in rep.best.itertuples():
+        assert b.best_limit in (4.0, 12.0) or b.admissible == 0
+    assert set(rep.critical["config"]) == {"adaptive", "fixed0"}
+    mfd_runs = table[table["volume"].notna()]
+    assert len(mfd_runs) == 4
+    assert (mfd_runs["accumulation"] <= mfd_runs["volume"] + 1e-9).all()
+    assert set(rep.agreement["agrees"]) <= {"yes", "no"}
+    for key in ("throughput", "time", "mfd"):
+        assert rep.figures[key].is_file()
+    assert rep.html.is_file()
