@@ -97,7 +97,8 @@ def test_report_cli_on_a_run_folder_with_screenshots(gridlocked_run, tmp_path):
     assert f"report: {out / 'report.html'}" in proc.stdout
     page = (out / "report.html").read_text()
     figs = sorted((out / "figures").glob("*.png"))
-    assert [p.stem for p in figs] == sorted(rr.ORDER)
+    assert [p.stem for p in figs] == sorted([*rr.ORDER, "mfd"])
+    assert "Macroscopic fundamental diagram" in page and (out / "mfd-critical.csv").is_file()
     for p in figs:
         assert p.read_bytes()[:8] == PNG_MAGIC
         assert base64.b64encode(p.read_bytes()).decode("ascii") in page  # embedded
@@ -132,7 +133,7 @@ def test_report_api_with_animation(gridlocked_run, tmp_path):
     assert not rr.is_run_dir(tmp_path) and rr.is_run_dir(gridlocked_run)
     # the Run of the API makes the same report
     again = hexbridge.load_run(gridlocked_run).report(tmp_path / "rep2")
-    assert sorted(again.figures) == sorted(rr.ORDER)
+    assert sorted(again.figures) == sorted([*rr.ORDER, "mfd"])
     assert pd.read_parquet(gridlocked_run / "aircraft.parquet").shape[0] == 120
 
 

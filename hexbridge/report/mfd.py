@@ -277,3 +277,26 @@ def write_mfd(timeseries: Mapping[tuple[str, int], pd.DataFrame], outd: Path, fi
         f"{html.escape(names)}.</figcaption></figure>",
         html_table(crit) if len(crit) else "<p>No run lasted a whole window.</p>"])
     return MfdResult(per_run, curves, crit, fig, frag, files)
+
+
+def study_mfd(datas: Any, outd: Path, figd: Path, window_s: float = DEFAULT_WINDOW_S
+              ) -> tuple[str, list[Path], list[Path]]:
+    """The MFD section of a study report: for each study (a
+    :class:`~hexbridge.report.study_report.StudyData`), the MFD of its finished runs per
+    configuration (:func:`write_mfd`, files prefixed by the study's label when there are
+    two). Returns (HTML, CSV files, figures)."""
+    from ..model.config import scenario_from_dict
+
+    parts: list[str] = []
+    tables: list[Path] = []
+    figures: list[Path] = []
+    for d in datas:
+        n_cells = scenario_from_dict({**d.study.base, "seed": 1}).make_grid().n_cells
+        res = write_mfd(d.timeseries, outd, figd, f"{d.label}: MFD per configuration",
+                        prefix=f"{d.label}-" if len(datas) > 1 else "", window_s=window_s,
+                        bin_width=default_bin_width(n_cells))
+        parts.append(res.html.replace("</h2>", f": {html.escape(d.label)}</h2>", 1)
+                     if len(datas) > 1 else res.html)
+        tables += list(res.files.values())
+        figures.append(res.figure)
+    return "\n".join(parts), tables, figures

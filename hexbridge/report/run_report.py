@@ -583,6 +583,13 @@ def write_run_report(run_dir: str | Path, out: str | Path | None = None, *,
     shots_dir = d / SCREENSHOTS_DIR
     shots = sorted(p for p in shots_dir.glob("*.png") if p.is_file()) if shots_dir.is_dir() \
         else []
+    from .mfd import default_bin_width, write_mfd  # the run's MFD: figure, CSV, section
+
+    key = (run.label, int(run.marker.get("seed", 0)))
+    mfd = write_mfd({key: run.tables["timeseries"]}, outd, figd, f"{run.label}: MFD",
+                    bin_width=default_bin_width(run.grid.n_cells))
+    figs["mfd"] = mfd.figure
     page = outd / "report.html"
-    atomic_write_text(page, _page(run, figs, anim, shots))
+    atomic_write_text(page, _page(run, figs, anim, shots).replace(
+        "</body></html>", mfd.html + "\n</body></html>"))
     return RunReport(outd, page, figs, anim, anim_s, shots)

@@ -152,8 +152,9 @@ def _prepare_run_folder(out: Path, force: bool) -> None:
 
 
 # what `hexbridge report RUN_DIR` writes into RUN_DIR/report (hexbridge.report.run_report)
-RUN_REPORT_FILES = ("report.html", "animation.gif", *(f"figures/{f}.png" for f in (
-    "traffic", "kt", "entropy", "histograms", "holds", "pattern")))
+RUN_REPORT_FILES = ("report.html", "animation.gif", "mfd-runs.csv", "mfd.csv",
+                    "mfd-critical.csv", *(f"figures/{f}.png" for f in (
+                        "traffic", "kt", "entropy", "histograms", "holds", "pattern", "mfd")))
 
 
 def _clear_run_report(out: Path) -> None:
