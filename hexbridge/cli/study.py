@@ -101,6 +101,12 @@ def _run(st, args):
         print(f"{st.kind} {st.name}: {len(st.audit['variants'])} {what} x {detail}; "
               f"{n_cfg} configurations of {len(st.audit['studies'])} studies, shared ones "
               f"run once per {what[:-1]}", file=sys.stderr)
+    if st.capacity is not None:
+        c = st.capacity
+        print(f"capacity {st.name}: holding.{c['limit']} at {len(c['values'])} values x "
+              f"{len(c['demands'])} demands x {len(c['configs'])} configurations"
+              + (f", and {len(c['mfd']['volumes'])} constant volumes each for the MFD"
+                 if c["mfd"] else ""), file=sys.stderr)
     bar = None
     counts: dict[str, int] = {}
 

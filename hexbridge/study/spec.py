@@ -18,6 +18,8 @@ A study file (TOML) names a base scenario, the seeds and the configurations::
 
 ``kind = "calibration"`` studies generate their configurations from a
 ``[calibration]`` table (``volumes``, ``kt_values``; see :mod:`hexbridge.report.calibrate`).
+Audits, claims files and capacity studies compile into a study of run configurations
+(:mod:`.audit`, :mod:`.claims`, :mod:`.capacity`).
 
 Every (configuration, seed) is one task: it builds and validates its scenario and
 calls :func:`hexbridge.sim.run.run_scenario` into ``STUDY_DIR/runs/<config>-s<seed>``
