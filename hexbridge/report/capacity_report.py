@@ -247,15 +247,17 @@ def agreement(best: pd.DataFrame, crit: pd.DataFrame, limit: str, step: float
     return pd.DataFrame(rows)
 
 
-def fig_sweep(cells: pd.DataFrame, col: str, ylabel: str, title: str, path: Path) -> Path:
+def fig_sweep(cells: pd.DataFrame, col: str, ylabel: str, title: str, path: Path,
+              best: pd.DataFrame | None = None) -> Path:
     """``col`` against the limit value, one line per configuration, one panel per demand;
     the bars are 95% intervals over seeds, a red ring marks a cell with a gridlocked or
-    stalled run."""
+    stalled run, a star each configuration's best limit (``best``)."""
     from .study_report import config_colours, new_figure, save_figure
 
     demands = list(dict.fromkeys(cells["demand"]))
     fig = new_figure(5.0 * max(1, len(demands)), 4.2)
-    axes = np.atleast_1d(fig.subplots(1, max(1, len(demands)), squeeze=False)[0])
+    axes = np.atleast_1d(fig.subplots(1, max(1, len(demands)), squeeze=False,
+                                      sharey=True)[0])
     colours = config_colours(list(dict.fromkeys(cells["config"])))
     for ax, dem in zip(axes, demands, strict=False):
         for cfg, g in cells[cells["demand"] == dem].groupby("config", sort=False):
@@ -267,10 +269,15 @@ def fig_sweep(cells: pd.DataFrame, col: str, ylabel: str, title: str, path: Path
                         ms=3, lw=1.2, capsize=2, color=colours[cfg], label=cfg)
             bad = g[(g["gridlock"] > 0) | (g["stalled"] > 0)]
             ax.plot(bad["limit"], bad[col], "o", ms=9, mfc="none", mec="red", mew=1.2)
+            if best is not None:
+                b = best[(best["config"] == cfg) & (best["demand"] == dem)]
+                b = g[g["limit"].isin(b["best_limit"])]
+                ax.plot(b["limit"], b[col], "*", ms=13, color=colours[cfg], mec="k")
         ax.set_title(f"demand {dem}", fontsize=9)
         ax.set_xlabel("entry limit")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel(ylabel)
+    axes[0].set_ylim(bottom=0)
     axes[0].legend(fontsize=8)
     fig.suptitle(title, fontsize=10)
     return save_figure(fig, path)
@@ -280,7 +287,7 @@ CAPTIONS = {
     "throughput": "Throughput (arrivals per hour of the busy period: the time during which a "
                   "released aircraft had not arrived yet) against the entry limit, one line "
                   "per configuration, 95% intervals over seeds; a red ring marks a limit at "
-                  "which a run gridlocked or stalled.",
+                  "which a run gridlocked or stalled, a star the best limit.",
     "time": "Mean time in the system of the arrived aircraft (entry delay plus travel) "
             "against the entry limit; 95% intervals over seeds; red rings as above.",
     "mfd": "The MFD of each configuration from its constant-volume runs: the steady "
@@ -332,7 +339,7 @@ def write_capacity_report(study_dir: str | Path, out: str | Path | None = None
     if len(cells):
         figs["throughput"] = fig_sweep(cells, "throughput_per_h", "arrivals per hour",
                                        f"Throughput against holding.{plan['limit']}",
-                                       figd / "throughput.png")
+                                       figd / "throughput.png", best)
         figs["time"] = fig_sweep(cells, "time_in_system_s", "mean time in the system (s)",
                                  f"Time in the system against holding.{plan['limit']}",
                                  figd / "time-in-system.png")
