@@ -35,9 +35,9 @@ def _data(**over):
 def test_a_capacity_file_compiles_into_run_configurations():
     st = study_from_dict(_data())
     assert st.kind == "capacity"
-    assert st.config_names == ["adaptive+demo+L4", "adaptive+demo+L12", "adaptive+mfd+n3",
-                               "adaptive+mfd+n8", "fixed0+demo+L4", "fixed0+demo+L12",
-                               "fixed0+mfd+n3", "fixed0+mfd+n8"]
+    assert st.config_names == ["adaptive+mfd+n3", "fixed0+mfd+n3", "adaptive+mfd+n8",
+                               "fixed0+mfd+n8", "adaptive+demo+L4", "fixed0+demo+L4",
+                               "adaptive+demo+L12", "fixed0+demo+L12"]
     sc = st.scenario("fixed0+demo+L12", 1)
     assert sc.holding.max_in_airspace == 12 and sc.kt.mode == "fixed"
     assert sc.traffic.kind == "batches"

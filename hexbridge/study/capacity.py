@@ -227,13 +227,10 @@ def capacity_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
         run_configs.append(ConfigSpec(rc, tuple(over.items())))
         runs.append({"run": rc, **row})
 
-    for cname, cover in configs:
-        for dname, dover in demands:
-            for v in values:
-                rc = RUN_SEP.join((cname, dname, limit_tag(v)))
-                add(rc, {**dover, **cover, limit_key: v}, f"capacity.demands.{dname}",
-                    {"config": cname, "demand": dname, "limit": v, "volume": None})
-        for n in (mfd or {}).get("volumes", []):
+    # the MFD's runs first (the cheaper ones), then the sweep; the configurations
+    # innermost, so that a study stopped half-way has every configuration equally far
+    for n in (mfd or {}).get("volumes", []):
+        for cname, cover in configs:
             over = {**cover, "traffic.kind": "constant", "traffic.volume": n,
                     "traffic.duration_s": mfd["duration_s"], "traffic.warmup_s":
                     mfd["warmup_s"], "end.max_time_s": mfd["duration_s"],
@@ -241,6 +238,12 @@ def capacity_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
             add(RUN_SEP.join((cname, MFD_DEMAND, f"n{n}")), over, f"capacity.mfd (configs."
                 f"{cname})", {"config": cname, "demand": MFD_DEMAND, "limit": None,
                               "volume": n})
+    for dname, dover in demands:
+        for v in values:
+            for cname, cover in configs:
+                rc = RUN_SEP.join((cname, dname, limit_tag(v)))
+                add(rc, {**dover, **cover, limit_key: v}, f"capacity.demands.{dname}",
+                    {"config": cname, "demand": dname, "limit": v, "volume": None})
     plan = {"limit": limit, "limit_key": limit_key, "values": list(values),
             "configs": [c for c, _ in configs],
             "config_overrides": {c: o for c, o in configs},
