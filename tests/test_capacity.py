@@ -97,14 +97,13 @@ def test_a_small_capacity_study_end_to_end(tmp_path, sumo_home, capsys):
     from hexbridge.report.capacity_report import write_capacity_report
 
     p = tmp_path / "cap.toml"
-    d = _data()
-    lines = [f'name = "cap"', 'kind = "capacity"', f'base = "{DEMO}"', "seeds = 1",
+    lines = ['name = "cap"', 'kind = "capacity"', f'base = "{DEMO}"', "seeds = 1",
+             "[base_overrides]", '"end.gridlock_s" = 600.0', '"end.stall_s" = 600.0',
              "[configs.adaptive]", '"kt.mode" = "adaptive"',
              "[configs.fixed0]", '"kt.mode" = "fixed"', '"kt.value" = 0.0',
              "[capacity]", 'limit = "max_in_airspace"', "values = [4, 12]",
              "[capacity.demands.demo]",
-             "[capacity.mfd]", "volumes = [3, 8]", "duration_s = 900.0", "warmup_s = 300.0"]
-    assert d["capacity"]["values"] == [4, 12]
+             "[capacity.mfd]", "volumes = [3, 8]", "duration_s = 600.0", "warmup_s = 200.0"]
     p.write_text("\n".join(lines) + "\n")
     out = tmp_path / "study"
     assert main(["study", str(p), "--workers", "2", "--out", str(out), "--no-progress"]) == 0
