@@ -60,12 +60,13 @@ def test_the_shipped_capacity_study():
     assert plan["limit"] == "max_in_airspace"
     assert plan["values"] == list(range(10, 100, 10))
     assert plan["configs"] == ["adaptive", "fixed0", "fixed6"]
-    doubled = st.scenario("fixed6+doubled+L50", 1)
+    stream = st.scenario("fixed6+stream+L50", 1)
     paper = st.scenario("fixed6+paper+L50", 1)
-    assert doubled.traffic.batch_sizes == tuple(2 * n for n in paper.traffic.batch_sizes)
-    assert doubled.traffic.batch_times_s == paper.traffic.batch_times_s
-    assert sum(paper.traffic.batch_sizes) == 279
-    assert doubled.kt.value == 6.0 and doubled.routing.window_s == 500.0
+    assert stream.traffic.kind == "releases"  # one release every 24 s for an hour
+    assert stream.traffic.releases_s == tuple(24.0 * k for k in range(150))
+    assert sum(paper.traffic.batch_sizes) == 279 and paper.traffic.kind == "batches"
+    assert stream.kt.value == 6.0 and stream.routing.window_s == 500.0
+    assert stream.holding.max_in_airspace == 50 == paper.holding.max_in_airspace
 
 
 @pytest.mark.parametrize("over, message", [

@@ -276,7 +276,10 @@ def test_report_of_one_study(two_studies):
     assert rep.out == plain / "report" and rep.html.is_file()
     names = {p.name for p in rep.figures}
     assert {"travel.png", "tiny-statuses.png", "tiny-traffic.png", "tiny-entropy.png",
-            "tiny-kt.png", "tiny-pattern-windowed.png", "tiny-pattern-fixed3.png"} <= names
+            "tiny-kt.png", "tiny-pattern-windowed.png", "tiny-pattern-fixed3.png",
+            "mfd.png"} <= names
+    crit = pd.read_csv(plain / "report" / "mfd-critical.csv")  # the MFD per configuration
+    assert set(crit["config"]) <= {"windowed", "fixed3"}
     for p in rep.figures:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     summ = pd.read_csv(plain / "report" / "summary.csv")

@@ -788,6 +788,12 @@ def write_report(study_dirs: Sequence[str | Path], out: str | Path | None = None
         atomic_write_text(tables[-1], cross.to_csv(index=False))
     page = _html(datas, summary, tests_df, cross, runs, travel_png, per_study_figs)
     page = _with_classes(datas, outd, tables, page)
+    from .mfd import study_mfd  # the MFD per configuration: figure, CSVs, a section
+
+    mfd_html, mfd_tables, mfd_figs = study_mfd(datas, outd, figd)
+    tables += mfd_tables
+    figures += mfd_figs
+    page = page.replace("</body></html>", mfd_html + "\n</body></html>")
     html_path = outd / "report.html"
     atomic_write_text(html_path, page)
     return Report(outd, html_path, tables, figures, summary, tests_df, cross, datas)
