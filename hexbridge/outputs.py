@@ -57,7 +57,7 @@ REQUIRED_TABLES = ("aircraft", "traversals", "decisions", "timeseries")  # kt, h
 # own outputs, so that nothing of an older run is left to be taken for the new one's
 # (other files stay). A command that writes something new into a run folder adds it here.
 RUN_DERIVED: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("report", ("report.html", "animation.gif", "figures/*.png")),
+    ("report", ("report.html", "animation.gif", "mfd*.csv", "figures/*.png")),
     ("geojson", ("*.geojson", "pattern-lonlat.png")),
     ("screenshots", ("t*s.png",)),
     ("bluesky", ("*",)),

@@ -109,6 +109,12 @@ def _run(st, args):
         print(f"{st.kind} {st.name}: {len(st.audit['variants'])} {what} x {detail}; "
               f"{n_cfg} configurations of {len(st.audit['studies'])} studies, shared ones "
               f"run once per {what[:-1]}", file=sys.stderr)
+    if st.capacity is not None:
+        c = st.capacity
+        print(f"capacity {st.name}: holding.{c['limit']} at {len(c['values'])} values x "
+              f"{len(c['demands'])} demands x {len(c['configs'])} configurations"
+              + (f", and {len(c['mfd']['volumes'])} constant volumes each for the MFD"
+                 if c["mfd"] else ""), file=sys.stderr)
     bar = None
     counts: dict[str, int] = {}
 
@@ -206,6 +212,10 @@ def _report(dirs, out, reference) -> None:
         return _claims_report(dirs, out, reference)
     if any(is_audit_dir(d) for d in dirs):
         return _audit_report(dirs, out, reference)
+    from ..report.capacity_report import is_capacity_dir
+
+    if any(is_capacity_dir(d) for d in dirs):
+        return _capacity_report(dirs, out, reference)
     try:
         rep = write_report(dirs, out, reference=reference)
     except (ReportError, ConfigError) as exc:
@@ -253,6 +263,24 @@ def _claims_report(dirs, out, reference) -> None:
     for p in rep.tables:
         print(f"  table   {p}")
     print(f"  figures {len(rep.figures)} forest plots in {rep.out / 'figures'}")
+
+
+def _capacity_report(dirs, out, reference) -> None:
+    from ..report.capacity_report import write_capacity_report
+
+    if len(dirs) != 1 or reference is not None:
+        raise CliError(f"{dirs[0]}: a capacity study folder is reported alone, without "
+                       f"--reference")
+    try:
+        rep = write_capacity_report(dirs[0], out)
+    except (ReportError, ConfigError) as exc:
+        raise CliError(str(exc)) from None
+    print(f"capacity report: {rep.html}")
+    for b in rep.agreement.itertuples(index=False):
+        print(f"  {b.config} / {b.demand}: best limit {b.best_limit:g}, MFD critical "
+              f"accumulation {b.critical_accumulation:.1f}: agrees {b.agrees}")
+    print(f"  tables  {len(rep.tables)} CSV files in {rep.out}")
+    print(f"  figures {len(rep.figures)} in {rep.out / 'figures'}")
 
 
 def _cmd_report(args) -> int:
