@@ -45,6 +45,7 @@ from ..outputs import (
 from ..sumo import gui as gui_mod
 from ..sumo.adapter import SumoAdapter, sumo_options, sumo_version
 from ..sumo.netgen import NET_FILE, generate_network, network_matches
+from ..sumo.rebuild import REPLAY_KEY, replay_record
 from ..sumo.replay import write_routes, write_sumocfg
 from .controller import Controller, RunResult
 from .tables import write_tables
@@ -97,6 +98,13 @@ def network_for(sc: Scenario) -> Path:
 def default_run_dir(sc: Scenario) -> Path:
     return Path("runs") / f"{sc.name}-s{sc.seed}"
 
+
+# what a run writes beside its tables (run_scenario's ``outputs``): "full", SUMO's tripinfo,
+# vehroute and statistics outputs and the replay files (run.sumocfg, routes.rou.xml); "lean",
+# none of them (`hexbridge replay RUN_DIR` rebuilds the replay files from the tables)
+OUTPUTS = ("full", "lean")
+SUMO_XML_OUTPUTS = {"tripinfo-output": "tripinfo.xml", "statistic-output": "statistics.xml",
+                    "vehroute-output": "vehroutes.xml"}
 
 # every file a run writes in its folder (SUMO's optional outputs included)
 RUN_OUTPUTS = frozenset({RUN_MARKER, RESOLVED_CONFIG, *(f"{t}.parquet" for t in TABLES),
@@ -179,7 +187,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
                  gui_delay_ms: float = 0.0,
                  screenshots: str | os.PathLike[str] | bool | None = None,
                  screenshot_every_s: float = gui_mod.DEFAULT_EVERY_S,
-                 ) -> tuple[RunResult, Path]:
+                 outputs: str = "full") -> tuple[RunResult, Path]:
     """Run one scenario in SUMO and write its run folder. Returns the result and folder.
 
     ``gui`` runs it in sumo-gui (through traci; it needs a display), started at once and
@@ -192,6 +200,13 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     file is left beside the new ones); any other non-empty folder is refused unless
     ``force``, and then only the run's own outputs are written (other files stay).
 
+    ``outputs``: ``"full"`` (SUMO's tripinfo, vehroute and statistics outputs and the
+    replay files ``run.sumocfg``, ``routes.rou.xml``) or ``"lean"`` (the tables,
+    ``config.resolved.toml`` and ``run.json`` only, plus ``statistics.xml`` when the
+    invariants are checked: it holds SUMO's teleport count); ``hexbridge replay RUN_DIR``
+    (:func:`hexbridge.sumo.rebuild.rebuild_replay`) writes the replay files of either
+    afterwards.
+
     Raises :class:`SumoError` if SUMO fails, :class:`RunError` if the controller cannot
     go on; in both cases the folder is marked incomplete. A KeyboardInterrupt ends the
     run with status ``interrupted`` and everything recorded is written.
@@ -199,6 +214,8 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     t_start, cpu_start = _time.perf_counter(), _time.process_time()
     phases: dict[str, float] = {}  # wall seconds of the parts around the loop (run.json)
     out = Path(out_dir) if out_dir is not None else default_run_dir(sc)
+    if outputs not in OUTPUTS:
+        raise RunError(f"outputs: must be one of {', '.join(OUTPUTS)}, got {outputs!r}")
     if not gui and (screenshots or gui_delay_ms):
         opt = "--screenshot" if screenshots else "--gui-delay"
         raise RunError(f"{opt}: needs --gui (it is a sumo-gui option)")
@@ -219,7 +236,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
         try:
             return _run_locked(sc, out, info, gui, check_invariants, stepping, progress,
                                net_dir, copy_net, gui_delay_ms, screenshots,
-                               screenshot_every_s, (t_start, cpu_start, phases))
+                               screenshot_every_s, (t_start, cpu_start, phases), outputs)
         except OSError as exc:
             # a file of the run could not be written (disk full, file too large, ...):
             # one line naming it; run.json stays "complete = false" (if even that cannot
@@ -264,7 +281,8 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
                 copy_net: bool | None, gui_delay_ms: float,
                 screenshots: Path | str | os.PathLike[str] | bool | None,
                 screenshot_every_s: float,
-                clocks: tuple[float, float, dict[str, float]]) -> tuple[RunResult, Path]:
+                clocks: tuple[float, float, dict[str, float]],
+                outputs: str) -> tuple[RunResult, Path]:
     """The run, its run folder locked and cleared (``clocks``: the wall and CPU clocks at
     the start of run_scenario and the phases' wall seconds, for run.json's timings)."""
     t_start, cpu_start, phases = clocks
@@ -287,25 +305,23 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
                                f"({exc.strerror})") from None
     with _Writing(out / RUN_MARKER):
         write_marker(out, info)
-    res, grid = _simulate(sc, out, net, info, adapter, check_invariants, stepping, progress,
-                          gui_args, phases)
+    xml = (SUMO_XML_OUTPUTS if outputs == "full" else
+           {"statistic-output": "statistics.xml"} if check_invariants else {})
+    res, grid, routes_end = _simulate(sc, out, net, info, adapter, check_invariants, stepping,
+                                      progress, gui_args, phases, xml)
     t0 = _time.perf_counter()
     tables = write_tables(res, out)
     t1 = _time.perf_counter()
-    speeds = ({r["aircraft_id"]: r["speed_mph"] * MILE_M / 3600.0 for r in res.aircraft}
-              if sc.fleet_on else None)
-    with _Writing(out / "routes.rou.xml"):
-        write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.holds, res.open_holds,
-                     speeds)
-    with _Writing(out / "run.sumocfg"):
-        write_sumocfg(out, net_rel, sc.flight.step_s, None if res.status == "complete"
-                      else float(info.get("sumo_end_s", res.end_s)))
+    info.update(outputs=outputs, **{REPLAY_KEY: replay_record(net_rel, routes_end,
+                                                                res.open_holds)})
+    if outputs == "full":
+        _write_replay_files(sc, out, res, net_rel, info)
     phases.update(tables_s=t1 - t0, replay_files_s=_time.perf_counter() - t1)
     if check_invariants:
         from ..verify.invariants import check_tables
 
         try:
-            _check_no_teleports(out / "statistics.xml")
+            _check_no_teleports(out / "statistics.xml")  # written when checking
             check_tables(tables, sc, grid, tol_s=1e-6)
         except InvariantError as exc:
             info.update({"status": "error", "error": str(exc), "tables_written": True})
@@ -332,6 +348,19 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
     with _Writing(out / RUN_MARKER):
         write_marker(out, info)
     return res, out
+
+
+def _write_replay_files(sc: Scenario, out: Path, res: RunResult, net_rel: str,
+                        info: dict[str, Any]) -> None:
+    """``routes.rou.xml`` (from SUMO's vehroute output) and ``run.sumocfg``."""
+    speeds = ({r["aircraft_id"]: r["speed_mph"] * MILE_M / 3600.0 for r in res.aircraft}
+              if sc.fleet_on else None)
+    with _Writing(out / "routes.rou.xml"):
+        write_routes(out / "vehroutes.xml", out, sc.speed_ms, res.holds, res.open_holds,
+                     speeds)
+    with _Writing(out / "run.sumocfg"):
+        write_sumocfg(out, net_rel, sc.flight.step_s, None if res.status == "complete"
+                      else float(info.get("sumo_end_s", res.end_s)))
 
 
 def _run_network(sc: Scenario, out: Path, net_dir: str | os.PathLike[str] | None,
@@ -378,13 +407,12 @@ def _write_resolved(sc: Scenario, out: Path, net: Path) -> None:
 def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter: SumoAdapter,
               check_invariants: bool, stepping: str,
               progress: Callable[[float, int, int], None] | None,
-              gui_args: list[str], phases: dict[str, float]) -> tuple[RunResult, Any]:
-    """SUMO and the controller, start to finish; a failure marks the folder as failed."""
-    outputs = {
-        "tripinfo-output": str(out / "tripinfo.xml"),
-        "statistic-output": str(out / "statistics.xml"),
-        "vehroute-output": str(out / "vehroutes.xml"),
-    }
+              gui_args: list[str], phases: dict[str, float], xml: dict[str, str]
+              ) -> tuple[RunResult, Any, dict[str, tuple[str, ...]]]:
+    """SUMO and the controller, start to finish; a failure marks the folder as failed.
+    ``xml``: SUMO's outputs (option -> file name in ``out``). Returns the result, the grid
+    and the routes of the vehicles still in SUMO at the end."""
+    outputs = {opt: str(out / name) for opt, name in xml.items()}
     if sc.output.summary:
         outputs["summary-output"] = str(out / "summary.xml")
     if sc.output.fcd:
@@ -405,6 +433,7 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
         if res.status == "complete":
             _drain(adapter, sc.flight.step_s)
         info["sumo_end_s"] = adapter.time()  # the replay (run.sumocfg) ends here too
+        routes_end = adapter.routes_now()  # not in the tables: for hexbridge replay
         phases.update(sumo_start_s=t1 - t0, setup_s=t2 - t1, drain_s=_time.perf_counter() - t3)
     except Exception as exc:
         adapter.close()
@@ -424,7 +453,7 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
     for opt, path in outputs.items():
         if opt.endswith("-output"):  # the files, not settings such as fcd-output.geo
             _check_sumo_output(Path(path))
-    return res, ctl.grid
+    return res, ctl.grid, routes_end
 
 
 _CLOSING_TAG = re.compile(rb"</[A-Za-z_][\w.:-]*>\s*$")

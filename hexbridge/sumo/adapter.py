@@ -274,6 +274,12 @@ class SumoAdapter:
         """Vehicles in the simulation or still to be inserted."""
         return int(self.simulation.getMinExpectedNumber())
 
+    def routes_now(self) -> dict[str, tuple[str, ...]]:
+        """The whole route (driven part included) of every vehicle SUMO holds now, those
+        still to be inserted included."""
+        ids = [*self.vehicle.getIDList(), *self.simulation.getPendingVehicles()]
+        return {v: tuple(self.vehicle.getRoute(v)) for v in ids}
+
     def set_vclass(self, veh: str, vclass: str) -> None:
         self.vehicle.setVehicleClass(veh, vclass)
 

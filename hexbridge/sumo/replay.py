@@ -69,18 +69,6 @@ def write_routes(vehroute: Path, out: Path, speed_ms: float,
     ``speeds`` (vehicle id -> m/s, a fleet of classes, SPEC section 10): each distinct
     speed gets its own pair of types (``VTYPE_<m/s>``, ``..._hold``); otherwise every
     vehicle flies at ``speed_ms``."""
-    vt = _vtype_attrs(speed_ms)
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<routes>"]
-    type_of: dict[float, str] = {}
-    if speeds:
-        for v in sorted(set(speeds.values())):
-            tid = type_of[v] = f"{VTYPE}_{v:.6f}"
-            lines += [f'    <vType id="{tid}" vClass="{AIRCRAFT_VCLASS}" {_vtype_attrs(v)}/>',
-                      f'    <vType id="{tid}_hold" vClass="{HOLD_VCLASS}" {_vtype_attrs(v)}/>']
-    else:
-        lines += [f'    <vType id="{VTYPE}" vClass="{AIRCRAFT_VCLASS}" {vt}/>',
-                  f'    <vType id="{VTYPE_HOLD}" vClass="{HOLD_VCLASS}" {vt}/>']
-    stops = hold_stops(holds, open_holds)
     vehicles = []
     if vehroute.is_file():
         # ElementTree, one vehicle at a time: sumolib's parser builds classes per
@@ -92,7 +80,27 @@ def write_routes(vehroute: Path, out: Path, speed_ms: float,
             if routes:
                 vehicles.append((float(v.get("depart")), v.get("id"), routes[-1].get("edges")))
             v.clear()
-    vehicles.sort()
+    return write_route_file(vehicles, out, speed_ms, hold_stops(holds, open_holds), speeds)
+
+
+def write_route_file(vehicles: list[tuple[float, str, str]], out: Path, speed_ms: float,
+                     stops: Mapping[str, list[Stop]],
+                     speeds: dict[str, float] | None = None) -> int:
+    """``out/routes.rou.xml`` of ``vehicles`` (depart, id, space-separated edges), in
+    departure order, each with its ``stops`` (:func:`hold_stops`); ``speeds`` as for
+    :func:`write_routes`. Returns the vehicle count."""
+    vt = _vtype_attrs(speed_ms)
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<routes>"]
+    type_of: dict[float, str] = {}
+    if speeds:
+        for v in sorted(set(speeds.values())):
+            tid = type_of[v] = f"{VTYPE}_{v:.6f}"
+            lines += [f'    <vType id="{tid}" vClass="{AIRCRAFT_VCLASS}" {_vtype_attrs(v)}/>',
+                      f'    <vType id="{tid}_hold" vClass="{HOLD_VCLASS}" {_vtype_attrs(v)}/>']
+    else:
+        lines += [f'    <vType id="{VTYPE}" vClass="{AIRCRAFT_VCLASS}" {vt}/>',
+                  f'    <vType id="{VTYPE_HOLD}" vClass="{HOLD_VCLASS}" {vt}/>']
+    vehicles = sorted(vehicles)
     for depart, vid, edges in vehicles:
         held = any(edge_kind(e) == HOLD for e in edges.split())
         if speeds:
