@@ -49,6 +49,14 @@ TABLE_COLUMNS: dict[str, tuple[str, ...]] = {
     "holds": ("aircraft_id", "q", "r", "held_edge", "start_s", "end_s"),
 }
 TABLES = tuple(TABLE_COLUMNS)
+
+# what a run writes beside its tables, config.resolved.toml and run.json (run_scenario's
+# ``outputs``): "full", also SUMO's tripinfo, vehroute and statistics outputs and the
+# replay files (run.sumocfg, routes.rou.xml); "lean", none of them (`hexbridge replay
+# RUN_DIR` writes the replay files from the tables afterwards). `hexbridge run` writes
+# "full"; a study the one it is given, by default STUDY_OUTPUTS (benchmarks/lean_outputs.py)
+OUTPUTS = ("full", "lean")
+STUDY_OUTPUTS = "lean"
 REQUIRED_TABLES = ("aircraft", "traversals", "decisions", "timeseries")  # kt, holds may be absent
 
 # a study folder: STUDY_DIR/{study.parquet, study.resolved.toml, study.json, runs/, net/}

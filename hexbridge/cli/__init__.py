@@ -1,4 +1,5 @@
-"""Command line interface: ``hexbridge netgen | run | study | report | calibrate | export``.
+"""Command line interface: ``hexbridge netgen | run | study | report | calibrate | export |
+replay``.
 
 The CLI is the only place that prints; library code reports through return
 values, exceptions and callbacks. Each command module registers its commands
@@ -16,11 +17,12 @@ from collections.abc import Sequence
 from .. import __version__
 from . import export as _export_cmd
 from . import netgen as _netgen_cmd
+from . import replay as _replay_cmd
 from . import run as _run_cmd
 from . import study as _study_cmd
 from .common import CliError, positive_int
 
-COMMAND_MODULES = (_netgen_cmd, _run_cmd, _study_cmd, _export_cmd)
+COMMAND_MODULES = (_netgen_cmd, _run_cmd, _study_cmd, _export_cmd, _replay_cmd)
 
 __all__ = ["CliError", "build_parser", "console", "main", "positive_int"]
 

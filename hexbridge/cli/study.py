@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from ..errors import CalibrationError, ConfigError, FolderLocked, ReportError, StudyError
-from ..outputs import STUDY_TABLE
+from ..outputs import OUTPUTS, STUDY_TABLE
 from . import report_run as _report_run
 from .common import CliError, positive_int
 
@@ -61,6 +61,10 @@ def _run_args(p) -> None:
     p.add_argument("--out", default=None,
                    help="study folder (default runs/studies/<study name>)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--outputs", choices=OUTPUTS, default=None,
+                   help="what each run writes beside its tables: lean (default; hexbridge "
+                        "replay RUN_DIR writes its replay files afterwards) or full (also "
+                        "SUMO's tripinfo, vehroute and statistics and the replay files)")
 
 
 def _load(args):
@@ -81,7 +85,7 @@ def _load(args):
 
 
 def _run(st, args):
-    from ..outputs import holder_text, lock_holder
+    from ..outputs import STUDY_OUTPUTS, holder_text, lock_holder
     from ..study import default_study_dir, run_study
 
     out = Path(args.out) if args.out else default_study_dir(st)
@@ -127,7 +131,7 @@ def _run(st, args):
     old = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         res = run_study(st, out, workers=workers, scheduler=args.scheduler, progress=progress,
-                        notify=notify)
+                        notify=notify, outputs=args.outputs or STUDY_OUTPUTS)
     except (StudyError, FolderLocked) as exc:
         raise CliError(str(exc)) from None
     finally:

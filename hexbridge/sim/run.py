@@ -32,6 +32,7 @@ from ..model.geometry import MILE_M
 from ..outputs import (
     FILES_KEY,
     LOCK_FILE,
+    OUTPUTS,
     RESOLVED_CONFIG,
     RUN_MARKER,
     TABLES,
@@ -45,7 +46,7 @@ from ..outputs import (
 from ..sumo import gui as gui_mod
 from ..sumo.adapter import SumoAdapter, sumo_options, sumo_version
 from ..sumo.netgen import NET_FILE, generate_network, network_matches
-from ..sumo.rebuild import REPLAY_KEY, replay_record
+from ..sumo.rebuild import REPLAY_KEY, REPLAY_TRIPINFO, replay_record
 from ..sumo.replay import write_routes, write_sumocfg
 from .controller import Controller, RunResult
 from .tables import write_tables
@@ -99,10 +100,7 @@ def default_run_dir(sc: Scenario) -> Path:
     return Path("runs") / f"{sc.name}-s{sc.seed}"
 
 
-# what a run writes beside its tables (run_scenario's ``outputs``): "full", SUMO's tripinfo,
-# vehroute and statistics outputs and the replay files (run.sumocfg, routes.rou.xml); "lean",
-# none of them (`hexbridge replay RUN_DIR` rebuilds the replay files from the tables)
-OUTPUTS = ("full", "lean")
+# SUMO's outputs of a "full" run (OUTPUTS), by option
 SUMO_XML_OUTPUTS = {"tripinfo-output": "tripinfo.xml", "statistic-output": "statistics.xml",
                     "vehroute-output": "vehroutes.xml"}
 
@@ -110,7 +108,7 @@ SUMO_XML_OUTPUTS = {"tripinfo-output": "tripinfo.xml", "statistic-output": "stat
 RUN_OUTPUTS = frozenset({RUN_MARKER, RESOLVED_CONFIG, *(f"{t}.parquet" for t in TABLES),
                          "tripinfo.xml", "statistics.xml", "vehroutes.xml", "summary.xml",
                          "fcd.xml", "routes.rou.xml", "run.sumocfg", NET_FILE,
-                         "sumo-errors.log", gui_mod.SETTINGS_FILE})
+                         "sumo-errors.log", gui_mod.SETTINGS_FILE, REPLAY_TRIPINFO})
 
 
 def _is_run_output(name: str) -> bool:
@@ -120,8 +118,9 @@ def _is_run_output(name: str) -> bool:
 
 
 # what run.json's "files" records: the tables and every file SUMO or the run wrote
-# (run.json itself, the lock and SUMO's error log excepted)
-CHECKED_OUTPUTS = RUN_OUTPUTS - {RUN_MARKER, "sumo-errors.log"}
+# (run.json itself, the lock and SUMO's error log excepted; `hexbridge replay --sumo`'s
+# tripinfo is written after it)
+CHECKED_OUTPUTS = RUN_OUTPUTS - {RUN_MARKER, "sumo-errors.log", REPLAY_TRIPINFO}
 
 
 def _refuse_foreign_folder(out: Path, force: bool) -> None:

@@ -27,9 +27,11 @@ from ..errors import ConfigError, FolderLocked, NetgenError, StudyError
 from ..model.config import Scenario, apply_overrides, load_toml, scenario_from_dict
 from ..outputs import (
     NET_DIR,
+    OUTPUTS,
     RESOLVED_CONFIG,
     RUNS_DIR,
     STUDY_INFO,
+    STUDY_OUTPUTS,
     STUDY_RESOLVED,
     STUDY_TABLE,
     atomic_write_parquet,
@@ -62,6 +64,7 @@ class RunTask:
     overrides: dict[str, Any] = field(hash=False)
     run_dir: str
     net_dir: str
+    outputs: str = "full"  # what the run writes beside its tables (hexbridge.outputs.OUTPUTS)
 
     def scenario(self) -> Scenario:
         """Build and validate the run's scenario (ConfigError names the key)."""
@@ -138,7 +141,8 @@ def run_task(task: RunTask) -> dict[str, Any]:
         from ..sim.run import run_scenario
 
         try:
-            res, _out = run_scenario(sc, task.run_dir, net_dir=task.net_dir, copy_net=False)
+            res, _out = run_scenario(sc, task.run_dir, net_dir=task.net_dir, copy_net=False,
+                                     outputs=task.outputs)
         except FolderLocked as exc:  # another process writes there: leave its folder alone
             return _row(task, error=f"FolderLocked: {exc}", wall_s=time.perf_counter() - t0,
                         code=code)
@@ -392,7 +396,7 @@ def _ignore_sigint_plugin():
 
 def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
               scheduler: str | None = None, progress: ProgressFn | None = None,
-              notify: NotifyFn | None = None) -> StudyResult:
+              notify: NotifyFn | None = None, outputs: str = STUDY_OUTPUTS) -> StudyResult:
     """Run every (configuration, seed) of ``st`` not finished yet in ``study_dir``.
 
     ``workers`` local single-threaded worker processes, or the Dask scheduler at
@@ -401,7 +405,8 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
     counts kept runs too). Writes ``study.resolved.toml``, the shared network, the run
     folders, ``study.parquet`` (after every run) and ``study.json``. Wall times in seconds.
     ``notify(line)`` is called for what the user should know before the runs start (a
-    finished run found damaged, to be run again).
+    finished run found damaged, to be run again). ``outputs``: what each run writes beside
+    its tables (:data:`hexbridge.outputs.OUTPUTS`; kept runs keep what they have).
 
     The study folder is locked while the study writes in it (and every run folder while
     its run runs): a study folder in use by another process raises
@@ -409,6 +414,8 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    if outputs not in OUTPUTS:
+        raise ValueError(f"outputs must be one of {', '.join(OUTPUTS)}, got {outputs!r}")
     t_start = time.time()
     t0 = time.perf_counter()
     client = cluster = lock = None
@@ -419,7 +426,7 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
         sdir = _prepare_folder(st, Path(study_dir))
         nets = prepare_networks(st, sdir)
         damaged: list[str] = []
-        rows, tasks = _plan(st, sdir, nets, damaged)
+        rows, tasks = _plan(st, sdir, nets, damaged, outputs)
         for line in damaged:
             if notify is not None:
                 notify(f"damaged, running it again: {line}")
@@ -438,7 +445,8 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
                                 "started": t_start, "complete": False,
                                 "configs": st.config_names, "seeds": list(st.seeds),
                                 "reference": st.reference, "workers": workers,
-                                "scheduler": scheduler, "runs": total, "reused": n_reused}
+                                "scheduler": scheduler, "runs": total, "reused": n_reused,
+                                "outputs": outputs}
         atomic_write_text(sdir / STUDY_INFO, json.dumps(info, indent=1) + "\n")
         done = n_reused
         try:
@@ -499,7 +507,7 @@ def _prepare_folder(st: Study, sdir: Path) -> Path:
 
 
 def _plan(st: Study, sdir: Path, nets: dict[tuple[int, float], Path],
-          damaged: list[str] | None = None
+          damaged: list[str] | None = None, outputs: str = "full"
           ) -> tuple[dict[tuple[str, int], dict[str, Any]], list[RunTask]]:
     """Rows of the runs kept from before, and the tasks of the others (seed-major order,
     so that the configurations of one seed finish close together)."""
@@ -518,7 +526,7 @@ def _plan(st: Study, sdir: Path, nets: dict[tuple[int, float], Path],
             key = _grid_key(st, c.name, seed)
             net = nets.get(key, base_net) if key else base_net
             t = RunTask(st.name, c.name, seed, st.base, c.override_dict,
-                        str(run_dir_for(sdir, c.name, seed)), str(net))
+                        str(run_dir_for(sdir, c.name, seed)), str(net), outputs)
             tasks.append(t)
             rows[(c.name, seed)] = _row(t, status="pending")
     return rows, tasks

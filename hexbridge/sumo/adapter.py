@@ -341,12 +341,14 @@ def sumo_options(net: str, step_s: float, outputs: dict[str, str], seed: int,
         "--no-step-log", "true",
         "--seed", str(int(seed)),
         "--duration-log.disable", "true",
-        "--tripinfo-output.write-unfinished", "true",
-        "--vehroute-output.exit-times", "true",
-        "--vehroute-output.write-unfinished", "true",
-        # the final route only: every replanning is in decisions.parquet already
-        "--vehroute-output.last-route", "true",
     ]
+    if "tripinfo-output" in outputs:
+        args += ["--tripinfo-output.write-unfinished", "true"]
+    if "vehroute-output" in outputs:  # SUMO refuses these without the output
+        args += ["--vehroute-output.exit-times", "true",
+                 "--vehroute-output.write-unfinished", "true",
+                 # the final route only: every replanning is in decisions.parquet already
+                 "--vehroute-output.last-route", "true"]
     for opt, path in outputs.items():
         args += [f"--{opt}", path]
     if end_s is not None and math.isfinite(end_s):

@@ -172,3 +172,41 @@ def run_replay(sumocfg: Path, outputs: Mapping[str, str] = ()) -> float:
         raise RunError(f"sumo -c {sumocfg}: " + (" ".join(lines[-2:]) or
                                                   f"exit status {proc.returncode}"))
     return (t1.children_user - t0.children_user) + (t1.children_system - t0.children_system)
+
+
+REPLAY_TRIPINFO = "replay-tripinfo.xml"  # `hexbridge replay --sumo`'s tripinfo output
+
+
+def _arrivals(tripinfo: Path) -> dict[str, float]:
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(tripinfo).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise RunError(f"{tripinfo}: cannot read SUMO's tripinfo ({exc})") from None
+    return {t.get("id"): float(t.get("arrival")) for t in root.iter("tripinfo")}
+
+
+def arrival_drift(run_dir: Path, replay_tripinfo: Path) -> str:
+    """One line comparing the replay's arrivals (its tripinfo) with the run's: the
+    aircraft table's ``exit_s`` and, when the folder has it, the run's own tripinfo."""
+    import pandas as pd
+
+    ac = pd.read_parquet(run_dir / "aircraft.parquet").set_index("aircraft_id")
+    rep = _arrivals(replay_tripinfo)
+    arrived = ac.index[ac["status"] == "arrived"]
+    rep_arrived = {k for k, v in rep.items() if v >= 0}
+    same = "the same as in the run" if rep_arrived == set(arrived) else \
+        f"the run's differ: {len(set(arrived) ^ rep_arrived)} aircraft"
+    text = f"{len(rep)} vehicles, {len(rep_arrived)} arrived ({same})"
+    common = sorted(rep_arrived & set(arrived))
+    if common:
+        d = [rep[k] - float(ac.at[k, "exit_s"]) for k in common]
+        text += f"; arrival - exit_s from {min(d):+.2f} to {max(d):+.2f} s"
+    if (run_dir / "tripinfo.xml").is_file() and common:
+        run = _arrivals(run_dir / "tripinfo.xml")
+        late = [rep[k] - run[k] for k in common if rep[k] != run[k]]
+        text += (f"; {len(common) - len(late)} arrive at the run's SUMO arrival"
+                 + (f", {len(late)} from {min(late):+.2f} to {max(late):+.2f} s off it"
+                    if late else ""))
+    return text
