@@ -16,6 +16,11 @@ are named) and whether SUMO's outputs (tripinfo.xml, vehroutes.xml, routes.rou.x
 are byte-identical after SUMO's header comment (which holds the date and the output
 paths). Exit status 1 when any run differs.
 
+``--new-outputs lean`` runs this tree's runs as a lean study run does (no SUMO XML
+outputs, no replay files); their replay files are then rebuilt from the tables
+(``hexbridge replay``) and ``routes.rou.xml`` is compared with the old tree's, while
+tripinfo.xml and vehroutes.xml, which a lean run does not write, are not compared.
+
 The old tree needs its compiled kernels: ``--build-old`` compiles its
 ``hexbridge/model/_speedups.c`` (``hexbridge/_speedups.c`` in older trees) in place
 with the flags of setup.py.
@@ -65,7 +70,12 @@ except ImportError:  # a tree from before the layered layout
     from hexbridge.simulation import run_scenario
 sc = load_scenario(sys.argv[1], dict(parse_override(s) for s in json.loads(sys.argv[3])))
 t0 = time.perf_counter()
-res, out = run_scenario(sc, sys.argv[2])
+if len(sys.argv) > 4 and sys.argv[4] == "lean":
+    from hexbridge.sumo.rebuild import rebuild_replay
+    res, out = run_scenario(sc, sys.argv[2], outputs="lean")
+    rebuild_replay(out)
+else:
+    res, out = run_scenario(sc, sys.argv[2])
 print(json.dumps({"status": res.status, "end_s": res.end_s, "wall_s": time.perf_counter() - t0}))
 """
 
@@ -82,9 +92,10 @@ def build(tree: Path) -> None:
     subprocess.run(cmd, check=True)
 
 
-def run(tree: Path, scenario: Path, out: Path, sets: list[str]) -> dict:
+def run(tree: Path, scenario: Path, out: Path, sets: list[str], outputs: str = "full") -> dict:
     proc = subprocess.run([sys.executable, "-c", CHILD, str(scenario), str(out),
-                           json.dumps(sets)], capture_output=True, text=True, cwd=tree)
+                           json.dumps(sets), *(["lean"] if outputs == "lean" else [])],
+                          capture_output=True, text=True, cwd=tree)
     if proc.returncode != 0:
         raise SystemExit(f"run {out.name} in {tree} failed:\n{proc.stderr[-2000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
@@ -105,6 +116,9 @@ def compare(a: Path, b: Path) -> list[str]:
         except AssertionError as exc:
             notes.append(f"{t} DIFFERS: {' '.join(str(exc).split())[:160]}")
     for f in SUMO_FILES:
+        if not (a / f).is_file():
+            notes.append(f"{f}: not written by the new run (lean outputs), not compared")
+            continue
         if sumo_body(a / f) != sumo_body(b / f):
             notes.append(f"{f} DIFFERS")
     return notes
@@ -130,6 +144,9 @@ def main() -> int:
                     help="override for this tree's runs only (repeatable)")
     ap.add_argument("--only", action="append", default=[], metavar="NAME",
                     help="run only these reference runs (repeatable)")
+    ap.add_argument("--new-outputs", choices=("full", "lean"), default="full",
+                    help="this tree's runs as full or lean study runs (lean: replay files "
+                         "rebuilt from the tables)")
     ap.add_argument("--build-old", action="store_true",
                     help="compile the old tree's C kernels first")
     args = ap.parse_args()
@@ -140,7 +157,8 @@ def main() -> int:
     for name, scen, sets in REFERENCE_RUNS:
         if args.only and name not in args.only:
             continue
-        a = run(ROOT, SCEN / scen, args.out / "new" / name, [*sets, *args.new_set])
+        a = run(ROOT, SCEN / scen, args.out / "new" / name, [*sets, *args.new_set],
+                args.new_outputs)
         b = run(old, old / "scenarios" / scen, args.out / "old" / name, sets)
         notes = compare(args.out / "new" / name, args.out / "old" / name)
         bad = any("DIFFERS" in n for n in notes)

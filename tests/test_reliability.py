@@ -230,20 +230,22 @@ def test_damaged_runs_are_refused_by_the_report_and_rerun(tmp_path, hexbridge_ca
     size = pq.stat().st_size
     with open(pq, "r+b") as fh:
         fh.truncate(size // 2)
-    (runs / "fixed3-s2" / "tripinfo.xml").unlink()
+    # an optional table (a run without holds reads as empty) that the record still names;
+    # the study's runs are lean: no SUMO XML outputs to damage
+    (runs / "fixed3-s2" / "holds.parquet").unlink()
     kept = _snapshot(runs / "fixed3-s1") | {"": _snapshot(runs / "fixed0-s2")}
 
     rc, stdout, err = _cli(["report", str(out)], tmp_path)
     assert rc == 0, err
     assert f"run fixed0-s1: aircraft.parquet: {size // 2:,} bytes, run.json recorded " \
            f"{size:,} (truncated?)" in stdout, stdout
-    assert "run fixed3-s2: tripinfo.xml: missing" in stdout, stdout
+    assert "run fixed3-s2: holds.parquet: missing" in stdout, stdout
     assert (out / "report" / "runs.csv").read_text().count("damaged: ") == 2
 
     rc, stdout, err = _cli(args, tmp_path)  # resume: the two damaged runs are run again
     assert rc == 0, err
     assert "damaged, running it again: fixed0-s1: aircraft.parquet:" in err, err
-    assert "damaged, running it again: fixed3-s2: tripinfo.xml: missing" in err, err
+    assert "damaged, running it again: fixed3-s2: holds.parquet: missing" in err, err
     assert "2 runs in" in stdout and "2 kept from before" in stdout, stdout
     assert (_snapshot(runs / "fixed3-s1") | {"": _snapshot(runs / "fixed0-s2")}) == kept
     for d in runs.iterdir():

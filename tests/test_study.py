@@ -193,6 +193,22 @@ def test_cli_bad_scheduler_is_one_line(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
+def test_cli_bad_outputs_is_an_error(tmp_path, capsys):
+    from hexbridge.cli import main
+
+    p = tmp_path / "s.toml"
+    p.write_text(TINY_TOML)
+    with pytest.raises(SystemExit) as exc:
+        main(["study", str(p), "--outputs", "some", "--out", str(tmp_path / "o")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "--outputs" in err[-1] and "'full', 'lean'" in err[-1]
+    assert not (tmp_path / "o").exists()
+    with pytest.raises(ValueError, match="outputs must be one of full, lean, got 'some'"):
+        run_study(load_study(p), tmp_path / "o", outputs="some")
+    assert not (tmp_path / "o").exists()
+
+
 def test_cli_bad_study_is_one_line(tmp_path, capsys):
     from hexbridge.cli import main
 
@@ -236,6 +252,10 @@ def test_tiny_study_runs(tiny_study):
         for t in ("aircraft", "traversals", "decisions", "timeseries", "kt", "holds"):
             assert (rd / f"{t}.parquet").is_file()
         assert not (rd / "hex.net.xml").exists()  # the study's one network is shared
+        # lean by default: no SUMO XML outputs, no replay files (hexbridge replay)
+        assert m["outputs"] == "lean" and "replay" in m
+        for f in ("tripinfo.xml", "vehroutes.xml", "routes.rou.xml", "run.sumocfg"):
+            assert not (rd / f).exists(), f
         resolved = tomllib.loads((rd / "config.resolved.toml").read_text())
         assert Path(resolved["network"]["path"]) == (out / "net" / "hex.net.xml").resolve()
         assert resolved["kt"]["mode"] == ("fixed" if row.config == "fixed3" else "adaptive")
@@ -244,6 +264,15 @@ def test_tiny_study_runs(tiny_study):
     assert st.seeds == (1, 2)
     info = json.loads((out / "study.json").read_text())
     assert info["complete"] and info["runs"] == 4 and info["workers"] == 2
+    assert info["outputs"] == "lean"
+    # the replay files of a lean run, afterwards: the study's network, replayed by SUMO
+    from hexbridge.cli import main
+
+    rd = out / "runs" / "windowed-s1"
+    assert main(["replay", str(rd), "--sumo"]) == 0
+    cfg = (rd / "run.sumocfg").read_text()
+    assert '<net-file value="../../net/hex.net.xml"/>' in cfg
+    assert (rd / "replay-tripinfo.xml").is_file()
     # same seed, same origin/destination draws in both configurations
     a = pd.read_parquet(out / "runs" / "windowed-s1" / "aircraft.parquet")
     b = pd.read_parquet(out / "runs" / "fixed3-s1" / "aircraft.parquet")
