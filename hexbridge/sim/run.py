@@ -5,7 +5,9 @@ folder holds ``config.resolved.toml``, SUMO's own outputs (tripinfo, statistics,
 vehroute; the per-step summary only with ``output.summary = true``: it costs
 about a third of SUMO's stepping), ``run.sumocfg`` + ``routes.rou.xml`` that open
 the run in sumo-gui, the Parquet tables, and ``run.json`` written last (its
-``complete`` flag says the folder is whole).
+``complete`` flag says the folder is whole). A lean run (``outputs="lean"``, a study's
+default) writes neither SUMO's outputs nor the replay files: ``hexbridge replay``
+(:mod:`hexbridge.sumo.rebuild`) writes the replay files from the tables afterwards.
 """
 
 from __future__ import annotations
