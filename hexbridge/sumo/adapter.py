@@ -274,6 +274,12 @@ class SumoAdapter:
         """Vehicles in the simulation or still to be inserted."""
         return int(self.simulation.getMinExpectedNumber())
 
+    def routes_now(self) -> dict[str, tuple[str, ...]]:
+        """The whole route (driven part included) of every vehicle SUMO holds now, those
+        still to be inserted included."""
+        ids = [*self.vehicle.getIDList(), *self.simulation.getPendingVehicles()]
+        return {v: tuple(self.vehicle.getRoute(v)) for v in ids}
+
     def set_vclass(self, veh: str, vclass: str) -> None:
         self.vehicle.setVehicleClass(veh, vclass)
 
@@ -336,12 +342,14 @@ def sumo_options(net: str, step_s: float, outputs: dict[str, str], seed: int,
         "--no-step-log", "true",
         "--seed", str(int(seed)),
         "--duration-log.disable", "true",
-        "--tripinfo-output.write-unfinished", "true",
-        "--vehroute-output.exit-times", "true",
-        "--vehroute-output.write-unfinished", "true",
-        # the final route only: every replanning is in decisions.parquet already
-        "--vehroute-output.last-route", "true",
     ]
+    if "tripinfo-output" in outputs:
+        args += ["--tripinfo-output.write-unfinished", "true"]
+    if "vehroute-output" in outputs:  # SUMO refuses these without the output
+        args += ["--vehroute-output.exit-times", "true",
+                 "--vehroute-output.write-unfinished", "true",
+                 # the final route only: every replanning is in decisions.parquet already
+                 "--vehroute-output.last-route", "true"]
     for opt, path in outputs.items():
         args += [f"--{opt}", path]
     if end_s is not None and math.isfinite(end_s):
