@@ -400,3 +400,83 @@ def test_the_code_fingerprint_covers_the_c_kernels(tmp_path, monkeypatch):
         assert fingerprint() == after_c
     finally:
         study_mod.code_fingerprint.cache_clear()  # the real sources for later tests
+
+
+# -- the runs' measures in study.parquet -------------------------------------------
+
+MEASURES_IN_TABLE = ["travel", "congestion", "entropy", "entropy_final", "entropy_drops",
+                     "entropy_max_drop", "period_end_s", "travel_seed_mean_s", "entered",
+                     "entropy_weighted_final", "entropy_windowed_final"]
+
+
+def _measures_from_tables(rd: Path, period_end_s: float = 12_000.0) -> dict:
+    from hexbridge.study.measures import entropy_decreases, run_measures
+
+    ac = pd.read_parquet(rd / "aircraft.parquet")
+    ts = pd.read_parquet(rd / "timeseries.parquet")
+    out = run_measures(ac, ts, period_end_s)
+    out["entropy_drops"], out["entropy_max_drop"] = entropy_decreases(ts)
+    return out
+
+
+@pytest.mark.sumo
+def test_study_table_has_each_runs_measures(tiny_study):
+    """The measures of every run in its row, equal to the ones computed from its own
+    tables, and the report's per-run values (per-seed mean travel, final entropies)."""
+    from hexbridge.report.study_report import load_study_data, per_seed_means
+
+    _path, out, _rc = tiny_study
+    table = pd.read_parquet(out / "study.parquet")
+    assert list(table.columns[-len(MEASURES_IN_TABLE):]) == MEASURES_IN_TABLE
+    data = load_study_data(out)
+    for row in table.to_dict("records"):
+        rd = out / "runs" / f"{row['config']}-s{row['seed']}"
+        want = _measures_from_tables(rd)
+        for k, v in want.items():
+            assert row[k] == v or (v != v and row[k] != row[k]), (k, row[k], v)
+        assert row["period_end_s"] == 12_000.0
+        assert row["travel_seed_mean_s"] == per_seed_means(data, row["config"])[row["seed"]]
+        ts = data.timeseries[(row["config"], row["seed"])]
+        for col in ("entropy", "entropy_weighted", "entropy_windowed"):
+            assert row[f"{col}_final"] == float(ts[col].iloc[-1])
+        ac = pd.read_parquet(rd / "aircraft.parquet")
+        assert row["entered"] == int(ac["entry_s"].notna().sum())
+    assert table["travel"].notna().all() and (table["entered"] > 0).all()
+
+
+@pytest.mark.sumo
+def test_kept_runs_get_their_measures(tiny_study, tmp_path):
+    """A study resumed from a table without measures (an older one) computes them for
+    the runs it keeps; a changed release period computes them again."""
+    import dataclasses
+
+    path, out, _ = tiny_study
+    copy = tmp_path / "study"
+    shutil.copytree(out, copy)
+    full = pd.read_parquet(copy / "study.parquet")
+    full.drop(columns=MEASURES_IN_TABLE).to_parquet(copy / "study.parquet")
+    st = load_study(path)
+    res = run_study(st, copy, workers=1)
+    assert (res.ran, res.reused) == (0, 4)
+    again = pd.read_parquet(copy / "study.parquet")
+    pd.testing.assert_frame_equal(again[MEASURES_IN_TABLE], full[MEASURES_IN_TABLE])
+    # a claims study's own release period
+    claims = dataclasses.replace(st, kind="claims", audit={"period_end_s": 600.0})
+    res = run_study(claims, copy, workers=1)
+    assert res.reused == 4
+    t = pd.read_parquet(copy / "study.parquet")
+    assert (t["period_end_s"] == 600.0).all()
+    for row in t.to_dict("records"):
+        want = _measures_from_tables(copy / "runs" / f"{row['config']}-s{row['seed']}", 600.0)
+        assert row["congestion"] == want["congestion"] and row["entropy"] == want["entropy"]
+    assert (t["travel"] == full["travel"]).all()
+
+
+def test_measure_columns_of_a_failed_run_are_missing():
+    from hexbridge.study import study_table
+
+    t = study_table([{"config": "a", "seed": 1, "status": "error", "error": "x",
+                      "wall_s": 1.0, "aircraft": 0, "arrived": 0, "end_s": float("nan"),
+                      "message": "", "reused": False, "code": "", "run_dir": "/r"}])
+    assert t["travel"].isna().all() and t["entropy_drops"].isna().all()
+    assert str(t["entropy_drops"].dtype) == "Int64" and t["travel"].dtype == "float64"

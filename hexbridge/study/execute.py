@@ -42,11 +42,20 @@ from ..outputs import (
     study_run_dir,
     write_marker,
 )
-from .spec import Study, check_scheduler_address, dump_study
+from .cluster import WORKER_RETRIES, StudyDask, slots
+from .measures import RELEASE_PERIOD_END_S
+from .row_measures import (
+    MEASURE_COLUMNS,
+    MEASURE_DTYPES,
+    has_measures,
+    no_measures,
+    run_dir_measures,
+)
+from .spec import Study, dump_study
 
+# the run's own columns, then its measures (hexbridge.study.row_measures)
 STUDY_COLUMNS = ["config", "seed", "status", "error", "wall_s", "aircraft", "arrived", "end_s",
-                 "message", "reused", "code", "run_dir"]
-WORKER_RETRIES = 1  # a task whose worker process dies (SUMO crash) is tried once more
+                 "message", "reused", "code", "run_dir", *MEASURE_COLUMNS]
 
 
 # -- one run (executed in a worker process) -------------------------------------------
@@ -62,6 +71,7 @@ class RunTask:
     overrides: dict[str, Any] = field(hash=False)
     run_dir: str
     net_dir: str
+    period_end_s: float = RELEASE_PERIOD_END_S  # of the measures' time-averages
 
     def scenario(self) -> Scenario:
         """Build and validate the run's scenario (ConfigError names the key)."""
@@ -104,7 +114,7 @@ def _row(task: RunTask, **kw: Any) -> dict[str, Any]:
     row: dict[str, Any] = {"config": task.config, "seed": task.seed, "status": "error",
                            "error": "", "wall_s": math.nan, "aircraft": 0, "arrived": 0,
                            "end_s": math.nan, "message": "", "reused": False,
-                           "code": "", "run_dir": task.run_dir}
+                           "code": "", "run_dir": task.run_dir, **no_measures()}
     row.update(kw)
     return row
 
@@ -149,10 +159,11 @@ def run_task(task: RunTask) -> dict[str, Any]:
         if not info.get("complete"):  # e.g. interrupted: tables written, not finished
             return _row(task, status=res.status, error=res.message or res.status,
                         wall_s=time.perf_counter() - t0, code=code)
+        measures = run_dir_measures(task.run_dir, task.period_end_s)
         return _row(task, status=res.status, error="", wall_s=time.perf_counter() - t0,
                     aircraft=int(info.get("aircraft", len(res.aircraft))),
                     arrived=int(info.get("arrived", 0)), end_s=float(res.end_s),
-                    message=res.message, code=code)
+                    message=res.message, code=code, **measures)
 
 
 # -- the study runner -----------------------------------------------------------------
@@ -237,7 +248,22 @@ def reusable_row(st: Study, study_dir: Path, config: str, seed: int,
             "wall_s": float(m.get("wall_s", math.nan)), "aircraft": int(m.get("aircraft", 0)),
             "arrived": int(m.get("arrived", 0)), "end_s": float(m.get("end_s", math.nan)),
             "message": str(m.get("message", "")), "reused": True, "code": "",
-            "run_dir": str(d.resolve())}
+            "run_dir": str(d.resolve()), **no_measures()}
+
+
+def study_period_end_s(st: Study) -> float:
+    """The end of the release period of the study's measures: a claims file's
+    ``period_end_s``, else the publication's 12,000 s."""
+    if st.kind == "claims" and st.audit is not None and "period_end_s" in st.audit:
+        return float(st.audit["period_end_s"])
+    return RELEASE_PERIOD_END_S
+
+
+def _with_measures(row: dict[str, Any], period_end_s: float) -> dict[str, Any]:
+    """``row`` of a finished run, its measures computed from its tables if it lacks them."""
+    if not has_measures(row, period_end_s):
+        row.update(run_dir_measures(row["run_dir"], period_end_s))
+    return row
 
 
 def _stopped_row(st: Study, sdir: Path, key: tuple[str, int], row: dict[str, Any]
@@ -247,12 +273,15 @@ def _stopped_row(st: Study, sdir: Path, key: tuple[str, int], row: dict[str, Any
     listed as finished; the others are ``not_run`` and run on the next call."""
     on_disk = reusable_row(st, sdir, *key)
     if on_disk is not None:
-        return {**on_disk, "reused": False, "code": code_fingerprint()}
+        return _with_measures({**on_disk, "reused": False, "code": code_fingerprint()},
+                              study_period_end_s(st))
     return {**row, "status": "not_run", "error": "the study was stopped"}
 
 
-def _previous_rows(study_dir: Path) -> dict[tuple[str, int], dict[str, Any]]:
-    """Task wall time and code fingerprint of the runs in an existing study table."""
+def _previous_rows(study_dir: Path, period_end_s: float
+                   ) -> dict[tuple[str, int], dict[str, Any]]:
+    """Task wall time, code fingerprint and measures (those over this release period) of
+    the runs in an existing study table."""
     try:
         old = pd.read_parquet(study_dir / STUDY_TABLE)
     except (OSError, ValueError):
@@ -264,6 +293,8 @@ def _previous_rows(study_dir: Path) -> dict[tuple[str, int], dict[str, Any]]:
             keep["wall_s"] = float(r["wall_s"])
         if r.get("code"):
             keep["code"] = str(r["code"])
+        if has_measures(r, period_end_s):
+            keep.update({c: r[c] for c in MEASURE_COLUMNS})
         out[(str(r["config"]), int(r["seed"]))] = keep
     return out
 
@@ -273,15 +304,7 @@ def study_table(rows: Iterable[dict[str, Any]]) -> pd.DataFrame:
     return df.astype({"config": "str", "seed": "int64", "status": "str", "error": "str",
                       "wall_s": "float64", "aircraft": "int64", "arrived": "int64",
                       "end_s": "float64", "message": "str", "reused": "bool", "code": "str",
-                      "run_dir": "str"})
-
-
-def _slots(client: Any) -> int:
-    """Worker threads of the cluster now (at least 1: tasks wait for workers to join)."""
-    try:
-        return max(1, sum(client.nthreads().values()))
-    except Exception:  # noqa: BLE001 - scheduler busy or gone: keep one in flight
-        return 1
+                      "run_dir": "str", **MEASURE_DTYPES})
 
 
 def _task_error(exc: BaseException) -> str:
@@ -311,85 +334,6 @@ ProgressFn = Callable[[int, int, dict[str, Any]], None]
 NotifyFn = Callable[[str], None]
 
 
-LOCAL_CONNECT_TIMEOUT = "600s"
-
-
-def _client(workers: int, scheduler: str | None):
-    """A Dask client: a LocalCluster of ``workers`` single-threaded processes, or the
-    scheduler at ``scheduler``. Returns (client, cluster-or-None)."""
-    import logging
-
-    from distributed import Client, LocalCluster
-
-    if scheduler is not None:  # "" is a bad address, not the local cluster
-        check_scheduler_address(scheduler)
-        try:
-            return Client(scheduler, timeout="10s"), None
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise StudyError(f"cannot connect to the Dask scheduler at {scheduler}: "
-                             f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
-    import dask
-
-    # ':0': a free port for the dashboard (the default 8787 clashes with other clusters).
-    # A worker restarted after a crash (a SUMO segfault) must reach the scheduler within
-    # the connect timeout, or its nanny gives up and the local cluster has a worker less
-    # for good; seen at a load average of 20 on 2 cores with the default 30 s, where all
-    # workers were lost and the study waited for ever. The nannies keep this setting.
-    # (the nannies pass their `config` to every worker they start, restarts included;
-    # a dask.config.set around LocalCluster reaches the first workers only)
-    with dask.config.set({"distributed.scheduler.allowed-failures": WORKER_RETRIES}):
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR,
-                               config={"distributed.comm.timeouts.connect":
-                                       LOCAL_CONNECT_TIMEOUT})
-    try:
-        client = Client(cluster)
-        client.register_plugin(_ignore_sigint_plugin(), name="hexbridge-ignore-sigint")
-        return client, cluster
-    except BaseException:
-        cluster.close()
-        raise
-
-
-def _quiet_worker_shutdown(client: Any) -> None:
-    """Before a local cluster closes, its workers log only critical errors: a worker whose
-    heartbeat meets the closing scheduler logs "Failed to communicate with scheduler
-    during heartbeat" with a traceback (an ERROR of distributed's), which is shutdown
-    noise after every run has been collected, not a failure (seen in the fault drills
-    on a loaded machine, 2 times in 60)."""
-    import logging
-
-    try:
-        client.run(_set_distributed_log_level, logging.CRITICAL)
-    except Exception:  # noqa: BLE001 - a worker that is gone already logs nothing more
-        pass
-
-
-def _set_distributed_log_level(level: int) -> None:
-    import logging
-
-    logging.getLogger("distributed").setLevel(level)
-
-
-def _ignore_sigint_plugin():
-    """A worker plugin (built here so that importing hexbridge.study stays light)."""
-    from distributed.diagnostics.plugin import WorkerPlugin
-
-    class IgnoreSigint(WorkerPlugin):
-        """Ctrl-C reaches the whole process group: local workers leave it to the client,
-        which closes the cluster (unfinished runs stay incomplete and rerun on resume)."""
-
-        def setup(self, worker) -> None:
-            import signal
-
-            try:
-                signal.signal(signal.SIGINT, signal.SIG_IGN)
-            except ValueError:  # not the worker's main thread: keep the default
-                pass
-
-    return IgnoreSigint()
-
-
 def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
               scheduler: str | None = None, progress: ProgressFn | None = None,
               notify: NotifyFn | None = None) -> StudyResult:
@@ -409,70 +353,72 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int = 2,
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
-    t_start = time.time()
-    t0 = time.perf_counter()
-    client = cluster = lock = None
+    clocks = time.time(), time.perf_counter()
+    dask = StudyDask(workers, scheduler)
+    lock = None
     try:
         if scheduler is not None:
-            client, cluster = _client(workers, scheduler)
+            dask.get()
         lock = _lock_study_folder(Path(study_dir))
         sdir = _prepare_folder(st, Path(study_dir))
-        nets = prepare_networks(st, sdir)
-        damaged: list[str] = []
-        rows, tasks = _plan(st, sdir, nets, damaged)
-        for line in damaged:
-            if notify is not None:
-                notify(f"damaged, running it again: {line}")
-        order = [(c.name, s) for c in st.configs for s in st.seeds]
-        total = len(order)
-        n_reused = total - len(tasks)
-
-        def write_table() -> pd.DataFrame:
-            df = study_table(rows[k] for k in order)
-            atomic_write_parquet(sdir / STUDY_TABLE, df)
-            return df
-
-        write_table()
-        info: dict[str, Any] = {"name": st.name, "kind": st.kind, "source": st.source,
-                                "hexbridge": __version__, "code": code_fingerprint(),
-                                "started": t_start, "complete": False,
-                                "configs": st.config_names, "seeds": list(st.seeds),
-                                "reference": st.reference, "workers": workers,
-                                "scheduler": scheduler, "runs": total, "reused": n_reused}
-        atomic_write_text(sdir / STUDY_INFO, json.dumps(info, indent=1) + "\n")
-        done = n_reused
-        try:
-            if tasks and client is None:
-                client, cluster = _client(workers, scheduler)
-            for row in _execute(client, tasks) if tasks else ():
-                rows[(row["config"], row["seed"])] = row
-                done += 1
-                write_table()
-                if progress is not None:
-                    progress(done, total, row)
-        finally:
-            for k, r in rows.items():
-                if r["status"] == "pending":
-                    rows[k] = _stopped_row(st, sdir, k, r)
-            write_table()
-        df = write_table()
-        wall = time.perf_counter() - t0
-        info.update({"complete": True, "finished": time.time(), "wall_s": wall,
-                     "ran": len(tasks), "rerun_damaged": damaged,
-                     "counts": {str(k): int(v) for k, v in df["status"].value_counts().items()}})
-        atomic_write_text(sdir / STUDY_INFO, json.dumps(info, indent=1) + "\n")
+        return _run_in_folder(st, sdir, dask, clocks, progress, notify)
     except OSError as exc:  # the study's own files (study.parquet, ...) on a full disk
         where = Path(exc.filename).name if exc.filename else str(study_dir)
         raise StudyError(f"cannot write {where} in {study_dir}: {errno_text(exc)}") from None
     finally:
-        if client is not None:
-            if cluster is not None:
-                _quiet_worker_shutdown(client)
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        dask.close()
         if lock is not None:
             lock.release()
+
+
+def _run_in_folder(st: Study, sdir: Path, dask: StudyDask, clocks: tuple[float, float],
+                   progress: ProgressFn | None, notify: NotifyFn | None) -> StudyResult:
+    """The study in its locked and prepared folder (see :func:`run_study`); ``clocks``:
+    the Unix time and the perf counter at its start."""
+    t_start, t0 = clocks
+    nets = prepare_networks(st, sdir)
+    damaged: list[str] = []
+    rows, tasks = _plan(st, sdir, nets, damaged)
+    for line in damaged:
+        if notify is not None:
+            notify(f"damaged, running it again: {line}")
+    order = [(c.name, s) for c in st.configs for s in st.seeds]
+    total = len(order)
+    n_reused = total - len(tasks)
+
+    def write_table() -> pd.DataFrame:
+        df = study_table(rows[k] for k in order)
+        atomic_write_parquet(sdir / STUDY_TABLE, df)
+        return df
+
+    write_table()
+    info: dict[str, Any] = {"name": st.name, "kind": st.kind, "source": st.source,
+                            "hexbridge": __version__, "code": code_fingerprint(),
+                            "started": t_start,
+                            "complete": False, "configs": st.config_names,
+                            "seeds": list(st.seeds), "reference": st.reference,
+                            "workers": dask.workers, "scheduler": dask.scheduler,
+                            "runs": total, "reused": n_reused}
+    atomic_write_text(sdir / STUDY_INFO, json.dumps(info, indent=1) + "\n")
+    done = n_reused
+    try:
+        for row in _execute(dask.get(), tasks) if tasks else ():
+            rows[(row["config"], row["seed"])] = row
+            done += 1
+            write_table()
+            if progress is not None:
+                progress(done, total, row)
+    finally:
+        for k, r in rows.items():
+            if r["status"] == "pending":
+                rows[k] = _stopped_row(st, sdir, k, r)
+        write_table()
+    df = write_table()
+    wall = time.perf_counter() - t0
+    info.update({"complete": True, "finished": time.time(), "wall_s": wall,
+                 "ran": len(tasks), "rerun_damaged": damaged,
+                 "counts": {str(k): int(v) for k, v in df["status"].value_counts().items()}})
+    atomic_write_text(sdir / STUDY_INFO, json.dumps(info, indent=1) + "\n")
     return StudyResult(st, sdir, df, wall, len(tasks), n_reused, damaged)
 
 
@@ -506,19 +452,20 @@ def _plan(st: Study, sdir: Path, nets: dict[tuple[int, float], Path],
     base_net = nets[_base_key(st)]
     rows: dict[tuple[str, int], dict[str, Any]] = {}
     tasks: list[RunTask] = []
-    before = _previous_rows(sdir)
+    period = study_period_end_s(st)
+    before = _previous_rows(sdir, period)
     for seed in st.seeds:
         for c in st.configs:
             kept = reusable_row(st, sdir, c.name, seed, damaged)
             if kept is not None:
                 # the task's wall time as measured when it ran (run.json has the loop's)
                 kept.update(before.get((c.name, seed), {}))
-                rows[(c.name, seed)] = kept
+                rows[(c.name, seed)] = _with_measures(kept, period)
                 continue
             key = _grid_key(st, c.name, seed)
             net = nets.get(key, base_net) if key else base_net
             t = RunTask(st.name, c.name, seed, st.base, c.override_dict,
-                        str(run_dir_for(sdir, c.name, seed)), str(net))
+                        str(run_dir_for(sdir, c.name, seed)), str(net), period)
             tasks.append(t)
             rows[(c.name, seed)] = _row(t, status="pending")
     return rows, tasks
@@ -541,7 +488,7 @@ def _execute(client: Any, tasks: list[RunTask]) -> Iterator[dict[str, Any]]:
         futs[f] = t
         return f
 
-    ac = as_completed([submit() for _ in range(min(len(queue), _slots(client)))])
+    ac = as_completed([submit() for _ in range(min(len(queue), slots(client)))])
     try:
         for fut in ac:
             t = futs.pop(fut)
@@ -554,7 +501,7 @@ def _execute(client: Any, tasks: list[RunTask]) -> Iterator[dict[str, Any]]:
             # run) Dask runs the finished task again, rewriting a finished run folder.
             fut.release()
             del fut
-            while queue and len(futs) < _slots(client):
+            while queue and len(futs) < slots(client):
                 ac.add(submit())
             yield row
     finally:
