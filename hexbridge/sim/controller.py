@@ -33,7 +33,6 @@ Crossing times recorded are these continuous times, derived from SUMO's state.
 from __future__ import annotations
 
 import heapq
-import time as _time
 from collections.abc import Callable
 from typing import Any
 
@@ -51,32 +50,14 @@ from ..sumo.edges import (
 from ..sumo.netgen import STUB_M
 from .clock import EventClock
 from .entry import EntryQueue
-from .fleet import EPS_T, Aircraft, RunResult, check_conservation, new_aircraft
+from .fleet import EPS_T, Aircraft, RunResult, new_aircraft
 from .holding import GO, WAIT, Holding
 from .kt_schedule import KtSchedule
+from .loop import RunLoop
 from .occupancy import Occupancy
 from .planner import Planner
 from .recorder import Recorder
 from .vehicles import Vehicles
-
-
-def _install_sigint(ctl: Controller) -> Callable[[], None]:
-    """SIGINT asks the loop to stop at the next step boundary, so what was recorded is
-    consistent; a second SIGINT interrupts at once. Only possible in the main thread."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        return lambda: None
-    previous = signal.getsignal(signal.SIGINT)
-
-    def handler(signum, frame):  # noqa: ARG001
-        if ctl._stop_requested:
-            raise KeyboardInterrupt
-        ctl._stop_requested = True
-
-    signal.signal(signal.SIGINT, handler)
-    return lambda: signal.signal(signal.SIGINT, previous)
 
 
 class Controller:
@@ -132,7 +113,7 @@ class Controller:
                              check_invariants, stepping)
         self.holding = Holding(sc, self.occ, self.holders, self.entries, self.rec)
         self.clock = EventClock(sc, self.aircraft, self.airborne, self.holders, self.occ,
-                                self.entries, self.kt, stepping, self._sample)
+                                self.entries, self.kt, stepping, self.sample)
 
     # -- set-up helpers -----------------------------------------------------------
     def setup_sumo(self) -> None:
@@ -284,7 +265,7 @@ class Controller:
         # at k+1 it stands at the origin midpoint
         self.clock.schedule(a, k + 1, self.veh.length(a.seg))
 
-    def _sample(self, T: float) -> None:
+    def sample(self, T: float) -> None:
         # the mean k_t of the ownships in the airspace (direct aircraft have none)
         ac = self.aircraft
         self.rec.sample(T, [ac[i].kt for i in self.airborne if not ac[i].direct],
@@ -294,64 +275,10 @@ class Controller:
     # -- main loop ----------------------------------------------------------------
     def run(self) -> RunResult:
         """Run to the end: complete, gridlock, stalled, max_time or interrupted (SIGINT)."""
-        wall0 = _time.perf_counter()
-        k = 0
-        status, message = "complete", ""
-        self._stop_requested = False
-        restore = _install_sigint(self)
-        try:
-            while True:
-                t0 = _time.perf_counter()
-                end = self._end_of_run(k)
-                if end is not None:
-                    status, message = end
-                    self._sample(k * self.dt)
-                    break
-                k = self._advance(k, t0)
-        except KeyboardInterrupt:  # a second SIGINT, or one outside the main thread
-            status = "interrupted"
-            message = "interrupted by the user (SIGINT) in the middle of a step"
-        finally:
-            restore()
-        return self._result(status, k * self.dt, _time.perf_counter() - wall0, message)
+        return RunLoop(self).run()
 
-    def _end_of_run(self, k: int) -> tuple[str, str] | None:
-        """(status, message) when the run ends at step ``k``. End conditions (and
-        samples) describe the state at its start, before the events of (T, T + dt]."""
-        if self._stop_requested:  # SIGINT: stop cleanly at this step boundary
-            return "interrupted", "interrupted by the user (SIGINT)"
-        if self.clock.all_done():
-            return "complete", ""
-        stop = self.clock.stop_reason(k * self.dt)
-        if stop is not None:
-            return stop
-        if k >= self.clock.max_step:
-            return "max_time", f"reached end.max_time_s = {self.sc.end.max_time_s:g}"
-        return None
-
-    def _advance(self, k: int, t0: float) -> int:
-        """Do step ``k`` and advance SUMO to the next step that needs it; returns it."""
-        T = k * self.dt
-        if k % self.clock.sample_every == 0:
-            self._sample(T)
-        self.veh.new_step(T)
-        self._step(k)
-        if self.check:
-            check_conservation(T, len(self.aircraft), self.entries, self.airborne,
-                               self.n_arrived, self.occ)
-        if self.progress is not None:
-            self.progress(T, self.n_arrived, len(self.aircraft))
-        k_next = self.clock.next_step(k)
-        if k_next > k + 1:
-            self.clock.virtual_steps(k, k_next)
-        t1 = _time.perf_counter()
-        self.timings["controller_s"] += t1 - t0
-        self.timings["sumo_steps"] += 1
-        self.sumo.step_to(k_next * self.dt)
-        self.timings["sumo_s"] += _time.perf_counter() - t1
-        return k_next
-
-    def _step(self, k: int) -> None:
+    def step(self, k: int) -> None:
+        """The controller's work of step ``k`` (SUMO's state is the one at its start)."""
         T = k * self.dt
         every = self.stepping == "every"
         self.occ.new_step(k)
@@ -398,6 +325,6 @@ class Controller:
             return
         self._reach_exit(a, T + rem / a.v, k, road)
 
-    def _result(self, status: str, end_s: float, wall_s: float, message: str) -> RunResult:
+    def result(self, status: str, end_s: float, wall_s: float, message: str) -> RunResult:
         return self.rec.result(status, end_s, wall_s, message, self.aircraft, self.holders,
                                dict(self.timings))
