@@ -20,6 +20,8 @@ table and the run's own tripinfo.
 
 from __future__ import annotations
 
+import filecmp
+import shutil
 import subprocess
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -27,9 +29,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
-import filecmp
-import shutil
 
 from hexbridge.api import load_run
 from hexbridge.cli import main
