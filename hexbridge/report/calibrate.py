@@ -150,7 +150,7 @@ def run_measures(st: Study, study_dir: Path) -> pd.DataFrame:
 
 def sweep_table(runs: pd.DataFrame) -> pd.DataFrame:
     """Per (volume, k_t): run counts and the means over seeds of the per-run measures."""
-    from .study_report import t_interval
+    from .stats import t_interval
 
     rows = []
     for (vol, kt), g in runs.groupby(["volume", "kt"], sort=True):
@@ -254,7 +254,7 @@ def _figure(sweep: pd.DataFrame, best: pd.DataFrame, fit: Fit | None, area: floa
             path: Path) -> Path:
     from matplotlib import colormaps
 
-    from .study_report import new_figure, save_figure
+    from .figures import new_figure, save_figure
 
     fig = new_figure(11.0, 4.4)
     ax1, ax2 = fig.subplots(1, 2)
@@ -298,7 +298,7 @@ def _figure(sweep: pd.DataFrame, best: pd.DataFrame, fit: Fit | None, area: floa
 
 def write_calibration(study_dir: str | Path, out: str | Path | None = None) -> CalibrationResult:
     """Measure, choose, fit and write the calibration outputs of a calibration study folder."""
-    from .study_report import html_img, html_table
+    from .html import html_img, html_table
 
     d = Path(study_dir)
     if not (d / STUDY_TABLE).is_file():

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .study_report import t_interval
+from .stats import t_interval
 
 CLASS_COLUMNS = ("config", "class", "behaviour", "runs", "aircraft", "arrived",
                  "mean_travel_s", "travel_ci_lo", "travel_ci_hi", "seed_travel_s",

@@ -217,7 +217,8 @@ def fig_pattern_lonlat(run_dir: str | Path, path: str | Path) -> Path:
     from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.colors import Normalize
 
-    from .study_report import _curve, new_figure, save_figure
+    from .figures import new_figure, save_figure
+    from .pattern import _curve
 
     d = Path(run_dir)
     sc = run_scenario_of(d)

@@ -4,7 +4,7 @@
 from the run folder's own tables (``aircraft``, ``traversals``, ``timeseries``, ``kt``,
 ``holds``, ``decisions``), ``run.json`` and ``config.resolved.toml``; nothing reaches
 into a simulation. The figures reuse the study report's helpers
-(:mod:`.study_report`); the PNGs are written into ``OUT/figures`` and embedded in
+(:mod:`.figures`, :mod:`.pattern`, :mod:`.html`); the PNGs are written into ``OUT/figures`` and embedded in
 ``OUT/report.html``, which opens on its own. Which aircraft a figure includes is said in
 its caption.
 
@@ -45,20 +45,10 @@ from ..outputs import (
     load_tables,
     read_marker,
 )
-from .study_report import (
-    CSS,
-    ENTROPY_VARIANTS,
-    _fmt,
-    _hours,
-    _run_grid,
-    fig_pattern,
-    hex_axes,
-    html_img,
-    new_figure,
-    pattern_counts,
-    report_folders,
-    save_figure,
-)
+from .figures import _hours, new_figure, save_figure
+from .html import CSS, _fmt, html_img, report_folders
+from .pattern import _run_grid, fig_pattern, hex_axes, pattern_counts
+from .study_figures import ENTROPY_VARIANTS
 
 SCREENSHOTS_DIR = "screenshots"
 ANIMATION_FILE = "animation.gif"

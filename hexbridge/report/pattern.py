@@ -1,0 +1,112 @@
+"""Pattern maps: the cumulative count of every used (cell, entry edge, exit edge)
+pair of a run, drawn on the hexagonal grid."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..errors import ReportError
+from ..model.config import ConfigError, load_toml, scenario_from_dict
+from ..model.geometry import HexGrid
+from ..outputs import RESOLVED_CONFIG
+from .figures import new_figure, save_figure
+from .study_data import StudyData
+
+
+def pattern_counts(traversals: pd.DataFrame) -> pd.DataFrame:
+    """Cumulative count of every used (cell, entry edge, exit edge) pair."""
+    if not len(traversals):
+        return pd.DataFrame(columns=["q", "r", "entry_edge", "exit_edge", "n"])
+    return (traversals.groupby(["q", "r", "entry_edge", "exit_edge"]).size()
+            .rename("n").reset_index())
+
+
+def _curve(grid: HexGrid, c: int, i: int, j: int, m: int = 24) -> np.ndarray:
+    """Points of the drawn path of pair (i, j) of cell c: a quadratic Bezier from the
+    entry-edge midpoint to the exit-edge midpoint pulled towards the centre; a U-turn is
+    a loop into the cell and back."""
+    t = np.linspace(0.0, 1.0, m)[:, None]
+    p0 = grid.midpoints[c, i]
+    p2 = grid.midpoints[c, j]
+    ctr = grid.centres[c]
+    if i != j:
+        return (1 - t) ** 2 * p0 + 2 * (1 - t) * t * ctr + t**2 * p2
+    v = (ctr - p0) * 1.2
+    rot = np.radians(35.0)
+    rm = np.array([[math.cos(rot), -math.sin(rot)], [math.sin(rot), math.cos(rot)]])
+    c1, c2 = p0 + rm @ v, p0 + rm.T @ v
+    return ((1 - t) ** 3 * p0 + 3 * (1 - t) ** 2 * t * c1 + 3 * (1 - t) * t**2 * c2
+            + t**3 * p0)
+
+
+def hex_axes(ax, grid: HexGrid) -> None:
+    """Axes that frame the whole grid, in miles, at equal scale."""
+    v = grid.vertices.reshape(-1, 2)
+    pad = grid.edge_miles * 0.5
+    ax.set_xlim(v[:, 0].min() - pad, v[:, 0].max() + pad)
+    ax.set_ylim(v[:, 1].min() - pad, v[:, 1].max() + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mi)")
+    ax.set_ylabel("y (mi)")
+
+
+def fig_pattern(grid: HexGrid, counts: pd.DataFrame, title: str, path: Path,
+                closed: Sequence[tuple[int, int]] = ()) -> Path:
+    """The pattern map of one run: each used pair drawn from its entry-edge midpoint to
+    its exit-edge midpoint, width (and colour) growing with its cumulative count."""
+    from matplotlib import colormaps
+    from matplotlib.collections import LineCollection, PolyCollection
+    from matplotlib.colors import Normalize
+
+    fig = new_figure(7.0, 6.4)
+    ax = fig.add_subplot()
+    closed_set = {tuple(c) for c in closed}
+    faces = ["0.8" if tuple(map(int, grid.cells[k])) in closed_set else "white"
+             for k in range(grid.n_cells)]
+    ax.add_collection(PolyCollection(list(grid.vertices), facecolors=faces, edgecolors="0.65",
+                                     linewidths=0.6))
+    if len(counts):
+        cnt = counts.sort_values("n")
+        nmax = float(cnt["n"].max())
+        segs, widths, vals = [], [], []
+        for row in cnt.itertuples(index=False):
+            c = grid.index.get((int(row.q), int(row.r)))
+            if c is None:
+                continue
+            segs.append(_curve(grid, c, int(row.entry_edge), int(row.exit_edge)))
+            widths.append(0.4 + 5.0 * math.sqrt(row.n / nmax))
+            vals.append(row.n)
+        cmap = colormaps["viridis_r"]
+        norm = Normalize(vmin=0, vmax=nmax)
+        lc = LineCollection(segs, linewidths=widths, colors=cmap(norm(np.array(vals, float))),
+                            capstyle="round", joinstyle="round", alpha=0.85)
+        ax.add_collection(lc)
+        from matplotlib.cm import ScalarMappable
+
+        fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.7,
+                     label="traversals of the pair (whole run)")
+    hex_axes(ax, grid)
+    ax.set_title(title, fontsize=10)
+    return save_figure(fig, path)
+
+
+def _run_grid(run_dir: Path) -> tuple[HexGrid, tuple[tuple[int, int], ...]]:
+    try:
+        data = load_toml(run_dir / RESOLVED_CONFIG)
+        data.pop("versions", None)
+        data.pop("network", None)
+        sc = scenario_from_dict(data)
+    except ConfigError as exc:
+        raise ReportError(f"{run_dir}: {exc}") from None
+    return sc.make_grid(), sc.grid.closed
+
+
+def pattern_run(data: StudyData, config: str) -> int | None:
+    """The seed whose pattern map is drawn: the lowest seed with a finished run."""
+    seeds = sorted(int(s) for s in data.ok_runs(config)["seed"])
+    return seeds[0] if seeds else None
