@@ -106,10 +106,10 @@ def test_sigmoid_fit_recovers_the_publication_curve():
 SEEDS = (1, 2, 3, 4)
 
 
-def _fake_study(root):
+def _fake_study(root, seeds=SEEDS):
     """Configurations a, b, c over 4 seeds with known travel times. c seed 4 failed (its
     tables must not count), b seed 2 gridlocked with 2 aircraft left in the airspace."""
-    st = study_from_dict({"name": "fake", "seeds": list(SEEDS), "reference": "a",
+    st = study_from_dict({"name": "fake", "seeds": list(seeds), "reference": "a",
                           "base": {"grid": {"rings": 1}},
                           "configs": {"a": {}, "b": {"kt.mode": "fixed", "kt.value": 3.0},
                                       "c": {"kt.mode": "fixed", "kt.value": 6.0}}})
@@ -117,7 +117,7 @@ def _fake_study(root):
     (root / STUDY_RESOLVED).write_text(dump_study(st))
     truth, rows = {}, []
     for cfg, mu in (("a", 500.0), ("b", 560.0), ("c", 530.0)):
-        for seed in SEEDS:
+        for seed in seeds:
             rd = root / "runs" / f"{cfg}-s{seed}"
             rd.mkdir(parents=True)
             n = 20 + seed
@@ -218,6 +218,47 @@ def test_summary_and_tests_on_known_samples(tmp_path):
     assert (pairs["welch_p_holm"] >= pairs["welch_p"] - 1e-15).all()
     with pytest.raises(ReportError, match="not a configuration"):
         comparison_table(data, "zzz")
+
+
+@pytest.mark.parametrize("seeds", [(1,), (1, 2)])
+def test_fewer_than_3_seeds_make_no_per_seed_test_and_say_so(tmp_path, seeds):
+    """One or two seeds: the paired t and Wilcoxon p are NaN (scipy would give a
+    Wilcoxon p of 1.0 for one pair), the pooled Welch test is still scipy's but marked,
+    and the page says so at its top."""
+    truth = _fake_study(tmp_path / "fake", seeds)
+    data = load_study_data(tmp_path / "fake")
+    tests = comparison_table(data, "a").set_index("b")
+    assert tests["few_seeds"].tolist() == [True, True]
+    assert tests[["paired_t", "paired_p", "paired_p_holm", "wilcoxon_p"]].isna().all().all()
+    arrived = {c: np.concatenate([ac.loc[ac["status"] == "arrived", "travel_s"]
+                                  for (cc, _s), ac in truth.items() if cc == c])
+               for c in ("a", "b")}
+    ref = stats.ttest_ind(arrived["b"], arrived["a"], equal_var=False)
+    assert tests.loc["b", "welch_p"] == pytest.approx(ref.pvalue)
+    rep = write_report([tmp_path / "fake"], tmp_path / "rep")
+    csv = pd.read_csv(tmp_path / "rep" / "tests.csv")
+    assert csv["few_seeds"].tolist() == [True, True] and csv["wilcoxon_p"].isna().all()
+    page = rep.html.read_text()
+    top = page.index("<b>Fewer than 3 seeds:</b> 2 of the 2 comparisons")
+    assert top < page.index("<h2>Summary per configuration</h2>")
+    assert page.count("&nbsp;&dagger;</span>") == 2 * 2  # welch_p and its Holm, per row
+
+
+def test_three_seeds_make_the_per_seed_tests(tmp_path):
+    _fake_study(tmp_path / "fake", (1, 2, 3))
+    tests = comparison_table(load_study_data(tmp_path / "fake"), "a")
+    assert not tests["few_seeds"].any() and tests["paired_p"].notna().all()
+    page = write_report([tmp_path / "fake"], tmp_path / "rep").html.read_text()
+    assert "Fewer than 3 seeds" not in page and "&dagger;" not in page
+
+
+def test_paired_tests_need_min_seeds():
+    a, b = {1: 500.0, 2: 510.0}, {1: 530.0, 2: 580.0}
+    assert paired_tests(a, b)["p"] == pytest.approx(stats.ttest_rel([530, 580], [500, 510])
+                                                    .pvalue)
+    out = paired_tests(a, b, min_seeds=3)
+    assert math.isnan(out["p"]) and math.isnan(out["wilcoxon_p"]) and out["n"] == 2
+    assert out["mean_b"] == pytest.approx(555.0)
 
 
 def test_mean_series_and_pattern_counts(tmp_path):

@@ -3,10 +3,10 @@
 ``hexbridge report RUN_DIR`` (and :func:`hexbridge.api.make_report`). Everything is read
 from the run folder's own tables (``aircraft``, ``traversals``, ``timeseries``, ``kt``,
 ``holds``, ``decisions``), ``run.json`` and ``config.resolved.toml``; nothing reaches
-into a simulation. The figures reuse the study report's helpers
-(:mod:`.figures`, :mod:`.pattern`, :mod:`.html`); the PNGs are written into ``OUT/figures`` and embedded in
-``OUT/report.html``, which opens on its own. Which aircraft a figure includes is said in
-its caption.
+into a simulation. The figures reuse the study report's helpers (:mod:`.figures`,
+:mod:`.pattern`, :mod:`.html`); the PNGs are written into ``OUT/figures`` and embedded
+in ``OUT/report.html``, which opens on its own. Which aircraft a figure includes is said
+in its caption.
 
 With ``animate=True`` the page also holds ``OUT/animation.gif``: the aircraft on the hex
 grid over time with the clock, drawn from the tables. Inside a cell an aircraft is

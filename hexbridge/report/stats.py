@@ -61,10 +61,12 @@ def welch_test(a: Any, b: Any) -> tuple[float, float]:
     return float(r.statistic), float(r.pvalue)
 
 
-def paired_tests(a: Mapping[int, float], b: Mapping[int, float]) -> dict[str, float]:
+def paired_tests(a: Mapping[int, float], b: Mapping[int, float], *,
+                 min_seeds: int = 1) -> dict[str, float]:
     """Paired tests of per-seed values ``b`` against ``a`` over their common seeds (finite
     in both): paired t-test and Wilcoxon signed-rank test. Keys: n, mean_a, mean_b, t, p,
-    wilcoxon_p (nan where a test is undefined)."""
+    wilcoxon_p (nan where a test is undefined, and both nan with fewer than ``min_seeds``
+    common seeds)."""
     from scipy import stats
 
     seeds = sorted(s for s in set(a) & set(b)
@@ -75,6 +77,8 @@ def paired_tests(a: Mapping[int, float], b: Mapping[int, float]) -> dict[str, fl
            "mean_b": float(y.mean()) if len(y) else math.nan, "t": math.nan, "p": math.nan,
            "wilcoxon_p": math.nan}
     d = y - x
+    if len(seeds) < min_seeds:
+        return out
     if len(seeds) >= 2 and np.any(d != d[0]):
         r = stats.ttest_rel(y, x)
         out["t"], out["p"] = float(r.statistic), float(r.pvalue)

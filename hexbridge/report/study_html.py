@@ -12,8 +12,9 @@ from typing import Any
 import pandas as pd
 
 from .. import __version__
-from .html import CSS, _ci, html_img, html_table
+from .html import CSS, _ci, _fmt, html_img, html_table
 from .study_data import StudyData, code_versions
+from .study_tables import MIN_SEEDS
 
 SUMMARY_LEGEND = [
     ("runs", "runs scheduled; runs_ok finished (complete, gridlock, stalled or max_time); "
@@ -41,10 +42,48 @@ def _html(datas: Sequence[StudyData], summary: pd.DataFrame, tests: pd.DataFrame
           figs: Sequence[Mapping[str, Any]]) -> str:
     """The report page: what was run, the summary, the tests, the figures, the runs."""
     n = len(datas)
-    parts = [*_html_head(datas), *_html_summary(summary, n, travel_png),
+    parts = [*_html_head(datas), *_html_few_seeds(tests, cross),
+             *_html_summary(summary, n, travel_png),
              *_html_tests(datas, tests, cross), *_html_figures(datas, figs),
              *_html_runs(runs, n), "</body></html>"]
     return "\n".join(parts)
+
+
+FEW_SEEDS_MARK = "&dagger;"
+
+
+def _few_seeds(t: pd.DataFrame | None) -> pd.DataFrame:
+    if t is None or "few_seeds" not in t:
+        return pd.DataFrame()
+    return t[t["few_seeds"].astype(bool)]
+
+
+def _html_few_seeds(tests: pd.DataFrame, cross: pd.DataFrame | None) -> list[str]:
+    """At the top of the page: the comparisons made on fewer than 3 seeds, and what their
+    one test is worth."""
+    few = pd.concat([_few_seeds(tests), _few_seeds(cross)], ignore_index=True)
+    if not len(few):
+        return []
+    n_all = len(tests) + (len(cross) if cross is not None else 0)
+    seeds = sorted({int(s) for s in few["n_paired"]})
+    return [f"<p class='note'><b>Fewer than {MIN_SEEDS} seeds:</b> {len(few)} of the "
+            f"{n_all} comparisons rest on {' or '.join(map(str, seeds))} seeds that both "
+            f"configurations finished. Their per-seed tests (paired t, Wilcoxon) are not "
+            f"made (&ndash;). Their Welch p ({FEW_SEEDS_MARK}) pools the aircraft of "
+            f"{'one run' if seeds == [1] else 'one or two runs'} per configuration as if "
+            f"each aircraft were an independent sample; the aircraft of one run share its "
+            f"traffic, so that p is far too small and says nothing about the configurations "
+            f"beyond these runs. Run at least {MIN_SEEDS} seeds to test them.</p>"]
+
+
+def _marked(t: pd.DataFrame) -> pd.DataFrame:
+    """The Welch p-values of comparisons on too few seeds, marked."""
+    t = t.copy()
+    few = t["few_seeds"].astype(bool) if "few_seeds" in t else pd.Series(False, t.index)
+    for col in ("welch_p", "welch_p_holm"):
+        t[col] = [f"<span>{_fmt(v, col)}&nbsp;{FEW_SEEDS_MARK}</span>" if f else v
+                  for v, f in zip(t[col], few, strict=True)]
+    return t
 
 
 def _html_head(datas: Sequence[StudyData]) -> list[str]:
@@ -137,7 +176,7 @@ def _html_tests(datas: Sequence[StudyData], tests: pd.DataFrame,
               "paired_p_holm", "wilcoxon_p"]
 
     def both(t: pd.DataFrame) -> str:
-        return html_table(t, welch, theads) + html_table(t, paired, theads)
+        return html_table(_marked(t), welch, theads) + html_table(t, paired, theads)
 
     theads = {"mean_a_s": "mean a (s)", "mean_b_s": "mean b (s)", "diff_s": "b - a (s)",
               "rel_diff": "b/a - 1", "welch_p_holm": "welch_p (Holm)", "n_paired": "seeds",
@@ -147,7 +186,8 @@ def _html_tests(datas: Sequence[StudyData], tests: pd.DataFrame,
                  "pooled travel times of the arrived aircraft; paired t-test and Wilcoxon "
                  "signed-rank test on per-seed mean travel times over the seeds both "
                  "configurations finished (the same seed gives the same origin/destination "
-                 "draws). Holm adjusts for the comparisons within each table.</p>")
+                 f"draws; not made with fewer than {MIN_SEEDS} such seeds). Holm adjusts "
+                 "for the comparisons within each table.</p>")
     for d in datas:
         t = tests[tests["study"] == d.label]
         ref = d.study.reference

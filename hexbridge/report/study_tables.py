@@ -67,13 +67,16 @@ def _mean(x: Any) -> float:
     return float(a.mean()) if len(a) else math.nan
 
 
+MIN_SEEDS = 3  # the per-seed tests need this many seeds finished by both configurations
+
+
 def _test_row(a_name: str, b_name: str, a_tt: Any, b_tt: Any, a_seed: Mapping[int, float],
               b_seed: Mapping[int, float]) -> dict[str, Any]:
     xa, xb = _finite(a_tt), _finite(b_tt)
     ma = float(xa.mean()) if len(xa) else math.nan
     mb = float(xb.mean()) if len(xb) else math.nan
     t, p = welch_test(xa, xb)
-    pt = paired_tests(a_seed, b_seed)
+    pt = paired_tests(a_seed, b_seed, min_seeds=MIN_SEEDS)
     return {
         "a": a_name, "b": b_name, "n_a": len(xa), "n_b": len(xb),
         "mean_a_s": ma, "mean_b_s": mb, "diff_s": mb - ma,
@@ -83,6 +86,9 @@ def _test_row(a_name: str, b_name: str, a_tt: Any, b_tt: Any, a_seed: Mapping[in
         "paired_mean_b_s": pt["mean_b"],
         "paired_rel_diff": (pt["mean_b"] / pt["mean_a"] - 1.0) if pt["mean_a"] else math.nan,
         "paired_t": pt["t"], "paired_p": pt["p"], "wilcoxon_p": pt["wilcoxon_p"],
+        # the per-seed tests are not made, and the pooled test is all there is: it pools
+        # the aircraft of one or two runs as if each were an independent sample
+        "few_seeds": bool(pt["n"] < MIN_SEEDS),
     }
 
 
@@ -100,14 +106,16 @@ def _with_holm(df: pd.DataFrame) -> pd.DataFrame:
 
 TEST_COLUMNS = ["a", "b", "n_a", "n_b", "mean_a_s", "mean_b_s", "diff_s", "rel_diff", "welch_t",
                 "welch_p", "welch_p_holm", "n_paired", "paired_mean_a_s", "paired_mean_b_s",
-                "paired_rel_diff", "paired_t", "paired_p", "paired_p_holm", "wilcoxon_p"]
+                "paired_rel_diff", "paired_t", "paired_p", "paired_p_holm", "wilcoxon_p",
+                "few_seeds"]
 
 
 def comparison_table(data: StudyData, reference: str | None = None) -> pd.DataFrame:
     """Travel time of arrived aircraft, configuration ``b`` against ``a``: every pair (in
     study order), or every configuration against ``reference``. Welch on the pooled
-    aircraft; paired t and Wilcoxon on per-seed means over the common seeds; Holm-adjusted
-    p-values over the table."""
+    aircraft; paired t and Wilcoxon on per-seed means over the common seeds (nan, and
+    ``few_seeds`` true, with fewer than :data:`MIN_SEEDS`); Holm-adjusted p-values over
+    the table."""
     cfgs = data.configs
     if reference is not None and reference not in cfgs:
         raise ReportError(f"--reference {reference!r}: not a configuration of {data.label} "
