@@ -378,3 +378,85 @@ def test_calibration_warns_when_the_fit_cannot_tell():
     w = fit_warnings(high, [0, 1, 2, 3, 4, 5, 6], 12.0)
     assert len(w) == 2 and "above the largest k_t tried (6)" in w[0] and "upper bound" in w[1]
     assert fit_warnings(None, [0, 6], 12.0) == ()
+
+
+# -- the figures, measured -------------------------------------------------------------
+
+def _drawn(monkeypatch, module):
+    """The figures ``module`` saves, kept to be measured."""
+    figs = []
+
+    def keep(fig, path):
+        figs.append(fig)
+        return path
+
+    monkeypatch.setattr(module, "save_figure", keep)
+    return figs
+
+
+def test_statuses_count_runs_on_integer_ticks(tmp_path, monkeypatch):
+    from hexbridge.report import study_figures
+
+    _fake_study(tmp_path / "fake", (1,))
+    figs = _drawn(monkeypatch, study_figures)
+    study_figures.fig_statuses(load_study_data(tmp_path / "fake"), tmp_path / "s.png")
+    figs[0].canvas.draw()
+    ticks = figs[0].axes[0].get_xticks()
+    assert len(ticks) >= 2 and all(float(t).is_integer() for t in ticks), ticks
+
+
+def test_every_entropy_panel_names_its_unit(tmp_path, monkeypatch):
+    from hexbridge.report import study_figures
+
+    _fake_study(tmp_path / "fake", (1, 2))
+    data = load_study_data(tmp_path / "fake")
+    figs = _drawn(monkeypatch, study_figures)
+    study_figures.fig_entropy(data, {c: "k" for c in data.configs}, tmp_path / "e.png")
+    labels = [ax.get_ylabel() for ax in figs[0].axes]
+    assert len(labels) == 3 and all(labels), labels
+    assert "bits x traversals" in labels[1] and "bits" in labels[0] and "bits" in labels[2]
+
+
+def _on_white(rgba):
+    """How far a colour drawn over white is from white (0: invisible)."""
+    rgb, a = np.asarray(rgba[:3], float), float(rgba[3])
+    return a * float(np.linalg.norm(1.0 - rgb))
+
+
+def test_the_most_used_pairs_stand_out_on_the_pattern_map(tmp_path, monkeypatch):
+    """The least-used pairs were drawn bright yellow and covered the map: now width,
+    darkness and opacity grow with the count, and the most used pair is drawn last."""
+    from hexbridge.model.geometry import HexGrid
+    from hexbridge.report import pattern
+
+    widths, colours = pattern.pattern_style([1, 10, 100, 200], 200)
+    assert np.all(np.diff(widths) > 0)
+    assert np.all(np.diff(colours[:, 3]) > 0)  # opacity
+    seen = [_on_white(c) for c in colours]
+    assert np.all(np.diff(seen) > 0) and seen[-1] > 3 * seen[0], seen
+    grid = HexGrid(1, 2.5)
+    counts = pd.DataFrame({"q": [0, 0, 1], "r": [0, 0, 0], "entry_edge": [0, 3, 3],
+                           "exit_edge": [3, 0, 0], "n": [200, 1, 5]})
+    figs = _drawn(monkeypatch, pattern)
+    pattern.fig_pattern(grid, counts, "t", tmp_path / "p.png")
+    lines = [c for c in figs[0].axes[0].collections if len(c.get_linewidths()) == 3]
+    assert len(lines) == 1
+    lw, rgba = lines[0].get_linewidths(), lines[0].get_colors()
+    assert lw[-1] == max(lw) and _on_white(rgba[-1]) == max(_on_white(c) for c in rgba)
+
+
+def test_scenario_parameters_of_fixed_kt_and_limits():
+    from hexbridge.report.parameters import scenario_parameters
+
+    cfg = {"kt": {"mode": "fixed", "value": 3.0, "range_miles": 50.0},
+           "routing": {"view": "none"},
+           "holding": {"t_hold_s": 150.0, "policy": "exclude-waited",
+                       "exclude_scope": "whole-plan", "max_in_airspace": 40},
+           "end": {"max_time_s": 40000.0, "gridlock_s": 3600.0, "stall_s": 0.0}}
+    p = scenario_parameters(cfg).set_index("parameter")["value"]
+    assert p["k_t"] == "fixed, k_t = 3"
+    assert p["R_s (density range)"] == "50 mi (not used: fixed k_t)"
+    assert p["routing view"] == "none (cumulative map, W = infinity)"
+    assert p["limits"] == "at most 40 aircraft in the airspace"
+    assert p["hold"] == "150 s, exclude-waited, whole-plan"
+    assert p["end"].endswith("no stall rule")

@@ -148,3 +148,38 @@ def test_a_new_run_in_the_folder_removes_the_old_report(tmp_path, hex_net, sumo_
     (rep.out / "notes.txt").write_text("mine")
     run_scenario(sc, out, net_dir=hex_net(2, 2.5))
     assert [p.name for p in rep.out.iterdir()] == ["notes.txt"]
+
+
+def _drawn(monkeypatch, module):
+    """The figures ``module`` saves, kept to be measured."""
+    figs = []
+
+    def keep(fig, path):
+        figs.append(fig)
+        return path
+
+    monkeypatch.setattr(module, "save_figure", keep)
+    return figs
+
+
+def test_the_kt_legend_is_beside_the_axes(gridlocked_run, monkeypatch, tmp_path):
+    """Inside the axes, the legend covered the k_t of the first hour (the paper run's
+    rise between 0.55 h and 0.9 h)."""
+    figs = _drawn(monkeypatch, rr)
+    rr.fig_kt(rr._load(gridlocked_run), tmp_path / "kt.png")
+    fig = figs[0]
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    legend, frame = ax.get_legend().get_window_extent(), ax.get_window_extent()
+    assert legend.x0 >= frame.x1  # nothing of it over the plotting area
+    assert legend.x1 <= fig.bbox.x1 + 1  # and inside the figure
+
+
+def test_the_run_page_lists_the_scenario(gridlocked_run, tmp_path):
+    page = rr.write_run_report(gridlocked_run, tmp_path / "rep").html.read_text()
+    section = page[page.index("<h2>The scenario</h2>"):page.index("<h2>Figures</h2>")]
+    for text in ("adaptive: k_t = k_max / (1 + exp(-(rho / slope - intercept)))",
+                 "k_max = 6.024", "windowed, W = 500 s", "R_s (density range)", "50 mi",
+                 "150 s, exclude-occupied, next-cell", "batches: 3 batches, 120 aircraft",
+                 "gridlock after 300 s"):
+        assert text in section, text

@@ -212,13 +212,10 @@ def fig_pattern_lonlat(run_dir: str | Path, path: str | Path) -> Path:
     """The run's pattern map (as the study report draws it) on longitude/latitude axes:
     each used pair from its entry-edge midpoint to its exit-edge midpoint, width and
     colour growing with its count, the cells as hexagons. PNG at ``path``."""
-    from matplotlib import colormaps
-    from matplotlib.cm import ScalarMappable
-    from matplotlib.collections import LineCollection, PolyCollection
-    from matplotlib.colors import Normalize
+    from matplotlib.collections import PolyCollection
 
     from .figures import new_figure, save_figure
-    from .pattern import _curve
+    from .pattern import _curve, draw_pattern_lines
 
     d = Path(run_dir)
     sc = run_scenario_of(d)
@@ -235,22 +232,11 @@ def fig_pattern_lonlat(run_dir: str | Path, path: str | Path) -> Path:
                                      linewidths=0.6))
     if len(tv):
         cnt = tv.groupby(["q", "r", "entry_edge", "exit_edge"]).size().rename("n") \
-            .reset_index().sort_values("n")
-        nmax = float(cnt["n"].max())
-        segs, widths, vals = [], [], []
-        for row in cnt.itertuples(index=False):
-            c = grid.index[(int(row.q), int(row.r))]
-            segs.append(np.array(_coords(frame, _curve(grid, c, int(row.entry_edge),
-                                                        int(row.exit_edge)))))
-            widths.append(0.4 + 5.0 * math.sqrt(row.n / nmax))
-            vals.append(row.n)
-        cmap = colormaps["viridis_r"]
-        norm = Normalize(vmin=0, vmax=nmax)
-        ax.add_collection(LineCollection(segs, linewidths=widths,
-                                         colors=cmap(norm(np.array(vals, float))),
-                                         capstyle="round", alpha=0.85))
-        fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.7,
-                     label="traversals of the pair (whole run)")
+            .reset_index()
+        segs = [np.array(_coords(frame, _curve(grid, grid.index[(int(r.q), int(r.r))],
+                                               int(r.entry_edge), int(r.exit_edge))))
+                for r in cnt.itertuples(index=False)]
+        draw_pattern_lines(fig, ax, segs, cnt["n"].to_numpy(float))
     allv = np.concatenate(polys)
     pad = 0.02 * (allv.max(axis=0) - allv.min(axis=0))
     ax.set_xlim(allv[:, 0].min() - pad[0], allv[:, 0].max() + pad[0])

@@ -91,4 +91,5 @@ code{overflow-wrap:anywhere}
 img{max-width:100%;height:auto;border:1px solid #eee}
 figure{margin:0}figcaption{font-size:.8em;color:#555}
 .note{font-size:.85em;color:#444}dt{font-weight:600;font-size:.85em}dd{font-size:.85em}
+table.wrap th,table.wrap td{white-space:normal;text-align:left}
 """

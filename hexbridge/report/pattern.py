@@ -55,13 +55,55 @@ def hex_axes(ax, grid: HexGrid) -> None:
     ax.set_ylabel("y (mi)")
 
 
+PATTERN_CMAP = "inferno_r"  # light on a white page for few traversals, dark for many
+PATTERN_CMAP_RANGE = (0.05, 0.92)  # neither white (invisible) nor black (the grid lines)
+PATTERN_ALPHA = (0.15, 1.0)  # opacity of the least and of the most used pair
+
+
+def pattern_colormap():
+    """The colours of a pattern map: from a faint, pale line for a pair used once to an
+    opaque, dark one for the most used pair, so that the main flows stand out on the
+    white grid (alpha is part of the colour, so the colour bar shows it too)."""
+    from matplotlib import colormaps
+    from matplotlib.colors import ListedColormap
+
+    x = np.linspace(0.0, 1.0, 256)
+    rgba = colormaps[PATTERN_CMAP](PATTERN_CMAP_RANGE[0]
+                                   + x * (PATTERN_CMAP_RANGE[1] - PATTERN_CMAP_RANGE[0]))
+    rgba[:, 3] = PATTERN_ALPHA[0] + x * (PATTERN_ALPHA[1] - PATTERN_ALPHA[0])
+    return ListedColormap(rgba, name="pattern")
+
+
+def pattern_style(n: Sequence[float] | np.ndarray, nmax: float) -> tuple[np.ndarray, np.ndarray]:
+    """Line widths (points) and RGBA colours of pairs used ``n`` times, the most used
+    ``nmax``: both grow with the count (width with its square root)."""
+    frac = np.clip(np.asarray(n, float) / float(nmax), 0.0, 1.0)
+    return 0.4 + 5.0 * np.sqrt(frac), pattern_colormap()(frac)
+
+
+def draw_pattern_lines(fig, ax, segs: Sequence[np.ndarray], counts: Sequence[float]) -> None:
+    """The pattern map's lines (most used drawn last, on top) and its colour bar."""
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import Normalize
+
+    if not len(segs):
+        return
+    order = np.argsort(np.asarray(counts, float), kind="stable")
+    nmax = float(np.max(counts))
+    widths, colours = pattern_style(np.asarray(counts, float)[order], nmax)
+    ax.add_collection(LineCollection([segs[k] for k in order], linewidths=widths,
+                                     colors=colours, capstyle="round", joinstyle="round"))
+    fig.colorbar(ScalarMappable(norm=Normalize(vmin=0, vmax=nmax), cmap=pattern_colormap()),
+                 ax=ax, shrink=0.7, label="traversals of the pair (whole run)")
+
+
 def fig_pattern(grid: HexGrid, counts: pd.DataFrame, title: str, path: Path,
                 closed: Sequence[tuple[int, int]] = ()) -> Path:
     """The pattern map of one run: each used pair drawn from its entry-edge midpoint to
-    its exit-edge midpoint, width (and colour) growing with its cumulative count."""
-    from matplotlib import colormaps
-    from matplotlib.collections import LineCollection, PolyCollection
-    from matplotlib.colors import Normalize
+    its exit-edge midpoint, width, darkness and opacity growing with its cumulative
+    count (:func:`pattern_style`)."""
+    from matplotlib.collections import PolyCollection
 
     fig = new_figure(7.0, 6.4)
     ax = fig.add_subplot()
@@ -70,26 +112,14 @@ def fig_pattern(grid: HexGrid, counts: pd.DataFrame, title: str, path: Path,
              for k in range(grid.n_cells)]
     ax.add_collection(PolyCollection(list(grid.vertices), facecolors=faces, edgecolors="0.65",
                                      linewidths=0.6))
-    if len(counts):
-        cnt = counts.sort_values("n")
-        nmax = float(cnt["n"].max())
-        segs, widths, vals = [], [], []
-        for row in cnt.itertuples(index=False):
-            c = grid.index.get((int(row.q), int(row.r)))
-            if c is None:
-                continue
-            segs.append(_curve(grid, c, int(row.entry_edge), int(row.exit_edge)))
-            widths.append(0.4 + 5.0 * math.sqrt(row.n / nmax))
-            vals.append(row.n)
-        cmap = colormaps["viridis_r"]
-        norm = Normalize(vmin=0, vmax=nmax)
-        lc = LineCollection(segs, linewidths=widths, colors=cmap(norm(np.array(vals, float))),
-                            capstyle="round", joinstyle="round", alpha=0.85)
-        ax.add_collection(lc)
-        from matplotlib.cm import ScalarMappable
-
-        fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.7,
-                     label="traversals of the pair (whole run)")
+    segs, vals = [], []
+    for row in counts.itertuples(index=False):
+        c = grid.index.get((int(row.q), int(row.r)))
+        if c is None:
+            continue
+        segs.append(_curve(grid, c, int(row.entry_edge), int(row.exit_edge)))
+        vals.append(float(row.n))
+    draw_pattern_lines(fig, ax, segs, vals)
     hex_axes(ax, grid)
     ax.set_title(title, fontsize=10)
     return save_figure(fig, path)

@@ -47,6 +47,7 @@ from ..outputs import (
 )
 from .figures import _hours, new_figure, save_figure
 from .html import CSS, _fmt, html_img, report_folders
+from .parameters import scenario_parameters
 from .pattern import _run_grid, fig_pattern, hex_axes, pattern_counts
 from .study_figures import ENTROPY_VARIANTS
 
@@ -86,6 +87,7 @@ class _Run:
     closed: tuple[tuple[int, int], ...]
     speed_mph: float
     step_s: float
+    config: dict[str, Any] = field(default_factory=dict)  # config.resolved.toml
 
     @property
     def end_s(self) -> float:
@@ -118,7 +120,7 @@ def _load(run_dir: Path) -> _Run:
     cfg = load_toml(run_dir / RESOLVED_CONFIG)
     flight = cfg.get("flight", {})
     return _Run(run_dir, marker, tables, grid, tuple(closed),
-                float(flight.get("speed_mph", 250.0)), float(flight.get("step_s", 1.0)))
+                float(flight.get("speed_mph", 250.0)), float(flight.get("step_s", 1.0)), cfg)
 
 
 # -- figures ----------------------------------------------------------------------
@@ -196,7 +198,8 @@ def fig_kt(run: _Run, path: Path) -> Path:
     ax.set_xlabel("time (h)")
     ax.set_ylabel("k_t")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="upper left")
+    # beside the axes: inside, it covered the k_t of the first hour (the paper run's rise)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title(f"{run.label}: k_t of the aircraft in the airspace", fontsize=10)
     return save_figure(fig, path)
 
@@ -472,8 +475,9 @@ CAPTIONS = {
     "holds": "Holds per cell from holds.parquet: ended holds only (a hold still open at "
              "the run end has no row); closed cells hatched.",
     "pattern": "The traffic pattern map of the run: every used (cell, entry edge, exit "
-               "edge) pair, line width and colour growing with its traversals "
-               "(traversals.parquet); closed cells grey.",
+               "edge) pair, line width, darkness and opacity growing with its "
+               "traversals (traversals.parquet), so that the most used pairs stand out; "
+               "closed cells grey.",
     "pattern_lonlat": "The same pattern map over the real region (grid.origin_lonlat): "
                       "longitude and latitude, UTM zone of the origin.",
 }
@@ -503,6 +507,20 @@ def _facts(run: _Run) -> list[tuple[str, Any]]:
     ]
 
 
+def _scenario_html(run: _Run) -> list[str]:
+    """The scenario's parameters (k_t, W, R_s, holds, limits...) in a short table."""
+    rows = scenario_parameters(run.config)
+    parts = ["<h2>The scenario</h2><p class='note'>From <code>config.resolved.toml</code> "
+             "(docs/model.md says what each parameter does).</p>",
+             "<table class='wrap'><thead><tr><th>parameter</th><th>value</th><th>keys</th>"
+             "</tr></thead><tbody>"]
+    for r in rows.itertuples(index=False):
+        parts.append(f"<tr><td>{html.escape(r.parameter)}</td><td>{html.escape(r.value)}</td>"
+                     f"<td><code>{html.escape(r.key)}</code></td></tr>")
+    parts.append("</tbody></table>")
+    return parts
+
+
 def _page(run: _Run, figs: dict[str, Path], animation: Path | None,
           shots: Sequence[Path]) -> str:
     title = f"hexbridge run report: {run.label}"
@@ -515,6 +533,7 @@ def _page(run: _Run, figs: dict[str, Path], animation: Path | None,
     for k, v in _facts(run):
         parts.append(f"<tr><td>{html.escape(k)}</td><td>{_fmt(v, k)}</td></tr>")
     parts.append("</tbody></table>")
+    parts += _scenario_html(run)
     parts.append("<h2>Figures</h2>")
     for key in (*ORDER, *GEO_FIGURES):
         if key in figs:

@@ -109,6 +109,9 @@ def fig_statuses(data: StudyData, path: Path) -> Path:
     ax.set_yticks(range(len(cfgs)), cfgs, fontsize=8)
     ax.invert_yaxis()
     ax.set_xlabel("runs")
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # runs are counted: 0, 1, 2...
     ax.set_title("How the runs ended", fontsize=10)
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     return save_figure(fig, path)
@@ -116,6 +119,10 @@ def fig_statuses(data: StudyData, path: Path) -> Path:
 
 ENTROPY_VARIANTS = (("entropy", "cumulative map"), ("entropy_weighted", "count-weighted"),
                     ("entropy_windowed", "windowed map"))
+# the unit of each variant's axis: the count-weighted entropy sums bits over traversals
+ENTROPY_UNITS = {"entropy": "airspace entropy (bits)",
+                 "entropy_weighted": "weighted entropy (bits x traversals)",
+                 "entropy_windowed": "windowed entropy (bits)"}
 
 
 def fig_entropy(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path:
@@ -129,8 +136,8 @@ def fig_entropy(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path
                 ax.plot(_hours(s.index), s.to_numpy(), color=colours[cfg], lw=1.3, label=cfg)
         ax.set_title(f"{name}", fontsize=9)
         ax.set_xlabel("time (h)")
+        ax.set_ylabel(ENTROPY_UNITS[col], fontsize=8)
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("airspace entropy (bits)")
     if axes[0].lines:
         axes[0].legend(fontsize=7)
     fig.suptitle(f"{data.label}: airspace entropy over time (mean over seeds; a finished "

@@ -67,7 +67,8 @@ def _html_few_seeds(tests: pd.DataFrame, cross: pd.DataFrame | None) -> list[str
     n_all = len(tests) + (len(cross) if cross is not None else 0)
     seeds = sorted({int(s) for s in few["n_paired"]})
     return [f"<p class='note'><b>Fewer than {MIN_SEEDS} seeds:</b> {len(few)} of the "
-            f"{n_all} comparisons rest on {' or '.join(map(str, seeds))} seeds that both "
+            f"{n_all} comparisons rest on {' or '.join(map(str, seeds))} "
+            f"{'seed' if seeds == [1] else 'seeds'} that both "
             f"configurations finished. Their per-seed tests (paired t, Wilcoxon) are not "
             f"made (&ndash;). Their Welch p ({FEW_SEEDS_MARK}) pools the aircraft of "
             f"{'one run' if seeds == [1] else 'one or two runs'} per configuration as if "
@@ -222,7 +223,7 @@ def _html_figures(datas: Sequence[StudyData], figs: Sequence[Mapping[str, Any]])
     row("entropy", "Airspace entropy over time")
     row("kt", "Mean k_t of the aircraft in the airspace beside the traffic")
     parts.append("<h3>Pattern maps (one run per configuration: its lowest finished seed; "
-                 "line width and colour grow with the pair's cumulative count)</h3>")
+                 "line width, darkness and opacity grow with the pair's cumulative count)</h3>")
     names: list[str] = []
     for d in datas:
         names += [c for c in d.configs if c not in names]
