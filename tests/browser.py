@@ -10,6 +10,10 @@
 * at 1280 px and 800 px wide no element is wider than the viewport and the page does
   not scroll sideways.
 
+With ``HEXBRIDGE_SCREENSHOTS=DIR`` set, each page checked is also saved there as a
+whole-page PNG at each width (``<folder>-<page>-<width>px.png``), to look at the
+figures and tables as a reader sees them.
+
 A report page is one line in a test: ``assert check_report_page(html) == []``. The
 browser is found as ``chromium``/``chromium-browser`` and ``chromedriver`` on PATH
 (or HEXBRIDGE_CHROMIUM / HEXBRIDGE_CHROMEDRIVER); when one is missing the test fails
@@ -89,6 +93,20 @@ def _wait_for_width(driver, width: int) -> None:
         f"the page never took the width {width} px")
 
 
+def _screenshot(driver, page: Path, width: int, folder: Path) -> Path:
+    """The whole page at ``width`` as a PNG in ``folder`` (the viewport is stretched to
+    the page's height for the shot, then set back)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    height = int(driver.execute_script("return document.documentElement.scrollHeight"))
+    driver.execute_cdp_cmd("Emulation.setDeviceMetricsOverride", {
+        "width": width, "height": height, "deviceScaleFactor": 1, "mobile": False})
+    out = folder / f"{page.parent.name}-{page.stem}-{width}px.png"
+    driver.save_screenshot(str(out))
+    driver.execute_cdp_cmd("Emulation.setDeviceMetricsOverride", {
+        "width": width, "height": HEIGHT, "deviceScaleFactor": 1, "mobile": False})
+    return out
+
+
 def check_report_page(path: str | os.PathLike[str], widths=WIDTHS) -> list[str]:
     """What is wrong with the HTML page at ``path`` in a real browser (see the module
     docstring); an empty list when nothing is."""
@@ -121,6 +139,8 @@ def check_report_page(path: str | os.PathLike[str], widths=WIDTHS) -> list[str]:
             for tag, w, right, text in wide[:5]:
                 problems.append(f"at {width} px: <{tag}> {w} px wide, right edge at "
                                 f"{right} px in a {vw} px viewport ({text!r})")
+            if os.environ.get("HEXBRIDGE_SCREENSHOTS"):
+                _screenshot(driver, page, width, Path(os.environ["HEXBRIDGE_SCREENSHOTS"]))
     finally:
         driver.quit()
     return problems
