@@ -239,7 +239,10 @@ def test_fewer_than_3_seeds_make_no_per_seed_test_and_say_so(tmp_path, seeds):
     csv = pd.read_csv(tmp_path / "rep" / "tests.csv")
     assert csv["few_seeds"].tolist() == [True, True] and csv["wilcoxon_p"].isna().all()
     page = rep.html.read_text()
-    top = page.index("<b>Fewer than 3 seeds:</b> 2 of the 2 comparisons")
+    runs = "one run" if seeds == (1,) else "two runs"
+    top = page.index(f"<b>Fewer than 3 seeds:</b> 2 of 2 comparisons rest on {len(seeds)} "
+                     f"seed")
+    assert f"pools the aircraft of {runs} per configuration" in page
     assert top < page.index("<h2>Summary per configuration</h2>")
     assert page.count("&nbsp;&dagger;</span>") == 2 * 2  # welch_p and its Holm, per row
 

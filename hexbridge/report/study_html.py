@@ -66,12 +66,13 @@ def _html_few_seeds(tests: pd.DataFrame, cross: pd.DataFrame | None) -> list[str
         return []
     n_all = len(tests) + (len(cross) if cross is not None else 0)
     seeds = sorted({int(s) for s in few["n_paired"]})
-    return [f"<p class='note'><b>Fewer than {MIN_SEEDS} seeds:</b> {len(few)} of the "
-            f"{n_all} comparisons rest on {' or '.join(map(str, seeds))} "
-            f"{'seed' if seeds == [1] else 'seeds'} that both "
+    runs = " or ".join({0: "no run", 1: "one run", 2: "two runs"}[s] for s in seeds)
+    return [f"<p class='note'><b>Fewer than {MIN_SEEDS} seeds:</b> {len(few)} of "
+            f"{n_all} {'comparison rests' if len(few) == 1 else 'comparisons rest'} on "
+            f"{' or '.join(map(str, seeds))} {'seed' if seeds == [1] else 'seeds'} that both "
             f"configurations finished. Their per-seed tests (paired t, Wilcoxon) are not "
             f"made (&ndash;). Their Welch p ({FEW_SEEDS_MARK}) pools the aircraft of "
-            f"{'one run' if seeds == [1] else 'one or two runs'} per configuration as if "
+            f"{runs} per configuration as if "
             f"each aircraft were an independent sample; the aircraft of one run share its "
             f"traffic, so that p is far too small and says nothing about the configurations "
             f"beyond these runs. Run at least {MIN_SEEDS} seeds to test them.</p>"]
