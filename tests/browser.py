@@ -140,7 +140,13 @@ def check_report_page(path: str | os.PathLike[str], widths=WIDTHS) -> list[str]:
                 problems.append(f"at {width} px: <{tag}> {w} px wide, right edge at "
                                 f"{right} px in a {vw} px viewport ({text!r})")
             if os.environ.get("HEXBRIDGE_SCREENSHOTS"):
-                _screenshot(driver, page, width, Path(os.environ["HEXBRIDGE_SCREENSHOTS"]))
+                from selenium.common.exceptions import WebDriverException
+
+                try:  # an aid to the eye, not a check: a shot the renderer cannot make
+                    # in time (a tall page with an animation, a loaded machine) is left out
+                    _screenshot(driver, page, width, Path(os.environ["HEXBRIDGE_SCREENSHOTS"]))
+                except WebDriverException:
+                    pass
     finally:
         driver.quit()
     return problems
