@@ -106,10 +106,10 @@ def test_sigmoid_fit_recovers_the_publication_curve():
 SEEDS = (1, 2, 3, 4)
 
 
-def _fake_study(root):
+def _fake_study(root, seeds=SEEDS):
     """Configurations a, b, c over 4 seeds with known travel times. c seed 4 failed (its
     tables must not count), b seed 2 gridlocked with 2 aircraft left in the airspace."""
-    st = study_from_dict({"name": "fake", "seeds": list(SEEDS), "reference": "a",
+    st = study_from_dict({"name": "fake", "seeds": list(seeds), "reference": "a",
                           "base": {"grid": {"rings": 1}},
                           "configs": {"a": {}, "b": {"kt.mode": "fixed", "kt.value": 3.0},
                                       "c": {"kt.mode": "fixed", "kt.value": 6.0}}})
@@ -117,7 +117,7 @@ def _fake_study(root):
     (root / STUDY_RESOLVED).write_text(dump_study(st))
     truth, rows = {}, []
     for cfg, mu in (("a", 500.0), ("b", 560.0), ("c", 530.0)):
-        for seed in SEEDS:
+        for seed in seeds:
             rd = root / "runs" / f"{cfg}-s{seed}"
             rd.mkdir(parents=True)
             n = 20 + seed
@@ -218,6 +218,50 @@ def test_summary_and_tests_on_known_samples(tmp_path):
     assert (pairs["welch_p_holm"] >= pairs["welch_p"] - 1e-15).all()
     with pytest.raises(ReportError, match="not a configuration"):
         comparison_table(data, "zzz")
+
+
+@pytest.mark.parametrize("seeds", [(1,), (1, 2)])
+def test_fewer_than_3_seeds_make_no_per_seed_test_and_say_so(tmp_path, seeds):
+    """One or two seeds: the paired t and Wilcoxon p are NaN (scipy would give a
+    Wilcoxon p of 1.0 for one pair), the pooled Welch test is still scipy's but marked,
+    and the page says so at its top."""
+    truth = _fake_study(tmp_path / "fake", seeds)
+    data = load_study_data(tmp_path / "fake")
+    tests = comparison_table(data, "a").set_index("b")
+    assert tests["few_seeds"].tolist() == [True, True]
+    assert tests[["paired_t", "paired_p", "paired_p_holm", "wilcoxon_p"]].isna().all().all()
+    arrived = {c: np.concatenate([ac.loc[ac["status"] == "arrived", "travel_s"]
+                                  for (cc, _s), ac in truth.items() if cc == c])
+               for c in ("a", "b")}
+    ref = stats.ttest_ind(arrived["b"], arrived["a"], equal_var=False)
+    assert tests.loc["b", "welch_p"] == pytest.approx(ref.pvalue)
+    rep = write_report([tmp_path / "fake"], tmp_path / "rep")
+    csv = pd.read_csv(tmp_path / "rep" / "tests.csv")
+    assert csv["few_seeds"].tolist() == [True, True] and csv["wilcoxon_p"].isna().all()
+    page = rep.html.read_text()
+    runs = "one run" if seeds == (1,) else "two runs"
+    top = page.index(f"<b>Fewer than 3 seeds:</b> 2 of 2 comparisons rest on {len(seeds)} "
+                     f"seed")
+    assert f"pools the aircraft of {runs} per configuration" in page
+    assert top < page.index("<h2>Summary per configuration</h2>")
+    assert page.count("&nbsp;&dagger;</span>") == 2 * 2  # welch_p and its Holm, per row
+
+
+def test_three_seeds_make_the_per_seed_tests(tmp_path):
+    _fake_study(tmp_path / "fake", (1, 2, 3))
+    tests = comparison_table(load_study_data(tmp_path / "fake"), "a")
+    assert not tests["few_seeds"].any() and tests["paired_p"].notna().all()
+    page = write_report([tmp_path / "fake"], tmp_path / "rep").html.read_text()
+    assert "Fewer than 3 seeds" not in page and "&dagger;" not in page
+
+
+def test_paired_tests_need_min_seeds():
+    a, b = {1: 500.0, 2: 510.0}, {1: 530.0, 2: 580.0}
+    assert paired_tests(a, b)["p"] == pytest.approx(stats.ttest_rel([530, 580], [500, 510])
+                                                    .pvalue)
+    out = paired_tests(a, b, min_seeds=3)
+    assert math.isnan(out["p"]) and math.isnan(out["wilcoxon_p"]) and out["n"] == 2
+    assert out["mean_b"] == pytest.approx(555.0)
 
 
 def test_mean_series_and_pattern_counts(tmp_path):
@@ -340,3 +384,85 @@ def test_calibration_warns_when_the_fit_cannot_tell():
     w = fit_warnings(high, [0, 1, 2, 3, 4, 5, 6], 12.0)
     assert len(w) == 2 and "above the largest k_t tried (6)" in w[0] and "upper bound" in w[1]
     assert fit_warnings(None, [0, 6], 12.0) == ()
+
+
+# -- the figures, measured -------------------------------------------------------------
+
+def _drawn(monkeypatch, module):
+    """The figures ``module`` saves, kept to be measured."""
+    figs = []
+
+    def keep(fig, path):
+        figs.append(fig)
+        return path
+
+    monkeypatch.setattr(module, "save_figure", keep)
+    return figs
+
+
+def test_statuses_count_runs_on_integer_ticks(tmp_path, monkeypatch):
+    from hexbridge.report import study_figures
+
+    _fake_study(tmp_path / "fake", (1,))
+    figs = _drawn(monkeypatch, study_figures)
+    study_figures.fig_statuses(load_study_data(tmp_path / "fake"), tmp_path / "s.png")
+    figs[0].canvas.draw()
+    ticks = figs[0].axes[0].get_xticks()
+    assert len(ticks) >= 2 and all(float(t).is_integer() for t in ticks), ticks
+
+
+def test_every_entropy_panel_names_its_unit(tmp_path, monkeypatch):
+    from hexbridge.report import study_figures
+
+    _fake_study(tmp_path / "fake", (1, 2))
+    data = load_study_data(tmp_path / "fake")
+    figs = _drawn(monkeypatch, study_figures)
+    study_figures.fig_entropy(data, {c: "k" for c in data.configs}, tmp_path / "e.png")
+    labels = [ax.get_ylabel() for ax in figs[0].axes]
+    assert len(labels) == 3 and all(labels), labels
+    assert "bits x traversals" in labels[1] and "bits" in labels[0] and "bits" in labels[2]
+
+
+def _on_white(rgba):
+    """How far a colour drawn over white is from white (0: invisible)."""
+    rgb, a = np.asarray(rgba[:3], float), float(rgba[3])
+    return a * float(np.linalg.norm(1.0 - rgb))
+
+
+def test_the_most_used_pairs_stand_out_on_the_pattern_map(tmp_path, monkeypatch):
+    """The least-used pairs were drawn bright yellow and covered the map: now width,
+    darkness and opacity grow with the count, and the most used pair is drawn last."""
+    from hexbridge.model.geometry import HexGrid
+    from hexbridge.report import pattern
+
+    widths, colours = pattern.pattern_style([1, 10, 100, 200], 200)
+    assert np.all(np.diff(widths) > 0)
+    assert np.all(np.diff(colours[:, 3]) > 0)  # opacity
+    seen = [_on_white(c) for c in colours]
+    assert np.all(np.diff(seen) > 0) and seen[-1] > 3 * seen[0], seen
+    grid = HexGrid(1, 2.5)
+    counts = pd.DataFrame({"q": [0, 0, 1], "r": [0, 0, 0], "entry_edge": [0, 3, 3],
+                           "exit_edge": [3, 0, 0], "n": [200, 1, 5]})
+    figs = _drawn(monkeypatch, pattern)
+    pattern.fig_pattern(grid, counts, "t", tmp_path / "p.png")
+    lines = [c for c in figs[0].axes[0].collections if len(c.get_linewidths()) == 3]
+    assert len(lines) == 1
+    lw, rgba = lines[0].get_linewidths(), lines[0].get_colors()
+    assert lw[-1] == max(lw) and _on_white(rgba[-1]) == max(_on_white(c) for c in rgba)
+
+
+def test_scenario_parameters_of_fixed_kt_and_limits():
+    from hexbridge.report.parameters import scenario_parameters
+
+    cfg = {"kt": {"mode": "fixed", "value": 3.0, "range_miles": 50.0},
+           "routing": {"view": "none"},
+           "holding": {"t_hold_s": 150.0, "policy": "exclude-waited",
+                       "exclude_scope": "whole-plan", "max_in_airspace": 40},
+           "end": {"max_time_s": 40000.0, "gridlock_s": 3600.0, "stall_s": 0.0}}
+    p = scenario_parameters(cfg).set_index("parameter")["value"]
+    assert p["k_t"] == "fixed, k_t = 3"
+    assert p["R_s (density range)"] == "50 mi (not used: fixed k_t)"
+    assert p["routing view"] == "none (cumulative map, W = infinity)"
+    assert p["limits"] == "at most 40 aircraft in the airspace"
+    assert p["hold"] == "150 s, exclude-waited, whole-plan"
+    assert p["end"].endswith("no stall rule")

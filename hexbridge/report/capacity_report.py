@@ -101,7 +101,7 @@ class CapacityData:
 
 def load_capacity(study_dir: str | Path) -> CapacityData:
     """The plan and the per-run measures of a capacity study folder."""
-    from .study_report import load_study_data
+    from .study_data import load_study_data
 
     d = Path(study_dir)
     if not is_capacity_dir(d):
@@ -137,7 +137,7 @@ def load_capacity(study_dir: str | Path) -> CapacityData:
 
 
 def _ci(x: Any) -> tuple[float, float, float]:
-    from .study_report import t_interval
+    from .stats import t_interval
 
     c = t_interval(x)
     return c.mean, c.lo, c.hi
@@ -252,7 +252,7 @@ def fig_sweep(cells: pd.DataFrame, col: str, ylabel: str, title: str, path: Path
     """``col`` against the limit value, one line per configuration, one panel per demand;
     the bars are 95% intervals over seeds, a red ring marks a cell with a gridlocked or
     stalled run, a star each configuration's best limit (``best``)."""
-    from .study_report import config_colours, new_figure, save_figure
+    from .figures import config_colours, new_figure, save_figure
 
     demands = list(dict.fromkeys(cells["demand"]))
     fig = new_figure(5.0 * max(1, len(demands)), 4.2)
@@ -316,7 +316,7 @@ def write_capacity_report(study_dir: str | Path, out: str | Path | None = None
                           ) -> CapacityReport:
     """Tables (CSV), figures (PNG) and ``report.html`` of a capacity study folder, by
     default in ``STUDY_DIR/report``."""
-    from .study_report import report_folders
+    from .html import report_folders
 
     data = load_capacity(study_dir)
     outd = Path(out) if out is not None else data.dir / "report"
@@ -353,7 +353,7 @@ def write_capacity_report(study_dir: str | Path, out: str | Path | None = None
 
 def _page(data: CapacityData, cells: pd.DataFrame, best: pd.DataFrame, crit: pd.DataFrame,
           agree: pd.DataFrame, figs: Mapping[str, Path], paths: Mapping[str, Path]) -> str:
-    from .study_report import CSS, html_img, html_table
+    from .html import CSS, html_img, html_table
 
     plan = data.plan
     st_runs = data.runs

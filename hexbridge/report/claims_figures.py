@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from . import verdicts as V
-from .study_report import new_figure, save_figure
+from .figures import new_figure, save_figure
 
 VERDICT_COLOURS = {V.HOLDS: "#1a9850", V.FAILS: "#d73027", V.UNDECIDED: "#7f7f7f"}
 FORM_MARKERS = ("o", "s", "D", "^", "v", "P", "X")

@@ -28,7 +28,7 @@ from . import verdicts as V
 from .claims_data import ClaimsData, load_claims
 from .claims_eval import evaluate, reached_look
 from .claims_figures import fig_claim, short
-from .study_report import CSS, html_img, report_folders
+from .html import CSS, html_img, report_folders
 
 LOOKS_TABLE = "looks.csv"
 VERDICTS_TABLE = "verdicts.csv"

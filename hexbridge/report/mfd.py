@@ -135,7 +135,7 @@ def steady_point(ts: pd.DataFrame, start_s: float, end_s: float) -> tuple[float,
 
 
 def _interval(x: Any) -> tuple[float, float, float, float]:
-    from .study_report import t_interval
+    from .stats import t_interval
 
     ci = t_interval(x)
     return ci.mean, ci.lo, ci.hi, ci.sd
@@ -198,7 +198,7 @@ def fig_mfd(curves: pd.DataFrame, critical: pd.DataFrame, path: Path, title: str
     """The MFD of every configuration: mean outflow against accumulation, the band the
     seeds' minimum to maximum, the critical accumulation marked (with its interval);
     ``points`` (config, accumulation, outflow_per_h) drawn as dots, e.g. one per run."""
-    from .study_report import config_colours, new_figure, save_figure
+    from .figures import config_colours, new_figure, save_figure
 
     fig = new_figure(7.5, 4.6)
     ax = fig.subplots()
@@ -259,7 +259,7 @@ def write_mfd(timeseries: Mapping[tuple[str, int], pd.DataFrame], outd: Path, fi
     """The MFD of runs keyed by (config, seed): ``OUT/<prefix>mfd-runs.csv`` (per run and
     bin), ``mfd.csv`` (per config and bin), ``mfd-critical.csv`` (per config),
     ``figures/<prefix>mfd.png`` and an HTML fragment (heading, figure, caption, table)."""
-    from .study_report import html_img, html_table
+    from .html import html_img, html_table
 
     per_run = per_run_table(timeseries, window_s, bin_width)
     curves = config_curves(per_run)
