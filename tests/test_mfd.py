@@ -89,3 +89,9 @@ def test_write_mfd_tables_figure_and_fragment(tmp_path):
     assert got.loc["a", "critical_accumulation"] == pytest.approx(20.0)
     assert got.loc["b", "max_outflow_per_h"] == pytest.approx(60.0)
     assert "Macroscopic fundamental diagram" in res.html
+
+
+def test_a_series_without_the_counts_has_no_mfd_points():
+    ts = pd.DataFrame({"t_s": [0.0, 600.0, 1200.0], "entropy": [0.0, 1.0, 2.0]})
+    out = mfd.outflow_series(ts)
+    assert list(out.columns) == ["t_s", "accumulation", "outflow_per_h"] and out.empty

@@ -61,8 +61,10 @@ def outflow_series(ts: pd.DataFrame, window_s: float = DEFAULT_WINDOW_S) -> pd.D
     (arrivals per hour in it)."""
     if not window_s > 0:
         raise ValueError(f"window_s must be > 0, got {window_s!r}")
-    ts = _clean(ts)
     cols = ["t_s", "accumulation", "outflow_per_h"]
+    if not {"t_s", "in_airspace", "arrived"} <= set(ts.columns):  # a series without counts
+        return pd.DataFrame(columns=cols)
+    ts = _clean(ts)
     if len(ts) < 2:
         return pd.DataFrame(columns=cols)
     t = ts["t_s"].to_numpy(float)
