@@ -18,8 +18,8 @@ report.trajectories.callsign`, type from its fleet class, default A320):
   puts it back on the held midpoint, heading for the next waypoint, and the rest of
   the route is given again (``DELRTE``, ``ADDWPT``..., ``LNAV ON``, ``VNAV ON``);
 * ``exact``: a ``MOVE acid,lat,lon,alt,hdg,cas`` at every sample of its track (the
-  track rebuilt from the tables every ``sample_s``; speed 0 while holding): a
-  position-exact replay, without a route;
+  track rebuilt from the tables every ``sample_s``) and at every turn, hold start and
+  hold end (speed 0 while holding): a position-exact replay, without a route;
 * ``DEL acid`` at ``exit_s`` (or at the run end for an aircraft still in the airspace).
 """
 
@@ -132,7 +132,10 @@ def _exact_aircraft(w: _Writer, rg: RunGeo, a: dict[str, Any], cs: str, actype: 
                     knots: tuple[np.ndarray, np.ndarray], sample_s: float, alt: float,
                     cas: float) -> None:
     kt, kp = knots
-    t = flightpath.sample_times(float(kt[0]), float(kt[-1]), sample_s)
+    # every sample and every knot (a turn, a hold's start and end): straight flight in
+    # between, so BlueSky flies the same line
+    t = np.unique(np.round(np.concatenate(
+        [flightpath.sample_times(float(kt[0]), float(kt[-1]), sample_s), kt]), 2))
     xy = flightpath.positions(kt, kp, t)
     v = flightpath.velocities(kt, kp, t)
     from .trajectories import true_track
