@@ -122,3 +122,52 @@ def closest_pass(t: np.ndarray, lat: np.ndarray, lon: np.ndarray, wlat: float,
     s = min(max(s, -(t[b] - t[a])), 2 * (t[b] - t[a]))
     p = pa + s * v
     return float(np.hypot(*p)), float(t[a] + s)
+
+
+G0 = 9.80665
+BANK_DEG = 25.0  # BlueSky's default bank angle (autopilot bankdef)
+
+
+def turn_radius_m(v_ms: float, bank_deg: float = BANK_DEG) -> float:
+    """The radius of BlueSky's coordinated turn at ``v_ms``: v^2 / (g tan(bank))."""
+    return v_ms**2 / (G0 * math.tan(math.radians(bank_deg)))
+
+
+def turns(lat: np.ndarray, lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Heading change (rad, 0..pi) at each interior point of a route and the lengths
+    (m) of its legs."""
+    cx = np.cos(np.radians(lat.mean())) * math.radians(1) * R_EARTH_M
+    cy = math.radians(1) * R_EARTH_M
+    p = np.column_stack([lon * cx, lat * cy])
+    seg = np.diff(p, axis=0)
+    legs = np.hypot(seg[:, 0], seg[:, 1])
+    ang = np.arctan2(seg[:, 0], seg[:, 1])
+    d = np.abs((np.diff(ang) + math.pi) % (2 * math.pi) - math.pi)
+    return d, legs
+
+
+def flyby_lead_s(lat: np.ndarray, lon: np.ndarray, v_ms: float) -> float:
+    """How much earlier a fly-by flight of the route reaches its end than one that
+    flies through every point: each turn of dpsi cuts 2 R tan(dpsi/2) of straight legs
+    and flies an arc of R dpsi instead (never more than the two legs it joins)."""
+    if len(lat) < 3:
+        return 0.0
+    d, legs = turns(lat, lon)
+    r = turn_radius_m(v_ms)
+    cut = 2 * r * np.tan(np.minimum(d, math.radians(179.0)) / 2) - r * d
+    return float(np.minimum(cut, legs[:-1] + legs[1:]).sum() / v_ms)
+
+
+def miss_tolerance_m(lat: np.ndarray, lon: np.ndarray, v_ms: float, dt: float
+                     ) -> np.ndarray:
+    """Per point of a route (the first excluded), how far a fly-by turn passes from it:
+    R (1/cos(dpsi/2) - 1) for the turn at it or at the point before (after a sharp
+    turn the aircraft is still off the line), plus a step of flight."""
+    n = len(lat)
+    dpsi = np.zeros(n)
+    if n >= 3:
+        dpsi[1:-1] = turns(lat, lon)[0]
+    worst = np.maximum(dpsi, np.concatenate([[0.0], dpsi[:-1]]))
+    worst = np.minimum(worst, math.radians(170.0))
+    r = turn_radius_m(v_ms)
+    return (r * (1 / np.cos(worst / 2) - 1) + v_ms * dt)[1:]

@@ -215,7 +215,9 @@ def read_fcd(path: Path) -> pd.DataFrame:
 
 
 def _fcd_samples(rg: RunGeo, fcd: pd.DataFrame, geo: bool) -> list[pd.DataFrame]:
-    """Per aircraft: the fcd rows in the airspace, with x, y (miles), vx, vy. SUMO
+    """Per aircraft: the fcd rows in the airspace, with x, y (miles), vx, vy. A
+    geo-referenced run's fcd holds longitude/latitude (``fcd-output.geo``), any other
+    network metres. SUMO
     stamps a state with the time of the step that led to it; hexbridge's tables with
     the time after that step (an aircraft stands at its origin midpoint at ``entry_s``,
     SUMO's fcd shows it there at ``entry_s - flight.step_s``): the times are shifted
@@ -241,12 +243,6 @@ def _fcd_samples(rg: RunGeo, fcd: pd.DataFrame, geo: bool) -> list[pd.DataFrame]
         out.append(pd.DataFrame({"aircraft_id": aid, "t_s": g["t_s"].to_numpy(), "x": x,
                                  "y": y, "vx": sp * np.sin(a), "vy": sp * np.cos(a)}))
     return out
-
-
-def _fcd_is_geo(run_dir: Path) -> bool:
-    cfg = run_dir / "run.sumocfg"
-    text = cfg.read_text(encoding="utf-8") if cfg.is_file() else ""
-    return bool(re.search(r'fcd-output\.geo\s+value="true"', text))
 
 
 def _finish(rg: RunGeo, parts: list[pd.DataFrame], t0: pd.Timestamp,
@@ -339,7 +335,7 @@ def trajectories(rg: RunGeo, *, t0: str = DEFAULT_T0, sample_s: float | None = N
     if source == "fcd":
         if not fcd_path.is_file():
             raise ReportError(f"{rg.run_dir}: no fcd.xml (run with output.fcd = true)")
-        parts = _fcd_samples(rg, read_fcd(fcd_path), _fcd_is_geo(rg.run_dir))
+        parts = _fcd_samples(rg, read_fcd(fcd_path), bool(rg.scenario.grid.origin_lonlat))
     else:
         parts = _rebuilt(rg, sample_s if sample_s is not None else rg.scenario.flight.step_s)
     return _finish(rg, parts, parse_t0(t0), alt_ft)
