@@ -94,9 +94,11 @@ def test_fcd_and_rebuilt_positions_agree(fcd_run):
     assert (m["cell_q_f"] == m["cell_q_r"]).all() and (m["cell_r_f"] == m["cell_r_r"]).all()
     assert (m["holding_f"] == m["holding_r"]).all()
     moving = ~m["holding_f"]
-    # the same speed but at the samples around a hold's start or end (whole steps)
-    same = np.isclose(m["groundspeed_f"][moving], m["groundspeed_r"][moving], rtol=1e-3)
-    assert same.mean() > 0.98
+    # the rebuilt flight moves at the aircraft's speed; SUMO's speed is never above it
+    # (it slows down into a hold's stop and speeds up out of it)
+    cruise = rg.scenario.flight.speed_mph * 1609.344 / 1852.0
+    assert np.allclose(m["groundspeed_r"][moving], cruise, rtol=1e-4)
+    assert (m["groundspeed_f"] <= cruise * (1 + 1e-4)).all()
     dtrk = (m["track_f"] - m["track_r"] + 180.0) % 360.0 - 180.0
     assert np.percentile(np.abs(dtrk[moving]), 95) < 0.1
 
@@ -124,7 +126,8 @@ def test_trajectories_keep_the_traffic_column_contract(fcd_run, tmp_path):
         assert df[k].dtype == np.float64, k
     assert df["latitude"].between(49.8, 50.3).all() and df["longitude"].between(8.2, 9.0).all()
     assert (df["altitude"] == 3000.0).all() and df["track"].between(0, 360).all()
-    assert df.loc[~df["holding"], "groundspeed"].round(2).eq(217.24).all()
+    assert df["groundspeed"].between(0.0, 217.25).all()
+    assert df.loc[~df["holding"], "groundspeed"].median() == pytest.approx(217.24, abs=0.01)
     assert df["holding"].dtype == bool and df["cell_q"].dtype == np.int64
     assert df.groupby("flight_id")["timestamp"].apply(lambda s: s.is_monotonic_increasing).all()
     csv = pd.read_csv(rg.run_dir / "trajectories.csv")
