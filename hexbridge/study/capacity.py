@@ -57,9 +57,9 @@ from .spec import (
     Study,
     _check_header,
     _check_name,
-    _load_base,
     _seeds,
     flatten_overrides,
+    resolved_base,
 )
 
 CAPACITY_PLAN = "capacity.json"
@@ -74,26 +74,6 @@ RUN_SEP = "+"
 
 def limit_tag(value: float) -> str:
     return f"L{value:g}"
-
-
-def _base(data: Mapping[str, Any], folder: Path) -> dict[str, Any]:
-    if "base" not in data:
-        raise ConfigError("base: missing; give a scenario file (base = \"../paper.toml\") or "
-                          "a [base] table")
-    base = _load_base(data["base"], folder)
-    over = flatten_overrides(data.get("base_overrides", {}), "base_overrides")
-    try:
-        base = apply_overrides(base, over)
-    except ConfigError as exc:
-        raise ConfigError(f"base_overrides.{exc}") from None
-    base.pop("seed", None)
-    try:
-        base = scenario_from_dict({**base, "seed": 1}).to_dict()
-    except ConfigError as exc:
-        where = "base_overrides" if str(exc).split(":", 1)[0] in over else "base"
-        raise ConfigError(f"{where}.{exc}") from None
-    base.pop("seed", None)
-    return base
 
 
 def _configs(raw: Any, limit_key: str) -> list[tuple[str, dict[str, Any]]]:
@@ -203,7 +183,7 @@ def capacity_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
     capacity; every error is one line naming the key. Every run configuration's scenario
     is validated."""
     name, desc = _check_header(data, CAPACITY_KEYS, "a capacity study", default_name)
-    base = _base(data, Path(folder))
+    base = resolved_base(data, Path(folder))
     seeds = _seeds(data.get("seeds", 1))
     limit, values = _sweep(data.get("capacity"))
     limit_key = f"holding.{limit}"

@@ -281,6 +281,29 @@ def _check_header(data: Mapping[str, Any], allowed: set[str] | frozenset[str], w
     return name, desc
 
 
+def resolved_base(data: Mapping[str, Any], folder: Path) -> dict[str, Any]:
+    """A study file's base scenario with its ``base_overrides`` applied, validated and
+    resolved (every option set; no ``seed``). Errors name ``base`` or
+    ``base_overrides``."""
+    if "base" not in data:
+        raise ConfigError("base: missing; give a scenario file (base = \"../paper.toml\") or "
+                          "a [base] table")
+    base = _load_base(data["base"], folder)
+    base_over = flatten_overrides(data.get("base_overrides", {}), "base_overrides")
+    try:
+        base = apply_overrides(base, base_over)
+    except ConfigError as exc:
+        raise ConfigError(f"base_overrides.{exc}") from None
+    base.pop("seed", None)
+    try:
+        base = scenario_from_dict({**base, "seed": 1}).to_dict()
+    except ConfigError as exc:
+        where = "base_overrides" if str(exc).split(":", 1)[0] in base_over else "base"
+        raise ConfigError(f"{where}.{exc}") from None
+    base.pop("seed", None)
+    return base
+
+
 def study_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
                     default_name: str = "study", source: str | None = None) -> Study:
     """Build and validate a study from a parsed TOML mapping. Relative ``base`` paths are
@@ -303,22 +326,7 @@ def study_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
 
         return capacity_from_dict(data, folder=folder, default_name=default_name, source=source)
     name, desc = _check_header(data, _TOP_KEYS[kind], f"a {kind} study", default_name)
-    if "base" not in data:
-        raise ConfigError("base: missing; give a scenario file (base = \"../paper.toml\") or "
-                          "a [base] table")
-    base = _load_base(data["base"], Path(folder))
-    base_over = flatten_overrides(data.get("base_overrides", {}), "base_overrides")
-    try:
-        base = apply_overrides(base, base_over)
-    except ConfigError as exc:
-        raise ConfigError(f"base_overrides.{exc}") from None
-    base.pop("seed", None)
-    try:
-        base = scenario_from_dict({**base, "seed": 1}).to_dict()
-    except ConfigError as exc:
-        where = "base_overrides" if str(exc).split(":", 1)[0] in base_over else "base"
-        raise ConfigError(f"{where}.{exc}") from None
-    base.pop("seed", None)
+    base = resolved_base(data, Path(folder))
     seeds = _seeds(data.get("seeds", 1))
     cal = None
     if kind == "calibration":
