@@ -319,7 +319,7 @@ def test_a_replacing_run_leaves_nothing_of_the_older_run(tmp_path, hexbridge_cac
     assert main(["export", str(old), *flags]) == 0
     (old / "screenshots").mkdir()
     (old / "screenshots" / "t000300s.png").write_bytes(b"\x89PNG")
-    (old / "bluesky").mkdir()
+    (old / "bluesky").mkdir(exist_ok=True)  # the --bluesky export made it already
     (old / "bluesky" / "run.scn").write_text("00:00:00.00>CRE ...")
     (old / "trajectories.csv").write_text("t,id\n")
     (old / "notes.txt").write_text("mine")

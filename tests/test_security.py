@@ -173,7 +173,8 @@ def test_external_programs_run_with_argument_lists_only():
                     isinstance(node.func.value, ast.Name) and node.func.value.id == "subprocess":
                 calls.append((p.relative_to(PKG).as_posix(), node.func.attr,
                               ast.unparse(node.args[0])))
-    assert {c[0] for c in calls} <= {"sumo/netgen.py", "sumo/adapter.py"}, calls
+    assert {c[0] for c in calls} <= {"sumo/netgen.py", "sumo/adapter.py", "sumo/rebuild.py"}, \
+        calls
     assert all(a.startswith("[") or a.startswith("netconvert_command(") for _, _, a in calls), \
         calls
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
+import hexbridge.sim.run
 import hexbridge.sumo.adapter as sumo_adapter
 from hexbridge.model.config import scenario_from_dict
 from hexbridge.sim.run import run_scenario
@@ -21,6 +22,8 @@ def test_traci_path_gives_the_libsumo_tables(tmp_path, monkeypatch, hexbridge_ca
     lib, lib_dir = run_scenario(sc, tmp_path / "libsumo")
     real = sumo_adapter.sumo_binary
     monkeypatch.setattr(sumo_adapter, "sumo_binary", lambda name: real("sumo"))
+    # plain sumo needs no display: the run's check for one is sumo-gui's
+    monkeypatch.setattr(hexbridge.sim.run, "no_display", lambda: None)
     tra, tra_dir = run_scenario(sc, tmp_path / "traci", gui=True)
     assert lib.status == tra.status
     assert len(lib.decisions) > 10

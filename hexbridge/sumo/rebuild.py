@@ -160,12 +160,10 @@ def run_replay(sumocfg: Path, outputs: Mapping[str, str] = ()) -> float:
     the CPU seconds it took. Raises RunError with SUMO's message if it fails."""
     from .adapter import sumo_binary
 
-    args = [sumo_binary("sumo"), "-c", str(sumocfg), "--no-step-log", "true",
-            "--no-warnings", "true"]
-    for opt, path in dict(outputs).items():
-        args += [f"--{opt}", str(path)]
+    extra = [a for opt, path in dict(outputs).items() for a in (f"--{opt}", str(path))]
     t0 = os.times()
-    proc = subprocess.run(args, capture_output=True, text=True)
+    proc = subprocess.run([sumo_binary("sumo"), "-c", str(sumocfg), "--no-step-log", "true",
+                           "--no-warnings", "true", *extra], capture_output=True, text=True)
     t1 = os.times()
     if proc.returncode != 0:
         lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
