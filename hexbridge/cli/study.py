@@ -236,15 +236,21 @@ def _report(dirs, out, reference) -> None:
     print(f"  figures {len(rep.figures)} in {rep.out / 'figures'}")
 
 
+def _alone(dirs, out, reference, what: str, write):
+    """``write(folder, out)`` for a folder whose report stands alone (an audit, claims or
+    capacity folder): one folder, no --reference; its errors as one line."""
+    if len(dirs) != 1 or reference is not None:
+        raise CliError(f"{dirs[0]}: {what} is reported alone, without --reference")
+    try:
+        return write(dirs[0], out)
+    except (ReportError, ConfigError) as exc:
+        raise CliError(str(exc)) from None
+
+
 def _audit_report(dirs, out, reference) -> None:
     from ..report.audit_report import write_audit_report
 
-    if len(dirs) != 1 or reference is not None:
-        raise CliError(f"{dirs[0]}: an audit folder is reported alone, without --reference")
-    try:
-        rep = write_audit_report(dirs[0], out)
-    except (ReportError, ConfigError) as exc:
-        raise CliError(str(exc)) from None
+    rep = _alone(dirs, out, reference, "an audit folder", write_audit_report)
     print(f"audit report: {rep.html}")
     print(f"  tables  {len(rep.tables)} CSV files in {rep.out}")
     print(f"  figures {len(rep.figures)} forest plots in {rep.out / 'figures'}")
@@ -253,12 +259,7 @@ def _audit_report(dirs, out, reference) -> None:
 def _claims_report(dirs, out, reference) -> None:
     from ..report.claims_report import write_claims_report
 
-    if len(dirs) != 1 or reference is not None:
-        raise CliError(f"{dirs[0]}: a claims folder is reported alone, without --reference")
-    try:
-        rep = write_claims_report(dirs[0], out)
-    except (ReportError, ConfigError) as exc:
-        raise CliError(str(exc)) from None
+    rep = _alone(dirs, out, reference, "a claims folder", write_claims_report)
     c = rep.verdicts["verdict"].value_counts()
     print(f"claims report: {rep.html}")
     print(f"  {rep.look_note}")
@@ -272,13 +273,7 @@ def _claims_report(dirs, out, reference) -> None:
 def _capacity_report(dirs, out, reference) -> None:
     from ..report.capacity_report import write_capacity_report
 
-    if len(dirs) != 1 or reference is not None:
-        raise CliError(f"{dirs[0]}: a capacity study folder is reported alone, without "
-                       f"--reference")
-    try:
-        rep = write_capacity_report(dirs[0], out)
-    except (ReportError, ConfigError) as exc:
-        raise CliError(str(exc)) from None
+    rep = _alone(dirs, out, reference, "a capacity study folder", write_capacity_report)
     print(f"capacity report: {rep.html}")
     for b in rep.agreement.itertuples(index=False):
         print(f"  {b.config} / {b.demand}: best limit {b.best_limit:g}, MFD critical "
