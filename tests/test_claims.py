@@ -125,6 +125,24 @@ def test_the_shipped_claims_file_is_the_publications_thirteen():
         + 3 + 5 + 3
 
 
+def test_the_own_curve_claims_compare_the_fitted_curve_with_the_same_runs():
+    st = load_study(ROOT / "scenarios" / "claims" / "own-curve.toml")
+    ids = [c["id"] for c in st.audit["claims"]]
+    assert ids == ["own-vs-fixed6", "own-vs-fixed0", "own-best", "own-congestion",
+                   "own-vs-paper-curve"]
+    assert st.audit["looks"] == [15, 30, 60, 120]
+    own, paper = (st.scenario(f"limited+{c}", 1) for c in ("adaptive-own", "adaptive"))
+    assert (own.kt.mode, paper.kt.mode) == ("adaptive", "adaptive")
+    assert own.kt.k_max != paper.kt.k_max and own.holding.max_in_airspace == 40
+    # every configuration but the fitted curve is the paper-claims study's own scenario
+    pub = load_study(ROOT / "scenarios" / "claims" / "paper.toml")
+    for c in ("fixed0", "fixed6"):
+        a = st.scenario(f"limited+{c}", 1).to_dict()
+        b = pub.scenario(f"limited+{c}", 1).to_dict()
+        a.pop("name"), b.pop("name")
+        assert a == b
+
+
 def test_until_decided_is_for_claims_files(tmp_path, capsys):
     from hexbridge.cli import main
 
