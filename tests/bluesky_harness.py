@@ -4,7 +4,9 @@ exported from (tests/test_bluesky.py and benchmarks/bluesky_fidelity.py).
 BlueSky (``pip install "hexbridge[bluesky]"``) is started once per process, headless
 (``bluesky.init(mode="sim", detached=True, workdir=...)``); :func:`fly` loads a file
 with ``IC``, sets the time step, steps until the last command has run and no aircraft
-is left, and returns every aircraft's positions at every step.
+is left, and returns every aircraft's state at every step. :func:`closest_pass` finds
+when an aircraft came nearest a point; tests/bluesky_lnav.py says when BlueSky's fly-by
+turns bring it to the end of its route.
 """
 
 from __future__ import annotations
@@ -33,17 +35,26 @@ def start(workdir: Path):
 
 @dataclass
 class Flown:
-    """What BlueSky flew: per callsign, times (s) and (lat, lon) in degrees."""
+    """What BlueSky flew: per callsign at every step, the time (s), (lat, lon) in
+    degrees, the TAS (m/s), the performance model's greatest acceleration ``axmax``
+    (m/s^2) and the index of the active waypoint in the route last given (-1: none)."""
 
     t: dict[str, list[float]] = field(default_factory=dict)
     lat: dict[str, list[float]] = field(default_factory=dict)
     lon: dict[str, list[float]] = field(default_factory=dict)
+    tas: dict[str, list[float]] = field(default_factory=dict)
+    ax: dict[str, list[float]] = field(default_factory=dict)
+    iwp: dict[str, list[int]] = field(default_factory=dict)
     end_t: float = 0.0
     left: list[str] = field(default_factory=list)
     steps: int = 0
 
     def track(self, cs: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return (np.asarray(self.t[cs]), np.asarray(self.lat[cs]), np.asarray(self.lon[cs]))
+
+    def axmax(self, cs: str) -> float:
+        """The median of its ``axmax`` (the acceleration BlueSky changes its speed at)."""
+        return float(np.median(self.ax[cs]))
 
 
 def last_time(scn: Path) -> float:
@@ -67,10 +78,14 @@ def fly(bs, scn: Path, dt: float = 0.5, margin_s: float = 5.0) -> Flown:
         bs.sim.step()
         out.steps += 1
         t = float(bs.sim.simt)
-        for k, cs in enumerate(bs.traf.id):
+        tr = bs.traf
+        for k, cs in enumerate(tr.id):
             out.t.setdefault(cs, []).append(t)
-            out.lat.setdefault(cs, []).append(float(bs.traf.lat[k]))
-            out.lon.setdefault(cs, []).append(float(bs.traf.lon[k]))
+            out.lat.setdefault(cs, []).append(float(tr.lat[k]))
+            out.lon.setdefault(cs, []).append(float(tr.lon[k]))
+            out.tas.setdefault(cs, []).append(float(tr.tas[k]))
+            out.ax.setdefault(cs, []).append(float(tr.perf.axmax[k]))
+            out.iwp.setdefault(cs, []).append(int(tr.ap.route[k].iactwp))
     out.end_t = float(bs.sim.simt)
     out.left = list(bs.traf.id)
     return out
@@ -124,15 +139,6 @@ def closest_pass(t: np.ndarray, lat: np.ndarray, lon: np.ndarray, wlat: float,
     return float(np.hypot(*p)), float(t[a] + s)
 
 
-G0 = 9.80665
-BANK_DEG = 25.0  # BlueSky's default bank angle (autopilot bankdef)
-
-
-def turn_radius_m(v_ms: float, bank_deg: float = BANK_DEG) -> float:
-    """The radius of BlueSky's coordinated turn at ``v_ms``: v^2 / (g tan(bank))."""
-    return v_ms**2 / (G0 * math.tan(math.radians(bank_deg)))
-
-
 def turns(lat: np.ndarray, lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Heading change (rad, 0..pi) at each interior point of a route and the lengths
     (m) of its legs."""
@@ -146,28 +152,54 @@ def turns(lat: np.ndarray, lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return d, legs
 
 
-def flyby_lead_s(lat: np.ndarray, lon: np.ndarray, v_ms: float) -> float:
-    """How much earlier a fly-by flight of the route reaches its end than one that
-    flies through every point: each turn of dpsi cuts 2 R tan(dpsi/2) of straight legs
-    and flies an arc of R dpsi instead (never more than the two legs it joins)."""
-    if len(lat) < 3:
-        return 0.0
-    d, legs = turns(lat, lon)
-    r = turn_radius_m(v_ms)
-    cut = 2 * r * np.tan(np.minimum(d, math.radians(179.0)) / 2) - r * d
-    return float(np.minimum(cut, legs[:-1] + legs[1:]).sum() / v_ms)
+@dataclass
+class Compared:
+    """One aircraft of a waypoint export, BlueSky against its traced turns
+    (:func:`compare`): per waypoint of its route (the first excluded) the closest
+    approach in BlueSky and in the trace (m), within the part of the flight that is due
+    to pass it (NaN in the trace for a part it cannot trace: ``Traced.degenerate``);
+    ``t_arr``, BlueSky's closest approach to the exit after the last hold
+    (s), ``t_traced`` the trace's and ``cut_off`` whether the trace comes after the
+    aircraft's ``DEL`` (BlueSky deletes it on the way); ``traced``, the last part's
+    :class:`bluesky_lnav.Traced`; ``untraced``, the route index each untraced part
+    starts at."""
+
+    miss_bs: np.ndarray
+    miss_traced: np.ndarray
+    t_arr: float
+    t_traced: float
+    cut_off: bool
+    traced: object
+    untraced: list[int]
 
 
-def miss_tolerance_m(lat: np.ndarray, lon: np.ndarray, v_ms: float, dt: float
-                     ) -> np.ndarray:
-    """Per point of a route (the first excluded), how far a fly-by turn passes from it:
-    R (1/cos(dpsi/2) - 1) for the turn at it or at the point before (after a sharp
-    turn the aircraft is still off the line), plus a step of flight."""
-    n = len(lat)
-    dpsi = np.zeros(n)
-    if n >= 3:
-        dpsi[1:-1] = turns(lat, lon)[0]
-    worst = np.maximum(dpsi, np.concatenate([[0.0], dpsi[:-1]]))
-    worst = np.minimum(worst, math.radians(170.0))
-    r = turn_radius_m(v_ms)
-    return (r * (1 / np.cos(worst / 2) - 1) + v_ms * dt)[1:]
+def compare(f: Flown, cs: str, lat: np.ndarray, lon: np.ndarray,
+            holds: list[tuple[float, float, int]], entry_s: float, end_s: float,
+            v_ms: float, alt_m: float, dt: float) -> Compared:
+    """Aircraft ``cs`` of ``f``, flying the route (``lat``, ``lon``) from ``entry_s``,
+    held at route point k from start to end for each of ``holds``, deleted at ``end_s``:
+    each part between holds (a new route from the held point, heading for the next)
+    traced with :func:`bluesky_lnav.trace` and set beside BlueSky's."""
+    from bluesky_lnav import trace
+
+    t, blat, blon = f.track(cs)
+    starts = [(0, entry_s)] + [(k, h_end) for _s, h_end, k in holds]
+    ends = [(k, h_start) for h_start, _e, k in holds] + [(len(lat) - 1, end_s)]
+    miss_bs, miss_tr, untraced = [], [], []
+    for (k0, t0), (k1, t1) in zip(starts, ends, strict=True):
+        tr = trace(lat[k0:], lon[k0:], v_ms, alt_m, dt, f.axmax(cs))
+        if tr.degenerate:
+            untraced.append(k0)
+        # up to the hold's start: a MOVE runs in the step after its time, so BlueSky's
+        # sample at that time is the last one before it
+        sel_bs = (t >= t0 - 1e-6) & (t <= t1 + 1e-6)
+        sel_tr = tr.t <= t1 - t0 + 1e-6
+        for j in range(k0 + 1, k1 + 1):
+            miss_bs.append(closest_pass(t[sel_bs], blat[sel_bs], blon[sel_bs],
+                                        lat[j], lon[j])[0])
+            miss_tr.append(math.nan if tr.degenerate else closest_pass(
+                tr.t[sel_tr], tr.lat[sel_tr], tr.lon[sel_tr], lat[j], lon[j])[0])
+    t_arr = closest_pass(t, blat, blon, lat[-1], lon[-1], after=starts[-1][1])[1]
+    t_traced = starts[-1][1] + tr.arrive_s
+    return Compared(np.asarray(miss_bs), np.asarray(miss_tr), t_arr, t_traced,
+                    t_traced > end_s + dt, tr, untraced)

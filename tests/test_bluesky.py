@@ -1,8 +1,9 @@
 """An exported demo run flown in BlueSky itself (``pip install "hexbridge[bluesky]"``;
 ``python -m pytest -m bluesky tests/test_bluesky.py``): every aircraft is created,
-passes each of its waypoints within the distance a fly-by turn cuts, arrives no later
-than hexbridge and no earlier than the turns it cut allow, and is deleted; the
-``--exact`` replay is within 100 m of hexbridge's positions at every BlueSky step."""
+passes each of its waypoints within the distance a fly-by turn cuts, reaches its exit
+within a time step of when BlueSky's own fly-by turns, traced turn by turn
+(tests/bluesky_lnav.py), bring it there, and is deleted; the ``--exact`` replay is
+within 100 m of hexbridge's positions at every BlueSky step."""
 
 from __future__ import annotations
 
@@ -22,12 +23,18 @@ import bluesky_harness as H  # noqa: E402
 from hexbridge.model.config import load_scenario  # noqa: E402
 from hexbridge.report import flightpath  # noqa: E402
 from hexbridge.report.bluesky import route_points, write_scenario  # noqa: E402
-from hexbridge.report.trajectories import _tv_by, aircraft_knots, load_run  # noqa: E402
+from hexbridge.report.trajectories import (  # noqa: E402
+    DEFAULT_ALT_FT,
+    _tv_by,
+    aircraft_knots,
+    load_run,
+)
 from hexbridge.sim.run import run_scenario  # noqa: E402
 
 pytestmark = pytest.mark.bluesky
 REPO = Path(__file__).resolve().parents[1]
 DT = 0.5  # BlueSky's time step in these flights (s)
+ALT_M = DEFAULT_ALT_FT * 0.3048  # the export's altitude
 
 
 @pytest.fixture(scope="module")
@@ -68,31 +75,38 @@ def _route(rg, a):
     return np.asarray(lat), np.asarray(lon), holds
 
 
-def test_waypoints_are_passed_and_arrivals_match_the_fly_by_bound(flown):
-    """BlueSky's fly-by turns cut corners at 25 deg of bank: it may pass a waypoint
-    at R (1/cos(dpsi/2) - 1) and arrive earlier by what the turns after the last hold
-    cut (:func:`bluesky_harness.flyby_lead_s`); never later than a step or two."""
+def test_waypoints_and_arrivals_are_those_of_the_fly_by_turns(flown):
+    """BlueSky's fly-by turns cut corners (25 deg of bank, anticipation from the
+    bearing at the last switch, the first turn after each route at a higher speed:
+    tests/bluesky_lnav.py). Traced as its code flies them, part by part between holds,
+    they say how close it passes each waypoint and when it reaches the exit: BlueSky
+    is within a step of flight and a time step of that, and reaches the exit before
+    hexbridge by the flight its turns saved (later by hexbridge's whole-step crossings
+    and hold edges). A part that turns on a waypoint the aircraft stands on cannot be
+    traced (``Traced.degenerate``): that is only a U-turn back to where the part
+    started, and it is skipped."""
     rg, wp, _ex = flown
-    leads = []
+    early = []
     for a in _entered(rg):
         cs = a["aircraft_id"].upper()
-        t, lat, lon = wp.track(cs)
         v = a["speed_mph"] * 1609.344 / 3600.0
         rlat, rlon, holds = _route(rg, a)
-        tol = H.miss_tolerance_m(rlat, rlon, v, DT)
-        for k in range(1, len(rlat)):
-            d, _t = H.closest_pass(t, lat, lon, rlat[k], rlon[k])
-            assert d <= tol[k - 1], (cs, k, d, tol[k - 1])
-        if not math.isfinite(a["exit_s"]):
+        exit_s = a["exit_s"] if math.isfinite(a["exit_s"]) else rg.end_s
+        c = H.compare(wp, cs, rlat, rlon, holds, a["entry_s"], exit_s, v, ALT_M, DT)
+        traced = np.isfinite(c.miss_traced)
+        worst = np.abs(c.miss_bs - c.miss_traced)[traced]
+        assert (worst <= v * DT).all(), (cs, c.miss_bs, c.miss_traced)
+        for k0 in c.untraced:  # only where the route comes back to the part's start
+            back = H.metres(rlat[k0 + 1:], rlon[k0 + 1:], rlat[k0], rlon[k0])
+            assert (back < 1.0).any(), (cs, k0)
+        if not math.isfinite(a["exit_s"]) or c.traced.degenerate:
             continue
-        k0 = holds[-1][2] if holds else 0
-        after = holds[-1][1] if holds else a["entry_s"]
-        _d, t_arr = H.closest_pass(t, lat, lon, rlat[-1], rlon[-1], after=after)
-        bound = H.flyby_lead_s(rlat[k0:], rlon[k0:], v)
-        early = a["exit_s"] - t_arr
-        assert -2 * DT <= early <= bound + 2 * DT, (cs, early, bound)
-        leads.append(early)
-    assert leads and max(leads) > 0  # some turns were cut
+        if c.cut_off:  # its turns take it past its exit time: deleted on the way
+            assert c.t_arr >= wp.track(cs)[0][-1] - DT, (cs, c.t_arr)
+            continue
+        assert abs(c.t_arr - c.t_traced) <= DT, (cs, c.t_arr, c.t_traced)
+        early.append(a["exit_s"] - c.t_arr)
+    assert early and max(early) > 0  # some turns were cut
 
 
 def test_exact_replay_is_within_100_m(flown):
