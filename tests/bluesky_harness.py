@@ -186,8 +186,10 @@ def compare(f: Flown, cs: str, lat: np.ndarray, lon: np.ndarray,
     starts = [(0, entry_s)] + [(k, h_end) for _s, h_end, k in holds]
     ends = [(k, h_start) for h_start, _e, k in holds] + [(len(lat) - 1, end_s)]
     miss_bs, miss_tr, untraced = [], [], []
-    for (k0, t0), (k1, t1) in zip(starts, ends, strict=True):
-        tr = trace(lat[k0:], lon[k0:], v_ms, alt_m, dt, f.axmax(cs))
+    for n, ((k0, t0), (k1, t1)) in enumerate(zip(starts, ends, strict=True)):
+        last = n == len(starts) - 1  # to the arrival; the others to their hold
+        tr = trace(lat[k0:], lon[k0:], v_ms, alt_m, dt, f.axmax(cs),
+                   until_s=math.inf if last else t1 - t0 + dt)
         if tr.degenerate:
             untraced.append(k0)
         # up to the hold's start: a MOVE runs in the step after its time, so BlueSky's

@@ -149,10 +149,11 @@ class _Flight:
 
 
 def trace(lat: np.ndarray, lon: np.ndarray, v_ms: float, alt_m: float, dt: float,
-          ax_ms2: float, bank_deg: float = BANK_DEG) -> Traced:
+          ax_ms2: float, bank_deg: float = BANK_DEG, until_s: float = math.inf) -> Traced:
     """BlueSky's flight of the route (lat, lon) under LNAV from its first point, heading
     for the second at ``v_ms`` TAS at ``alt_m``, at time step ``dt``, its speed changes
-    at ``ax_ms2`` (module docstring)."""
+    at ``ax_ms2`` (module docstring), to the arrival or ``until_s`` (then ``arrive_s``
+    and ``lead_s`` are NaN)."""
     from bluesky.tools.aero import vcas2tas
 
     if len(lat) < 2:
@@ -163,7 +164,7 @@ def trace(lat: np.ndarray, lon: np.ndarray, v_ms: float, alt_m: float, dt: float
     saved: list[float] = []
     path = [(0.0, f.lat, f.lon)]
     degenerate = False
-    t_max = 10.0 * f.togo[0] / v_ms + 600.0
+    t_max = min(10.0 * f.togo[0] / v_ms + 600.0, until_s)
     while f.t < t_max:
         qdr, dist = f.to_active()
         if f.reached(qdr, dist):
@@ -176,11 +177,13 @@ def trace(lat: np.ndarray, lon: np.ndarray, v_ms: float, alt_m: float, dt: float
             degenerate = degenerate or f.to_active()[1] < ON_WAYPOINT_M
         f.step(dt, ax_ms2)
         path.append((f.t, f.lat, f.lon))
+    pt, plat, plon = (np.asarray(c) for c in zip(*path, strict=True))
+    if f.t >= until_s:
+        return Traced(math.nan, math.nan, np.asarray(saved), pt, plat, plon, degenerate)
     qdr, dist = f.to_active()
     ahead = dist * math.cos(math.radians(_off(qdr - f.hdg)))  # on to the closest point
     arrive = f.t + ahead / f.tas
     saved.append(f.togo[0] - f.flown - ahead)
     lead = f.togo[0] / v_ms - arrive
-    pt, plat, plon = (np.asarray(c) for c in zip(*path, strict=True))
     return Traced(arrive, lead, np.diff(np.concatenate([[0.0], saved])), pt, plat, plon,
                   degenerate)
