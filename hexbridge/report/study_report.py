@@ -36,7 +36,13 @@ from .figures import _hours, config_colours, new_figure, save_figure
 from .html import CSS, _ci, _fmt, html_img, html_table, report_folders
 from .pattern import _curve, _run_grid, fig_pattern, hex_axes, pattern_counts, pattern_run
 from .stats import CI_LEVEL, Interval, _finite, holm, paired_tests, t_interval, welch_test
-from .study_data import StudyData, code_versions, load_study_data, per_seed_means
+from .study_data import (
+    REPORT_AIRCRAFT_COLUMNS,
+    StudyData,
+    code_versions,
+    load_study_data,
+    per_seed_means,
+)
 from .study_figures import (
     ENTROPY_VARIANTS,
     RUN_OUTCOMES,
@@ -121,7 +127,9 @@ def write_report(study_dirs: Sequence[str | Path], out: str | Path | None = None
     dirs = [Path(d) for d in study_dirs]
     if not 1 <= len(dirs) <= 2:
         raise ReportError(f"give one or two study folders, got {len(dirs)}")
-    datas = [load_study_data(d) for d in dirs]
+    # of the runs' aircraft tables, the columns the report needs (study.parquet has the
+    # per-run measures)
+    datas = [load_study_data(d, aircraft_columns=REPORT_AIRCRAFT_COLUMNS) for d in dirs]
     if len(datas) == 2 and datas[0].label == datas[1].label:
         datas[0].label += "-1"
         datas[1].label += "-2"

@@ -17,12 +17,6 @@ from .stats import _finite, holm, paired_tests, t_interval, welch_test
 from .study_data import StudyData, per_seed_means
 
 
-def _last(ts: pd.DataFrame, col: str) -> float:
-    if col not in ts or not len(ts):
-        return math.nan
-    return float(ts[col].iloc[-1])
-
-
 def summary_table(data: StudyData) -> pd.DataFrame:
     """One row per configuration; see the module docstring for the aircraft included."""
     rows = []
@@ -34,8 +28,9 @@ def summary_table(data: StudyData) -> pd.DataFrame:
         entered = ac[np.isfinite(ac["entry_s"].astype(float))]
         pooled = t_interval(arrived["travel_s"])
         seeds = t_interval(list(per_seed_means(data, cfg).values()))
-        final = [data.timeseries[(cfg, int(s))] for s in ok["seed"]
-                 if (cfg, int(s)) in data.timeseries]
+        # the last entropy samples of the finished runs (study.parquet's, per run)
+        final = [data.measures[(cfg, int(s))] for s in ok["seed"]
+                 if (cfg, int(s)) in data.measures]
         rows.append({
             "config": cfg, "runs": len(runs), "runs_ok": len(ok),
             "complete": int((ok["status"] == "complete").sum()),
@@ -53,9 +48,8 @@ def summary_table(data: StudyData) -> pd.DataFrame:
             "entry_delay_mean_s": _mean(entered["entry_delay_s"]),
             "entry_delay_all_mean_s": _mean(ac["entry_delay_s"]),
             "time_in_airspace_mean_s": _mean(entered["time_in_airspace_s"]),
-            "entropy_final": _mean([_last(t, "entropy") for t in final]),
-            "entropy_weighted_final": _mean([_last(t, "entropy_weighted") for t in final]),
-            "entropy_windowed_final": _mean([_last(t, "entropy_windowed") for t in final]),
+            **{c: _mean([m[c] for m in final]) for c in
+               ("entropy_final", "entropy_weighted_final", "entropy_windowed_final")},
             "end_mean_s": _mean(ok["end_s"]),
             "wall_mean_s": _mean(runs["wall_s"]),
         })
