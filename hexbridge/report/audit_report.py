@@ -1,9 +1,10 @@
 """The report of a sensitivity audit (:mod:`hexbridge.study.audit`): one HTML page.
 
-Reads the audit folder only: ``audit.json`` (the plan), ``study.parquet`` and each
-finished run's ``aircraft`` and ``timeseries`` tables. For every variant and every
-comparison (configuration ``b`` of a study against its reference ``a``) and three
-measures, a cell:
+Reads the audit folder only (:mod:`.audit_data`): ``audit.json`` (the plan),
+``study.parquet`` (each run's final entropy is its ``entropy_final``) and each finished
+run's ``aircraft`` table (its ``timeseries`` too when the study table predates the
+measures). For every variant and every comparison (configuration ``b`` of a study
+against its reference ``a``) and three measures, a cell:
 
 * per-seed effect: the mean over seeds of ``m_b(s) / m_a(s)``, where ``m(s)`` is the
   run's value (mean travel time of its arrived aircraft; mean time in the airspace of
@@ -21,7 +22,6 @@ measures, a cell:
 from __future__ import annotations
 
 import html
-import json
 import math
 import time
 from collections.abc import Mapping, Sequence
@@ -33,16 +33,10 @@ import numpy as np
 import pandas as pd
 
 from .. import __version__
-from ..errors import ReportError
-from ..outputs import (
-    FINAL_STATUSES,
-    STUDY_INFO,
-    STUDY_TABLE,
-    atomic_write_text,
-    is_finished,
-    read_marker,
-    study_run_dir,
-)
+from ..outputs import STUDY_TABLE, atomic_write_text
+
+# the folder's reading is audit_data's; its names stay importable from here
+from .audit_data import AUDIT_PLAN, AuditData, is_audit_dir, load_audit  # noqa: F401
 from .claims_report import GRIDLOCK_NOTE, VERDICT_CSS, verdict_tables
 from .claims_report import LEGEND as CLAIMS_LEGEND
 from .study_report import (
@@ -57,7 +51,6 @@ from .study_report import (
     welch_test,
 )
 
-AUDIT_PLAN = "audit.json"  # = hexbridge.study.audit.AUDIT_PLAN (no import of the runner)
 ALPHA = 0.05
 METRICS = {
     "travel": ("mean travel time of the arrived aircraft", "travel_s"),
@@ -65,83 +58,6 @@ METRICS = {
     "entropy": ("final airspace entropy (cumulative map)", "entropy"),
 }
 STATUSES = ("complete", "gridlock", "stalled", "max_time")
-
-
-def is_audit_dir(d: str | Path) -> bool:
-    return (Path(d) / AUDIT_PLAN).is_file()
-
-
-@dataclass
-class AuditData:
-    dir: Path
-    plan: dict[str, Any]
-    info: dict[str, Any]
-    runs: pd.DataFrame  # one row per run: config, seed, status, ok, variant, values
-    travel: dict[tuple[str, int], np.ndarray]  # arrived aircraft's travel times
-    airspace: dict[tuple[str, int], np.ndarray]  # entered aircraft's time in the airspace
-
-    @property
-    def variants(self) -> list[str]:
-        return [v["name"] for v in self.plan["variants"]]
-
-    def run_config(self, variant: str, study: str, config: str) -> str:
-        return self.plan["runs"][variant][f"{study}:{config}"]
-
-
-def load_audit(audit_dir: str | Path) -> AuditData:
-    d = Path(audit_dir)
-    if not is_audit_dir(d):
-        raise ReportError(f"{d}: not an audit folder (no {AUDIT_PLAN}); run hexbridge study "
-                          f"on an audit file")
-    try:
-        plan = json.loads((d / AUDIT_PLAN).read_text())
-        runs = pd.read_parquet(d / STUDY_TABLE)
-    except (OSError, ValueError) as exc:
-        raise ReportError(f"{d}: cannot read the audit tables ({exc})") from None
-    try:
-        info = json.loads((d / STUDY_INFO).read_text())
-    except (OSError, ValueError):
-        info = {}
-    variant_of = {rc: v for v, m in plan["runs"].items() for rc in m.values()}
-    runs = runs[runs["config"].isin(variant_of)].copy()
-    travel: dict[tuple[str, int], np.ndarray] = {}
-    airspace: dict[tuple[str, int], np.ndarray] = {}
-    rows = []
-    for r in runs.itertuples(index=False):
-        rd = study_run_dir(d, r.config, r.seed)
-        m = read_marker(rd) or {}
-        ok = is_finished(m) and r.status in FINAL_STATUSES
-        vals = {"n_aircraft": 0, "n_arrived": 0, "travel_s": math.nan,
-                "airspace_s": math.nan, "entropy": math.nan}
-        if ok:
-            try:
-                ac = pd.read_parquet(rd / "aircraft.parquet")
-                ts = pd.read_parquet(rd / "timeseries.parquet", columns=["t_s", "entropy"])
-            except (OSError, ValueError):
-                ok = False
-            else:
-                arr = ac.loc[ac["status"] == "arrived", "travel_s"].to_numpy(float)
-                entered = ac[np.isfinite(ac["entry_s"].astype(float))]
-                if "time_in_airspace_s" in entered:
-                    tia = entered["time_in_airspace_s"].to_numpy(float)
-                else:
-                    end_s = float(m.get("end_s", r.end_s))
-                    tia = np.where(entered["status"] == "arrived", entered["travel_s"],
-                                   end_s - entered["entry_s"]).astype(float)
-                key = (str(r.config), int(r.seed))
-                travel[key], airspace[key] = arr, tia
-                ts = ts.sort_values("t_s", kind="stable")
-                vals = {"n_aircraft": len(ac), "n_arrived": len(arr),
-                        "travel_s": float(arr.mean()) if len(arr) else math.nan,
-                        "airspace_s": float(tia.mean()) if len(tia) else math.nan,
-                        "entropy": float(ts["entropy"].iloc[-1]) if len(ts) else math.nan}
-        rows.append({"variant": variant_of[r.config], "config": str(r.config),
-                     "seed": int(r.seed), "status": str(r.status), "ok": ok, **vals,
-                     "wall_s": float(r.wall_s), "error": str(r.error)})
-    table = pd.DataFrame(rows, columns=["variant", "config", "seed", "status", "ok",
-                                        "n_aircraft", "n_arrived", "travel_s", "airspace_s",
-                                        "entropy", "wall_s", "error"])
-    return AuditData(d, plan, info, table, travel, airspace)
 
 
 # -- tables -----------------------------------------------------------------------
