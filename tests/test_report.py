@@ -370,6 +370,42 @@ def test_report_side_by_side(two_studies, tmp_path):
     assert ts["in_airspace"].max() <= 2
 
 
+@pytest.mark.sumo
+def test_report_from_study_table_equals_report_from_run_tables(two_studies, tmp_path):
+    """The per-run measures the report tabulates come from study.parquet; a copy of the
+    study whose table predates them (every measure column dropped, or only the report's)
+    gets them from the runs' tables, and every CSV of its report is the same."""
+    import shutil
+
+    from hexbridge.report.study_data import RUN_MEASURES
+    from hexbridge.study.row_measures import MEASURE_COLUMNS
+
+    plain, _ = two_studies
+    table = pd.read_parquet(plain / "study.parquet")
+    assert set(RUN_MEASURES) <= set(table.columns) and table["period_end_s"].notna().all()
+    reports = {"table": write_report([plain], tmp_path / "table").out}
+    for name, drop in (("none", list(MEASURE_COLUMNS)), ("some", list(RUN_MEASURES))):
+        old = tmp_path / name / "tiny"
+        shutil.copytree(plain, old, ignore=shutil.ignore_patterns("report"))
+        table.drop(columns=drop).to_parquet(old / "study.parquet", index=False)
+        reports[name] = write_report([old], tmp_path / f"{name}-report").out
+        for csv in sorted(reports["table"].glob("*.csv")):
+            want, got = pd.read_csv(csv), pd.read_csv(reports[name] / csv.name)
+            if csv.name == "runs.csv":  # the study table's own columns, less the dropped
+                want = want.drop(columns=drop)
+            pd.testing.assert_frame_equal(got, want, check_exact=True)
+    # and the summary does read the table: a changed per-seed mean is the one it shows
+    table.loc[table["config"] == "fixed3", "travel_seed_mean_s"] = 1234.5
+    changed = tmp_path / "changed" / "tiny"
+    shutil.copytree(plain, changed, ignore=shutil.ignore_patterns("report"))
+    table.to_parquet(changed / "study.parquet", index=False)
+    summ = write_report([changed], tmp_path / "changed-report").summary.set_index("config")
+    assert summ.loc["fixed3", "travel_seed_mean_s"] == 1234.5
+    assert summ.loc["windowed", "travel_seed_mean_s"] == pd.read_csv(
+        reports["table"] / "summary.csv").set_index("config").loc["windowed",
+                                                                  "travel_seed_mean_s"]
+
+
 def test_calibration_warns_when_the_fit_cannot_tell():
     """An exactly determined fit, a k_max above the largest k_t tried and a k_max on the
     fit's bound each get a warning; a well-posed fit gets none."""
