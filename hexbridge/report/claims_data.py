@@ -2,7 +2,8 @@
 
 Reads ``claims.json`` (the plan :mod:`hexbridge.study.claims` wrote), ``study.json``,
 ``study.parquet`` and, for each finished run, what the measures need: the study table's
-measure columns when it has them, else the run's ``aircraft`` and ``timeseries`` tables
+measure columns when its row has them for the plan's release period, else the run's
+``aircraft`` and ``timeseries`` tables
 (:func:`hexbridge.study.measures.run_measures`). The arrived aircraft's travel times of
 every finished run are kept for the publication's pooled test. Nothing is computed here
 but the measures; times in seconds, entropy in bits.
@@ -94,6 +95,15 @@ def _travel_times(run_dir: Path) -> np.ndarray | None:
         return None
 
 
+def _same_period(row: Mapping[str, Any], period_end_s: float) -> bool:
+    """Whether a study-table row's measures were made over this release period (a row
+    the study could not measure has NaN ``period_end_s``: its run's tables are read)."""
+    try:
+        return float(row.get("period_end_s", period_end_s)) == float(period_end_s)
+    except (TypeError, ValueError):
+        return False
+
+
 def load_runs(d: Path, table: pd.DataFrame, form_of: Mapping[str, str],
               period_end_s: float, read: bool = True
               ) -> tuple[pd.DataFrame, dict[tuple[str, int], np.ndarray]]:
@@ -109,7 +119,7 @@ def load_runs(d: Path, table: pd.DataFrame, form_of: Mapping[str, str],
         vals = {c: math.nan for c in MEASURE_COLUMNS}
         if finished and read:
             rd = study_run_dir(d, cfg, seed)
-            if has:
+            if has and _same_period(r, period_end_s):
                 vals = {c: float(r[c]) for c in MEASURE_COLUMNS}
                 tt = _travel_times(rd)
             else:

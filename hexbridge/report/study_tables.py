@@ -141,31 +141,45 @@ def mean_series(data: StudyData, config: str, column: str,
     it; after the run's end its value is held (``hold``), or for traffic counts 0 if the
     run completed and held otherwise (``traffic``), or missing (``nan``); the mean is over
     the runs that have a value."""
-    series = []
+    status = {}
+    for c, s, st in zip(data.runs["config"], data.runs["seed"], data.runs["status"],
+                        strict=True):
+        status.setdefault((c, s), st)
+    series = []  # (sample times, values, run status) of each run with the column
     for s in data.ok_runs(config)["seed"]:
         t = data.timeseries.get((config, int(s)))
         if t is None or column not in t or not len(t):
             continue
-        status = data.runs.loc[(data.runs["config"] == config) & (data.runs["seed"] == s),
-                               "status"].iloc[0]
-        series.append((t.set_index("t_s")[column].astype(float), status))
+        series.append((t["t_s"].to_numpy(float), t[column].to_numpy(float),
+                       status[(config, s)]))
     if not series:
         return pd.Series(dtype=float)
-    steps = np.concatenate([np.diff(x.index.to_numpy(float)) for x, _ in series])
+    steps = np.concatenate([np.diff(x) for x, _, _ in series])
     steps = steps[steps > 0]
     dt = float(np.median(steps)) if len(steps) else 1.0
-    t_end = max(float(x.index.max()) for x, _ in series)
+    t_end = max(float(x.max()) for x, _, _ in series)
     grid = np.arange(0.0, t_end + dt * 0.5, dt)
     cols = []
-    for x, status in series:
-        y = x.reindex(grid, method="ffill")
-        after = grid > float(x.index.max())
-        if after_end == "hold" or (after_end == "traffic" and status != "complete"):
-            y[after] = float(x.iloc[-1])
+    for x, v, st in series:
+        y = _last_at_or_before(x, v, grid)
+        after = grid > float(x.max())
+        if after_end == "hold" or (after_end == "traffic" and st != "complete"):
+            y[after] = float(v[-1])
         elif after_end == "traffic":
             y[after] = 0.0
         else:
             y[after] = math.nan
-        cols.append(y.to_numpy(float))
+        cols.append(y)
     frame = pd.DataFrame(np.column_stack(cols), index=grid)
     return frame.mean(axis=1, skipna=True)
+
+
+def _last_at_or_before(t: np.ndarray, v: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """At each grid time the value of the last sample at or before it (NaN before the
+    first sample); the samples' times ``t`` increasing, as the study data has them."""
+    if len(t) > 1 and not (np.diff(t) > 0).all():  # not increasing: pandas' reindex
+        return pd.Series(v, index=t).reindex(grid, method="ffill").to_numpy(float)
+    k = np.searchsorted(t, grid, side="right") - 1
+    y = v[np.maximum(k, 0)].copy()
+    y[k < 0] = math.nan
+    return y
