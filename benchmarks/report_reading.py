@@ -11,6 +11,12 @@ alternated, ``--repeats`` times); printed: the median CPU time (user + system) o
 each, the CPU time per added run (the difference between the two sizes over the runs
 added: what a larger study costs per run, the figures' fixed cost taken out), and
 whether every CSV the two trees wrote is byte for byte the same.
+
+    python benchmarks/report_reading.py STUDY_DIR --seeds 40 --baseline ../old --phases
+
+measures instead, in one process per tree (alternated), the CPU time of the report's
+reading and per-run work on the larger study, imports excluded: ``load_study_data``,
+the summary and tests, and the mean series the figures draw.
 """
 
 from __future__ import annotations
@@ -73,6 +79,52 @@ def timed_report(tree: Path, study: Path, out: Path) -> float:
     return (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime)
 
 
+PHASES = """
+import sys, time
+import scipy.stats  # the imports are paid before the clock
+import hexbridge.report.study_data as sd
+from hexbridge.report.study_tables import comparison_table, mean_series, summary_table
+kw = ({"aircraft_columns": sd.REPORT_AIRCRAFT_COLUMNS}
+      if hasattr(sd, "REPORT_AIRCRAFT_COLUMNS") else {})
+t0 = time.process_time()
+d = sd.load_study_data(sys.argv[1], **kw)
+t1 = time.process_time()
+summary_table(d)
+comparison_table(d, d.study.reference)
+t2 = time.process_time()
+for c in d.configs:
+    for col, how in (("in_airspace", "traffic"), ("waiting", "traffic"), ("entropy", "hold"),
+                     ("entropy_weighted", "hold"), ("entropy_windowed", "hold"),
+                     ("in_airspace", "traffic"), ("mean_kt", "nan")):
+        mean_series(d, c, col, how)
+t3 = time.process_time()
+print(t1 - t0, t2 - t1, t3 - t2)
+"""
+
+
+def timed_phases(tree: Path, study: Path) -> list[float]:
+    """CPU seconds of (reading, summary and tests, mean series) in one process in ``tree``."""
+    proc = subprocess.run([sys.executable, "-c", PHASES, str(study)], cwd=tree,
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"phases failed in {tree}: {proc.stderr[-2000:]}")
+    return [float(x) for x in proc.stdout.split()]
+
+
+def phases(trees: dict[str, Path], study: Path, n_runs: int, repeats: int) -> None:
+    got: dict[str, list[list[float]]] = {n: [] for n in trees}
+    for _ in range(repeats):
+        for name, tree in trees.items():
+            got[name].append(timed_phases(tree, study))
+    for name, xs in got.items():
+        tot = [sum(x) for x in xs]
+        med = [statistics.median(x[k] for x in xs) for k in range(3)]
+        print(f"  {name:8s} CPU median {statistics.median(tot):.2f} s ({n_runs} runs, "
+              f"{statistics.median(tot) / n_runs * 1000:.1f} ms a run): reading {med[0]:.2f}, "
+              f"summary and tests {med[1]:.2f}, mean series {med[2]:.2f}; all "
+              f"{[round(t, 2) for t in tot]}")
+
+
 def same_csvs(a: Path, b: Path) -> list[str]:
     """The CSV files that differ between two report folders (or exist in one only)."""
     names = sorted({p.name for p in a.glob("*.csv")} | {p.name for p in b.glob("*.csv")})
@@ -87,6 +139,8 @@ def main() -> None:
     ap.add_argument("--baseline", type=Path, default=None, metavar="TREE",
                     help="an older tree of the repository, reported alternately")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--phases", action="store_true",
+                    help="the reading and per-run work in process, on the larger study")
     args = ap.parse_args()
     trees = {"this": ROOT}
     if args.baseline is not None:
@@ -95,6 +149,12 @@ def main() -> None:
     big = tmp / "study"
     n_big = replicate(args.study.resolve(), big, args.seeds)
     n_small = len(pd.read_parquet(args.study / "study.parquet"))
+    if args.phases:
+        print(f"{args.study}: the larger study {n_big} runs ({args.seeds} seeds), "
+              f"{args.repeats} repeats alternated")
+        phases(trees, big, n_big, args.repeats)
+        shutil.rmtree(tmp)
+        return
     cpu: dict[tuple[str, str], list[float]] = {}
     t0 = time.time()
     for _ in range(args.repeats):
