@@ -12,8 +12,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-import numpy as np
-
 from ..model.geometry import HexGrid
 from .fleet import EPS_T, Aircraft
 
@@ -23,8 +21,9 @@ class Occupancy:
 
     def __init__(self, grid: HexGrid):
         n = grid.n_cells
-        self.occupant = np.full(n, -1, dtype=np.int64)
-        self.left_at = np.full(n, -math.inf)
+        # plain lists: read a few times per event, where a numpy scalar costs more
+        self.occupant: list[int] = [-1] * n  # aircraft index in the cell, -1 when free
+        self.left_at: list[float] = [-math.inf] * n  # when its last occupant left it
         self.last_change_s = 0.0  # an aircraft last changed cell (entered, crossed, left)
         self.last_progress_s = 0.0  # an aircraft last entered or left the airspace
         self.changed_step = -1  # step at which occupancy last changed
@@ -67,12 +66,13 @@ class Occupancy:
         """The holders in the neighbours of ``cells``."""
         out: set[int] = set()
         occ = self.occupant
+        nbsets = self.nbsets
         for c in cells:
-            for n in self.nbsets[c]:
-                o = int(occ[n])
+            for n in nbsets[c]:
+                o = occ[n]
                 if o >= 0 and aircraft[o].phase == "hold":
                     out.add(o)
         return out
 
     def n_occupied(self) -> int:
-        return int((self.occupant >= 0).sum())
+        return sum(1 for o in self.occupant if o >= 0)
