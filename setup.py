@@ -16,6 +16,12 @@ setup(
             sources=["hexbridge/model/_speedups.c"],
             extra_compile_args=["-O2", "-ffp-contract=off"],
             optional=True,
-        )
+        ),
+        Extension(
+            "hexbridge.model._entropy",
+            sources=["hexbridge/model/_entropy.c"],
+            extra_compile_args=["-O2", "-ffp-contract=off"],
+            optional=True,
+        ),
     ]
 )

@@ -21,6 +21,11 @@ import numpy as np
 
 from .geometry import N_EDGES
 
+try:  # the tracker's bookkeeping in C, the same floats (see hexbridge/model/_entropy.c)
+    from . import _entropy as _kernel
+except ImportError:  # built without a C compiler
+    _kernel = None
+
 
 def _check(T, base) -> tuple[np.ndarray, float]:
     arr = np.asarray(T, dtype=np.float64)
@@ -115,16 +120,29 @@ class EntropyTracker:
     depends on its 36 counts only, and the same counts come back often (a windowed
     view gains and loses the same few traversals), so each cell's (entropy, total)
     is kept by its counts and computed once (:data:`MEMO_MAX` counts at most).
+
+    With ``check=False`` and :mod:`hexbridge.model._entropy` built, the changed cells
+    are found, copied and summed in C and their logarithms taken by one numpy call:
+    the same floats as the numpy code (``compiled=False`` keeps that code).
     """
 
     MEMO_MAX = 50_000  # cells' counts kept with their entropies (about 25 MB at most)
 
-    def __init__(self, n_cells: int, base: float = 2.0):
-        self._T = np.zeros((int(n_cells), N_EDGES, N_EDGES))
+    def __init__(self, n_cells: int, base: float = 2.0, *, compiled: bool = True):
+        n = int(n_cells)
+        self._T = np.zeros((n, N_EDGES, N_EDGES))
         _arr, self._b = _check(self._T, base)
-        self._h = np.zeros(int(n_cells))
-        self._total = np.zeros(int(n_cells))
+        self._h = np.zeros(n)
+        self._total = np.zeros(n)
         self._memo: dict[bytes, tuple[float, float]] = {}
+        self._sums = (0.0, 0.0)  # the last update's result (an empty map: 0, 0)
+        self._compiled = compiled and _kernel is not None
+        if self._compiled:  # the C path's scratch rows: p, log input, log, totals
+            self._log_b = math.log(self._b)
+            self._P = np.empty((n, N_EDGES * N_EDGES))
+            self._L = np.empty((n, N_EDGES * N_EDGES))
+            self._G = np.empty((n, N_EDGES * N_EDGES))
+            self._row_totals = np.empty(n)
 
     def update(self, T: np.ndarray, *, check: bool = True,
                cells: np.ndarray | None = None) -> tuple[float, float]:
@@ -136,6 +154,8 @@ class EntropyTracker:
         arr = np.asarray(T, dtype=np.float64)
         if arr.shape != self._T.shape:
             raise ValueError(f"T must have shape {self._T.shape}, got {arr.shape}")
+        if self._compiled and not check:
+            return self._update_compiled(arr, cells)
         if cells is None:
             changed = np.flatnonzero((arr != self._T).reshape(arr.shape[0], -1).any(axis=1))
         else:
@@ -144,7 +164,21 @@ class EntropyTracker:
             rows, b = (_check(arr[changed], self._b) if check
                        else (arr[changed], self._b))
             self._set_rows(changed, rows, b)
-        return float(self._h.sum()), float((self._total * self._h).sum())
+        self._sums = float(self._h.sum()), float((self._total * self._h).sum())
+        return self._sums
+
+    def _update_compiled(self, arr: np.ndarray, cells: np.ndarray | None) -> tuple[float, float]:
+        """:meth:`update` without checks, in C (hexbridge/model/_entropy.c): the rows
+        that changed staged, numpy's log of their probabilities, then their entropies
+        and the two sums."""
+        changed = _kernel.stage(np.ascontiguousarray(arr), self._T, cells, self._P, self._L,
+                                self._row_totals)
+        if changed:
+            m = len(changed)
+            np.log(self._L[:m], out=self._G[:m])
+            self._sums = _kernel.commit(self._P, self._G, self._row_totals, changed,
+                                        self._log_b, self._h, self._total)
+        return self._sums
 
     def _set_rows(self, changed: np.ndarray, rows: np.ndarray, b: float) -> None:
         """Entropies and totals of the ``rows`` of cells ``changed``: those of counts

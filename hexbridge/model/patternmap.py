@@ -179,7 +179,9 @@ class PatternMap:
     def cells_recorded_since(self, start: int) -> np.ndarray:
         """The cells (sorted, each once) of the records ``start`` .. ``len(self) - 1``:
         those whose cumulative counts changed since the map held ``start`` records."""
-        return np.unique(self._cell[max(0, int(start)):self._n])
+        # a set of the few new records' cells: np.unique costs more on short slices
+        cells = set(self._cell[max(0, int(start)):self._n].tolist())
+        return np.array(sorted(cells), dtype=np.int64)
 
     # -- views ---------------------------------------------------------------
     def cumulative(self, *, copy: bool = True) -> np.ndarray:
