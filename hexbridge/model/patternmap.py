@@ -82,7 +82,7 @@ def _check_tau(tau: float) -> float:
 class _WindowState:
     """Incremental windowed counts for one window length."""
 
-    __slots__ = ("counts", "done", "heap", "expired", "thr", "version")
+    __slots__ = ("counts", "done", "heap", "expired", "thr", "version", "read_only")
 
     def __init__(self, n_cells: int):
         self.counts = np.zeros((n_cells, N_EDGES, N_EDGES), dtype=np.float64)
@@ -91,6 +91,7 @@ class _WindowState:
         self.expired: list[tuple[float, int]] = []  # (t, index) of the others, sorted
         self.thr = -math.inf  # threshold of the last query
         self.version = 0  # changes whenever ``counts`` changes
+        self.read_only: np.ndarray | None = None  # a read-only view of ``counts``
 
 
 class _DecayState:
@@ -278,6 +279,17 @@ class PatternMap:
         if changed:
             st.version = next(self._window_versions)
         return st
+
+    def windowed_now(self, now: float, window: float) -> tuple[np.ndarray, int]:
+        """``(windowed(now, window, copy=False), windowed_version(now, window))`` in one
+        call and without the argument checks, for callers that pass a number of seconds
+        ``now`` and a finite ``window >= 0`` (the controller's planner and recorder, at
+        every decision and sample)."""
+        st = self._windowed_state(now, window)
+        view = st.read_only
+        if view is None:  # the counts are updated in place: one view serves every call
+            view = st.read_only = _read_only(st.counts)
+        return view, st.version
 
     def windowed_version(self, now: float, window: float) -> int:
         """A number that changes whenever :meth:`windowed` for ``window`` changes: two

@@ -95,12 +95,15 @@ class Planner:
         the last decision are used again (read-only) when neither the view nor k_t has
         changed since: 42% of the paper run's decisions (the decayed view changes with
         every ``now`` and is always computed)."""
-        view = self.routing_view(now)
         kind = self._view_kind
         if kind == "decayed":
+            view = self.pmap.decayed(now, self.ro.tau_s)
             return view, self.cost_array(now, kt, view)
-        key = (self.pmap.windowed_version(now, self.ro.window_s) if kind == "windowed"
-               else len(self.pmap), kt)
+        if kind == "windowed":  # read-only, used before the map changes again
+            view, version = self.pmap.windowed_now(now, self.ro.window_s)
+        else:
+            view, version = self.pmap.cumulative(copy=False), len(self.pmap)
+        key = (version, kt)
         cached = self._cost_cache
         if cached is not None and cached[0] == key:
             self.timings["costs_reused"] += 1

@@ -90,15 +90,19 @@ class Recorder:
                 cells=pmap.cells_recorded_since(self._sampled_records))
             self._sampled_records = n_rec
         # the windowed map changes with a record or an expiry: its version says which
-        version = pmap.windowed_version(T, self.window_s) if math.isfinite(self.window_s) else n_rec
+        if math.isfinite(self.window_s):
+            win, version = pmap.windowed_now(T, self.window_s)
+        else:
+            win, version = pmap.cumulative(copy=False), n_rec
         if version != self._window_version:
-            win = pmap.windowed(T, self.window_s, copy=False)
             self._entropy_windowed = self._entropy_win.update(win, check=False)[0]
             self._window_version = version
         self.timeseries.append({
             "t_s": T, "in_airspace": in_airspace, "waiting": waiting,
             "holding": holding, "arrived": arrived,
-            "mean_kt": float(np.mean(kts)) if kts else math.nan,
+            # np.mean's floats (its sum, then one division) without its overhead
+            "mean_kt": float(np.add.reduce(np.array(kts, dtype=np.float64))) / len(kts)
+            if kts else math.nan,
             "entropy": self._entropies[0],
             "entropy_weighted": self._entropies[1],
             "entropy_windowed": self._entropy_windowed,
