@@ -57,11 +57,11 @@ def instruction_counter():
 def main() -> None:
     specs = sys.argv[1:] or DEFAULT
     read = instruction_counter()
-    from hexbridge.model.config import load_scenario, parse_override
-    from hexbridge.sim.run import network_for, run_scenario
-
     import pandas  # noqa: F401  (a worker has imported them before its runs)
     import pyarrow  # noqa: F401
+
+    from hexbridge.model.config import load_scenario, parse_override
+    from hexbridge.sim.run import network_for, run_scenario
 
     acc: dict[str, list[int]] = {}
     for spec in specs:
