@@ -1,6 +1,7 @@
 """How faithfully BlueSky flies an exported run. Needs the bluesky extra.
 
     python benchmarks/bluesky_fidelity.py RUN_DIR [--origin-lonlat LON,LAT] [--dt 0.5]
+                                          [--only waypoints|exact]
 
 Exports RUN_DIR/bluesky/run.scn and exact.scn, flies both in BlueSky at time step
 ``--dt`` and prints, with the CPU seconds of each flight:
@@ -182,18 +183,25 @@ def main() -> None:
     ap.add_argument("run_dir")
     ap.add_argument("--origin-lonlat", default=None)
     ap.add_argument("--dt", type=float, default=0.5)
+    ap.add_argument("--only", choices=("waypoints", "exact"), default=None,
+                    help="fly one of the two files (the exact file has a MOVE per aircraft "
+                         "and sample: 603,202 lines for the region run)")
     a = ap.parse_args()
     rg = load_run(Path(a.run_dir), parse_origin(a.origin_lonlat) if a.origin_lonlat else None)
     wp = write_scenario(rg)
     ex = write_scenario(rg, rg.run_dir / "bluesky" / "exact.scn", exact=True)
     bs = H.start(Path(tempfile.mkdtemp(prefix="bluesky-work-")))
-    c0 = time.process_time()
-    f = H.fly(bs, wp, dt=a.dt)
-    c1 = time.process_time()
-    v = float(rg.tables["aircraft"]["speed_mph"].median()) * 1609.344 / 3600.0
-    w = waypoint_figures(rg, f, a.dt)
-    print(f"waypoints: {len(w['early'])} arrivals, BlueSky {c1 - c0:.1f} s CPU, left {f.left}")
-    print_waypoints(w, v)
+    if a.only != "exact":
+        c0 = time.process_time()
+        f = H.fly(bs, wp, dt=a.dt)
+        c1 = time.process_time()
+        v = float(rg.tables["aircraft"]["speed_mph"].median()) * 1609.344 / 3600.0
+        w = waypoint_figures(rg, f, a.dt)
+        print(f"waypoints: {len(w['early'])} arrivals, BlueSky {c1 - c0:.1f} s CPU, "
+              f"left {f.left}")
+        print_waypoints(w, v)
+    if a.only == "waypoints":
+        return
     c0 = time.process_time()
     g = H.fly(bs, ex, dt=a.dt)
     c1 = time.process_time()
