@@ -166,6 +166,33 @@ def test_bluesky_scenario_lines(fcd_run):
     assert "ADDWPT" not in exact and exact.count("CRE ") == len(entered)
 
 
+def test_exact_moves_point_along_the_leg_they_start(fcd_run):
+    """Between two MOVEs of the --exact file BlueSky flies straight on at the first's
+    track and speed: each MOVE of a moving aircraft must point at the next one, and a
+    knot's MOVE (a turn) must carry the new leg's track, not the old one's."""
+    rg = fcd_run
+    moves: dict[str, list[tuple[float, float, float, float, float]]] = {}
+    for ln in scenario_text(rg, exact=True).splitlines():
+        if ">MOVE " not in ln:
+            continue
+        t = int(ln[0:2]) * 3600 + int(ln[3:5]) * 60 + float(ln[6:11])
+        cs, lat, lon, _alt, hdg, spd = ln.split(">MOVE ")[1].split(",")
+        moves.setdefault(cs, []).append((t, float(lat), float(lon), float(hdg), float(spd)))
+    import pyproj
+
+    geod = pyproj.Geod(ellps="WGS84")
+    turns = 0
+    for cs, m in moves.items():
+        a = np.array(m)
+        go = (a[:-1, 4] > 0) & (np.diff(a[:, 0]) > 0.05)
+        az, _baz, dist = geod.inv(a[:-1, 2], a[:-1, 1], a[1:, 2], a[1:, 1])
+        go &= dist > 5.0  # a bearing over a few metres is well defined
+        off = np.abs((az[go] - a[:-1, 3][go] + 180.0) % 360.0 - 180.0)
+        assert off.max(initial=0.0) < 0.5, (cs, float(off.max()))
+        turns += int((np.abs((np.diff(a[:, 3]) + 180.0) % 360.0 - 180.0) > 30).sum())
+    assert turns > 0  # the run turns, so knots were checked
+
+
 def test_bad_options_get_one_line(fcd_run, capsys):
     d = str(fcd_run.run_dir)
     geo = bool(fcd_run.scenario.grid.origin_lonlat)

@@ -128,14 +128,24 @@ def _waypoint_aircraft(w: _Writer, rg: RunGeo, a: dict[str, Any], cs: str, actyp
             _route_lines(w, end, cs, lat[k + 1:], lon[k + 1:], alt, cas)
 
 
+def _exact_times(samples: np.ndarray, kt: np.ndarray) -> np.ndarray:
+    """The MOVE times of one aircraft, unrounded: every sample and every knot, one per
+    time to the file's 0.01 s, a knot where a sample rounds to the same time."""
+    raw = np.concatenate([kt, samples])  # knots first: np.unique keeps the first
+    _, first = np.unique(np.round(raw, 2), return_index=True)
+    return raw[first]  # in the order of the rounded times, so in time order
+
+
 def _exact_aircraft(w: _Writer, rg: RunGeo, a: dict[str, Any], cs: str, actype: str,
                     knots: tuple[np.ndarray, np.ndarray], sample_s: float, alt: float,
                     cas: float) -> None:
     kt, kp = knots
     # every sample and every knot (a turn, a hold's start and end): straight flight in
-    # between, so BlueSky flies the same line
-    t = np.unique(np.round(np.concatenate(
-        [flightpath.sample_times(float(kt[0]), float(kt[-1]), sample_s), kt]), 2))
+    # between, so BlueSky flies the same line. The file's times have 2 decimals; the
+    # position, track and speed are those of the exact time (a knot's of the leg that
+    # starts there), so a knot's time rounded to just before it does not give the MOVE
+    # the old leg's track (BlueSky would fly on along it until the next MOVE).
+    t = _exact_times(flightpath.sample_times(float(kt[0]), float(kt[-1]), sample_s), kt)
     xy = flightpath.positions(kt, kp, t)
     v = flightpath.velocities(kt, kp, t)
     from .trajectories import true_track
