@@ -3,12 +3,16 @@
     python benchmarks/study_ratio.py            # fixed-vs-adaptive-limited, 4 seeds
     python benchmarks/study_ratio.py --study fixed-vs-adaptive --seeds 4
     python benchmarks/study_ratio.py --study fixed-vs-adaptive-limited --seeds 2 --repeats 2
+    python benchmarks/study_ratio.py --sumo-start reuse    # the study's default only
 
 Each repeat runs ``hexbridge study scenarios/studies/STUDY.toml --seeds S --workers W``
 as a process into a new study folder, then, one after the other, the bare
 ``sumo -c run.sumocfg`` of every run folder of it (the eclipse-sumo wheel's binary,
 SUMO_HOME set as the adapter sets it). A run folder without ``run.sumocfg`` (a lean
-study run) is given one first by ``hexbridge replay RUN_DIR``, not timed.
+study run) is given one first by ``hexbridge replay RUN_DIR``, not timed. With
+``--sumo-start both`` (the default) each repeat runs the study twice, alternated:
+``--sumo-start reuse`` (the default of ``hexbridge study``: a worker keeps its SUMO
+between runs) and ``--sumo-start fresh`` (SUMO started for every run), each replayed.
 
 Printed per repeat and over all: the median of the runs' ``run_scenario_cpu_s`` (CPU
 seconds of ``run_scenario`` in the worker, from each ``run.json``: the worker's
@@ -57,13 +61,16 @@ def sumo_env() -> tuple[str, dict[str, str]]:
     return binary, dict(os.environ)
 
 
-def one_repeat(name: str, seeds: int, workers: int, out: Path) -> list[tuple[str, float, float]]:
+def one_repeat(name: str, seeds: int, workers: int, out: Path, sumo_start: str
+               ) -> list[tuple[str, float, float]]:
     """(run, run_scenario_cpu_s, bare replay CPU s) for every finished run of one study."""
     cmd = [sys.executable, "-m", "hexbridge.cli", "study", str(STUDIES / f"{name}.toml"),
-           "--seeds", str(seeds), "--workers", str(workers), "--out", str(out), "--no-progress"]
+           "--seeds", str(seeds), "--workers", str(workers), "--out", str(out), "--no-progress",
+           "--sumo-start", sumo_start]
     t0 = time.perf_counter()
     study_cpu = child_cpu(cmd, ROOT)
-    print(f"  hexbridge study {name} --seeds {seeds} --workers {workers}: "
+    print(f"  hexbridge study {name} --seeds {seeds} --workers {workers} "
+          f"--sumo-start {sumo_start}: "
           f"{time.perf_counter() - t0:.1f} s wall, {study_cpu:.1f} s CPU of the command and its "
           f"workers; load {load()}", flush=True)
     binary, env = sumo_env()
@@ -98,17 +105,22 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--sumo-start", choices=("reuse", "fresh", "both"), default="both")
     args = ap.parse_args()
+    modes = ("reuse", "fresh") if args.sumo_start == "both" else (args.sumo_start,)
     print(f"study runs vs bare replays, {time.strftime('%Y-%m-%d %H:%M')}, "
           f"{os.cpu_count()} cores, load {load()}", flush=True)
-    every = []
+    every: dict[str, list] = {m: [] for m in modes}
     with tempfile.TemporaryDirectory(prefix="hexratio-") as tmp:
         for k in range(args.repeats):
-            rows = one_repeat(args.study, args.seeds, args.workers, Path(tmp) / f"s{k}")
-            summary(f"repeat {k + 1}", rows)
-            every += rows
+            for m in modes if k % 2 == 0 else modes[::-1]:
+                rows = one_repeat(args.study, args.seeds, args.workers,
+                                  Path(tmp) / f"{m}{k}", m)
+                summary(f"repeat {k + 1}, --sumo-start {m}", rows)
+                every[m] += rows
     if args.repeats > 1:
-        summary("all repeats", every)
+        for m in modes:
+            summary(f"all repeats, --sumo-start {m}", every[m])
     print(f"load at the end {load()}")
 
 

@@ -139,7 +139,8 @@ def load_run(run_dir: PathLike) -> Run:
 def run_study(study_or_path: Any, out: PathLike | None = None, *, seeds: int | None = None,
               workers: int | None = None, scheduler: str | None = None,
               progress: Callable[[int, int, dict[str, Any]], None] | None = None,
-              notify: Callable[[str], None] | None = None, outputs: str | None = None) -> Any:
+              notify: Callable[[str], None] | None = None, outputs: str | None = None,
+              sumo_start: str | None = None) -> Any:
     """Run a study file (or a :class:`hexbridge.study.Study`) on Dask, resuming what a
     previous call left unfinished; returns its :class:`hexbridge.study.StudyResult`
     (``.table``: one row per run, ``.study_dir``). ``seeds``: the study's first N seeds;
@@ -148,8 +149,10 @@ def run_study(study_or_path: Any, out: PathLike | None = None, *, seeds: int | N
     the user should know before the runs start (damaged runs run again); ``outputs``:
     ``"lean"`` (the default: tables, config and run.json; ``hexbridge replay RUN_DIR``
     writes a run's replay files afterwards) or ``"full"`` (also SUMO's XML outputs and
-    the replay files, as ``hexbridge run`` writes)."""
-    from .outputs import STUDY_OUTPUTS
+    the replay files, as ``hexbridge run`` writes); ``sumo_start``: ``"reuse"`` (the
+    default: a worker keeps its SUMO between runs that write no SUMO output, the same
+    tables) or ``"fresh"`` (SUMO started for every run)."""
+    from .outputs import STUDY_OUTPUTS, STUDY_SUMO_START
     from .study import Study, default_study_dir, load_study
     from .study import run_study as _run_study
 
@@ -158,7 +161,8 @@ def run_study(study_or_path: Any, out: PathLike | None = None, *, seeds: int | N
         st = st.with_seeds(seeds)
     folder = Path(out) if out is not None else default_study_dir(st)
     return _run_study(st, folder, workers=workers, scheduler=scheduler, progress=progress,
-                      notify=notify, outputs=outputs or STUDY_OUTPUTS)
+                      notify=notify, outputs=outputs or STUDY_OUTPUTS,
+                      sumo_start=sumo_start or STUDY_SUMO_START)
 
 
 def make_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],

@@ -57,6 +57,12 @@ TABLES = tuple(TABLE_COLUMNS)
 # "full"; a study the one it is given, by default STUDY_OUTPUTS (benchmarks/lean_outputs.py)
 OUTPUTS = ("full", "lean")
 STUDY_OUTPUTS = "lean"
+# how a run's SUMO starts (run_scenario's ``sumo_start``): "fresh", started for the run
+# and closed at its end; "reuse", a SUMO the process kept from its previous run loads its
+# t = 0 state (hexbridge/sumo/kept.py says when; the tables are the same). `hexbridge run`
+# starts fresh; a study's workers reuse by default (benchmarks/study_ratio.py)
+SUMO_STARTS = ("fresh", "reuse")
+STUDY_SUMO_START = "reuse"
 REQUIRED_TABLES = ("aircraft", "traversals", "decisions", "timeseries")  # kt, holds may be absent
 
 # what other commands write into a run folder, as (subfolder, file patterns): the run

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from ..errors import CalibrationError, ConfigError, FolderLocked, ReportError, StudyError
-from ..outputs import OUTPUTS, STUDY_TABLE
+from ..outputs import OUTPUTS, STUDY_TABLE, SUMO_STARTS
 from . import report_run as _report_run
 from .common import CliError, positive_int
 from .kinds import check_file_for, check_report_dirs
@@ -70,6 +70,10 @@ def _run_args(p) -> None:
                    help="what each run writes beside its tables: lean (default; hexbridge "
                         "replay RUN_DIR writes its replay files afterwards) or full (also "
                         "SUMO's tripinfo, vehroute and statistics and the replay files)")
+    p.add_argument("--sumo-start", choices=SUMO_STARTS, default=None,
+                   help="reuse (default): a worker keeps its SUMO between runs that write "
+                        "no SUMO output and loads its saved start state, the same tables; "
+                        "fresh: SUMO started for every run")
 
 
 def _load(args):
@@ -91,7 +95,7 @@ def _load(args):
 
 
 def _run(st, args):
-    from ..outputs import STUDY_OUTPUTS, holder_text, lock_holder
+    from ..outputs import STUDY_OUTPUTS, STUDY_SUMO_START, holder_text, lock_holder
     from ..study import default_study_dir, run_study
 
     out = Path(args.out) if args.out else default_study_dir(st)
@@ -145,7 +149,8 @@ def _run(st, args):
     old = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         res = run_study(st, out, workers=workers, scheduler=args.scheduler, progress=progress,
-                        notify=notify, outputs=args.outputs or STUDY_OUTPUTS)
+                        notify=notify, outputs=args.outputs or STUDY_OUTPUTS,
+                        sumo_start=args.sumo_start or STUDY_SUMO_START)
     except (StudyError, FolderLocked) as exc:
         raise CliError(str(exc)) from None
     finally:

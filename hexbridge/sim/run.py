@@ -19,7 +19,7 @@ import re
 import shutil
 import time as _time
 import xml.etree.ElementTree as ET
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +38,7 @@ from ..outputs import (
     RESOLVED_CONFIG,
     RUN_DERIVED,
     RUN_MARKER,
+    SUMO_STARTS,
     TABLES,
     FolderLock,
     atomic_write_text,
@@ -195,7 +196,7 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
                  gui_delay_ms: float = 0.0,
                  screenshots: str | os.PathLike[str] | bool | None = None,
                  screenshot_every_s: float = gui_mod.DEFAULT_EVERY_S,
-                 outputs: str = "full") -> tuple[RunResult, Path]:
+                 outputs: str = "full", sumo_start: str = "fresh") -> tuple[RunResult, Path]:
     """Run one scenario in SUMO and write its run folder. Returns the result and folder.
 
     ``gui`` runs it in sumo-gui (through traci; it needs a display), started at once and
@@ -216,6 +217,11 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     (:func:`hexbridge.sumo.rebuild.rebuild_replay`) writes the replay files of either
     afterwards.
 
+    ``sumo_start``: ``"fresh"`` (SUMO started for this run, closed at its end) or
+    ``"reuse"`` (a SUMO the process kept from its previous run loads its t = 0 state,
+    and this run's is kept for the next; :mod:`hexbridge.sumo.kept` says when). The same
+    tables either way; ``run.json``'s ``sumo_start`` says ``start`` or ``state``.
+
     Raises :class:`SumoError` if SUMO fails, :class:`RunError` if the controller cannot
     go on; in both cases the folder is marked incomplete. A KeyboardInterrupt ends the
     run with status ``interrupted`` and everything recorded is written.
@@ -223,8 +229,8 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
     t_start, cpu_start = _time.perf_counter(), _time.process_time()
     phases: dict[str, float] = {}  # wall seconds of the parts around the loop (run.json)
     out = Path(out_dir) if out_dir is not None else default_run_dir(sc)
-    if outputs not in OUTPUTS:
-        raise RunError(f"outputs: must be one of {', '.join(OUTPUTS)}, got {outputs!r}")
+    _check_choice("outputs", outputs, OUTPUTS)
+    _check_choice("sumo_start", sumo_start, SUMO_STARTS)
     if not gui and (screenshots or gui_delay_ms):
         opt = "--screenshot" if screenshots else "--gui-delay"
         raise RunError(f"{opt}: needs --gui (it is a sumo-gui option)")
@@ -247,7 +253,8 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
         try:
             return _run_locked(sc, out, info, gui, check_invariants, stepping, progress,
                                net_dir, copy_net, gui_delay_ms, screenshots,
-                               screenshot_every_s, (t_start, cpu_start, phases), outputs)
+                               screenshot_every_s, (t_start, cpu_start, phases), outputs,
+                               sumo_start)
         except OSError as exc:
             # a file of the run could not be written (disk full, file too large, ...):
             # one line naming it; run.json stays "complete = false" (if even that cannot
@@ -259,6 +266,11 @@ def run_scenario(sc: Scenario, out_dir: str | os.PathLike[str] | None = None, *,
             except OSError:
                 pass
             raise err from None
+
+
+def _check_choice(name: str, value: str, allowed: Sequence[str]) -> None:
+    if value not in allowed:
+        raise RunError(f"{name}: must be one of {', '.join(allowed)}, got {value!r}")
 
 
 class _Writing:
@@ -293,7 +305,7 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
                 screenshots: Path | str | os.PathLike[str] | bool | None,
                 screenshot_every_s: float,
                 clocks: tuple[float, float, dict[str, float]],
-                outputs: str) -> tuple[RunResult, Path]:
+                outputs: str, sumo_start: str = "fresh") -> tuple[RunResult, Path]:
     """The run, its run folder locked and cleared (``clocks``: the wall and CPU clocks at
     the start of run_scenario and the phases' wall seconds, for run.json's timings)."""
     t_start, cpu_start, phases = clocks
@@ -319,7 +331,7 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
     xml = (SUMO_XML_OUTPUTS if outputs == "full" else
            {"statistic-output": "statistics.xml"} if check_invariants else {})
     res, grid, routes_end = _simulate(sc, out, net, info, adapter, check_invariants, stepping,
-                                      progress, gui_args, phases, xml)
+                                      progress, gui_args, phases, xml, sumo_start == "reuse")
     t0 = _time.perf_counter()
     tables = write_tables(res, out)
     t1 = _time.perf_counter()
@@ -422,11 +434,13 @@ def _write_resolved(sc: Scenario, out: Path, net: Path) -> None:
 def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter: SumoAdapter,
               check_invariants: bool, stepping: str,
               progress: Callable[[float, int, int], None] | None,
-              gui_args: list[str], phases: dict[str, float], xml: dict[str, str]
-              ) -> tuple[RunResult, Any, dict[str, tuple[str, ...]]]:
+              gui_args: list[str], phases: dict[str, float], xml: dict[str, str],
+              reuse: bool = False) -> tuple[RunResult, Any, dict[str, tuple[str, ...]]]:
     """SUMO and the controller, start to finish; a failure marks the folder as failed.
-    ``xml``: SUMO's outputs (option -> file name in ``out``). Returns the result, the grid
-    and the routes of the vehicles still in SUMO at the end."""
+    ``xml``: SUMO's outputs (option -> file name in ``out``); ``reuse``: the process's
+    SUMO may be a kept one and is kept for the next run when this one writes no SUMO
+    output. Returns the result, the grid and the routes of the vehicles still in SUMO at
+    the end."""
     outputs = {opt: str(out / name) for opt, name in xml.items()}
     if sc.output.summary:
         outputs["summary-output"] = str(out / "summary.xml")
@@ -436,8 +450,10 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
             outputs["fcd-output.geo"] = "true"
     try:
         t0 = _time.perf_counter()
+        keep = reuse and not outputs  # SUMO writes its outputs when it closes
         adapter.start(sumo_options(str(net), sc.flight.step_s, outputs, sc.seed),
-                      error_log=str(out / "sumo-errors.log"), gui_args=gui_args)
+                      error_log=str(out / "sumo-errors.log"), gui_args=gui_args, keep=keep)
+        info["sumo_start"] = "state" if adapter.state_loaded else "start"
         t1 = _time.perf_counter()
         ctl = Controller(sc, adapter, check_invariants=check_invariants, stepping=stepping,
                          progress=progress)
@@ -463,7 +479,7 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
             pass
         raise
     t0 = _time.perf_counter()
-    adapter.close()  # SUMO writes the unfinished vehicles and statistics.xml here
+    adapter.close(keep=keep)  # SUMO writes the unfinished vehicles and statistics.xml here
     phases["close_s"] = _time.perf_counter() - t0
     for opt, path in outputs.items():
         if opt.endswith("-output"):  # the files, not settings such as fcd-output.geo

@@ -34,7 +34,9 @@ from ..outputs import (
     STUDY_INFO,
     STUDY_OUTPUTS,
     STUDY_RESOLVED,
+    STUDY_SUMO_START,
     STUDY_TABLE,
+    SUMO_STARTS,
     atomic_write_parquet,
     atomic_write_text,
     damaged_files,
@@ -77,6 +79,7 @@ class RunTask:
     net_dir: str
     period_end_s: float = RELEASE_PERIOD_END_S  # of the measures' time-averages
     outputs: str = "full"  # what the run writes beside its tables (hexbridge.outputs.OUTPUTS)
+    sumo_start: str = "fresh"  # or "reuse": the worker's SUMO kept between runs
 
     def scenario(self) -> Scenario:
         """Build and validate the run's scenario (ConfigError names the key)."""
@@ -154,7 +157,7 @@ def run_task(task: RunTask) -> dict[str, Any]:
 
         try:
             res, _out = run_scenario(sc, task.run_dir, net_dir=task.net_dir, copy_net=False,
-                                     outputs=task.outputs)
+                                     outputs=task.outputs, sumo_start=task.sumo_start)
         except FolderLocked as exc:  # another process writes there: leave its folder alone
             return _row(task, error=f"FolderLocked: {exc}", wall_s=time.perf_counter() - t0,
                         code=code)
@@ -348,7 +351,8 @@ def default_workers() -> int:
 
 def run_study(st: Study, study_dir: str | Path, *, workers: int | None = None,
               scheduler: str | None = None, progress: ProgressFn | None = None,
-              notify: NotifyFn | None = None, outputs: str = STUDY_OUTPUTS) -> StudyResult:
+              notify: NotifyFn | None = None, outputs: str = STUDY_OUTPUTS,
+              sumo_start: str = STUDY_SUMO_START) -> StudyResult:
     """Run every (configuration, seed) of ``st`` not finished yet in ``study_dir``.
 
     ``workers`` local single-threaded worker processes (default one per CPU,
@@ -360,6 +364,9 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int | None = None,
     ``notify(line)`` is called for what the user should know before the runs start (a
     finished run found damaged, to be run again). ``outputs``: what each run writes beside
     its tables (:data:`hexbridge.outputs.OUTPUTS`; kept runs keep what they have).
+    ``sumo_start``: ``"reuse"`` (a worker keeps its SUMO between runs that write no SUMO
+    output, :mod:`hexbridge.sumo.kept`; the same tables) or ``"fresh"`` (SUMO started
+    for every run).
 
     The study folder is locked while the study writes in it (and every run folder while
     its run runs): a study folder in use by another process raises
@@ -375,6 +382,9 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int | None = None,
         check_main_guard()
     if outputs not in OUTPUTS:
         raise ValueError(f"outputs must be one of {', '.join(OUTPUTS)}, got {outputs!r}")
+    if sumo_start not in SUMO_STARTS:
+        raise ValueError(f"sumo_start must be one of {', '.join(SUMO_STARTS)}, got "
+                         f"{sumo_start!r}")
     clocks = time.time(), time.perf_counter()
     dask = StudyDask(workers, scheduler)
     lock = None
@@ -383,7 +393,7 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int | None = None,
             dask.get()
         lock = _lock_study_folder(Path(study_dir))
         sdir = _prepare_folder(st, Path(study_dir))
-        return _run_in_folder(st, sdir, dask, clocks, progress, notify, outputs)
+        return _run_in_folder(st, sdir, dask, clocks, progress, notify, outputs, sumo_start)
     except OSError as exc:  # the study's own files (study.parquet, ...) on a full disk
         where = Path(exc.filename).name if exc.filename else str(study_dir)
         raise StudyError(f"cannot write {where} in {study_dir}: {errno_text(exc)}") from None
@@ -395,13 +405,13 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int | None = None,
 
 def _run_in_folder(st: Study, sdir: Path, dask: StudyDask, clocks: tuple[float, float],
                    progress: ProgressFn | None, notify: NotifyFn | None,
-                   outputs: str = STUDY_OUTPUTS) -> StudyResult:
+                   outputs: str = STUDY_OUTPUTS, sumo_start: str = "fresh") -> StudyResult:
     """The study in its locked and prepared folder (see :func:`run_study`); ``clocks``:
     the Unix time and the perf counter at its start."""
     t_start, t0 = clocks
     nets = prepare_networks(st, sdir)
     damaged: list[str] = []
-    rows, tasks = _plan(st, sdir, nets, damaged, outputs)
+    rows, tasks = _plan(st, sdir, nets, damaged, outputs, sumo_start)
     for line in damaged:
         if notify is not None:
             notify(f"damaged, running it again: {line}")
@@ -421,7 +431,8 @@ def _run_in_folder(st: Study, sdir: Path, dask: StudyDask, clocks: tuple[float, 
                             "complete": False, "configs": st.config_names,
                             "seeds": list(st.seeds), "reference": st.reference,
                             "workers": dask.workers, "scheduler": dask.scheduler,
-                            "runs": total, "reused": n_reused, "outputs": outputs}
+                            "runs": total, "reused": n_reused, "outputs": outputs,
+                            "sumo_start": sumo_start}
     atomic_write_text(sdir / STUDY_INFO, json.dumps(info, indent=1) + "\n")
     done = n_reused
     try:
@@ -472,7 +483,7 @@ def _prepare_folder(st: Study, sdir: Path) -> Path:
 
 
 def _plan(st: Study, sdir: Path, nets: dict[tuple[int, float], Path],
-          damaged: list[str] | None = None, outputs: str = "full"
+          damaged: list[str] | None = None, outputs: str = "full", sumo_start: str = "fresh"
           ) -> tuple[dict[tuple[str, int], dict[str, Any]], list[RunTask]]:
     """Rows of the runs kept from before, and the tasks of the others (seed-major order,
     so that the configurations of one seed finish close together)."""
@@ -492,7 +503,8 @@ def _plan(st: Study, sdir: Path, nets: dict[tuple[int, float], Path],
             key = _grid_key(st, c.name, seed)
             net = nets.get(key, base_net) if key else base_net
             t = RunTask(st.name, c.name, seed, st.base, c.override_dict,
-                        str(run_dir_for(sdir, c.name, seed)), str(net), period, outputs)
+                        str(run_dir_for(sdir, c.name, seed)), str(net), period, outputs,
+                        sumo_start)
             tasks.append(t)
             rows[(c.name, seed)] = _row(t, status="pending")
     return rows, tasks

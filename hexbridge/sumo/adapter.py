@@ -7,7 +7,8 @@ this class is enough to drive the controller without SUMO
 (tests/test_controller_rules.py). libsumo is imported lazily, so
 ``import hexbridge`` works without SUMO, and a missing SUMO gives one clear
 sentence. libsumo allows one simulation per process; this adapter is used for
-one run at a time and closes it on exit.
+one run at a time and closes it on exit, or keeps it for the process's next run
+(:mod:`hexbridge.sumo.kept`).
 """
 
 from __future__ import annotations
@@ -17,9 +18,11 @@ import io
 import math
 import os
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from ..errors import SumoError
+from . import kept
 from .edges import (
     AIRCRAFT_VCLASS,
     VTYPE,
@@ -94,23 +97,58 @@ class SumoAdapter:
         self.api: Any = api
         self.exc = api.TraCIException
         self.started = False
+        self.network_changed = False  # global efforts or closed lanes set in this run
+        self.state_loaded = False  # this run's SUMO is a kept one's state loaded again
+        self._kept_folder: Path | None = None
+        self._log_from = 0
         self._lane_len: dict[str, float] = {}
         self.shots: ScreenshotPlan | None = None  # sumo-gui screenshots (--screenshot)
 
     # -- lifecycle --------------------------------------------------------------
     def start(self, args: Sequence[str], error_log: str | None = None,
-              gui_args: Sequence[str] = ()) -> None:
+              gui_args: Sequence[str] = (), keep: bool = False) -> None:
         """Start SUMO with command line ``args`` (without the binary), and ``gui_args``
         too if it is sumo-gui (:func:`hexbridge.sumo.gui.gui_options`). With ``error_log``
-        SUMO writes its errors there, and a failure carries SUMO's own message."""
+        SUMO writes its errors there, and a failure carries SUMO's own message.
+
+        ``keep``: the process's SUMO may outlive this run and serve the next one
+        (:mod:`hexbridge.sumo.kept`, which says when): a SUMO kept by an earlier run
+        with the same command line but the seed loads its t = 0 state instead of
+        starting again (:attr:`state_loaded`), and :meth:`close` with ``keep`` leaves it
+        open. sumo-gui is never kept."""
+        self.error_log = error_log
+        self._log_from = 0
+        self.state_loaded = False
+        self._kept_folder = None
+        keep = keep and not self.gui
+        if keep and (k := kept.matching(args)) is not None:
+            self._kept_folder, self._log_from = k.folder, k.log_size()
+            try:
+                self.api.simulation.loadState(k.state)
+            except Exception as exc:  # noqa: BLE001 - SUMO's own failure, said in one line
+                said = self._sumo_says(exc)
+                self._close_sumo()
+                raise SumoError(f"SUMO failed to load its saved state: {said}") from None
+            self.state_loaded = True
+            self._bind()
+            return
+        kept.forget()  # one simulation per process: a kept SUMO goes first
+        folder = kept.new_folder() if keep else None
+        self._start_process(args, gui_args, str(folder / kept.LOG_FILE) if folder else None)
+        if folder is not None:
+            kept.keep(self.api, args, folder)
+            self._kept_folder = folder
+
+    def _start_process(self, args: Sequence[str], gui_args: Sequence[str],
+                       kept_log: str | None) -> None:
         binary = sumo_binary("sumo-gui" if self.gui else "sumo")
         if "sumo-gui" in os.path.basename(binary):
             if (why := no_display()) is not None:
                 raise SumoError(why)
             args = [*args, *gui_args]
-        self.error_log = error_log
-        if error_log:
-            args = [*args, "--error-log", error_log]
+        log = kept_log or self.error_log
+        if log:
+            args = [*args, "--error-log", log]
         try:
             if self.gui:  # traci prints " Retrying in 1 seconds" while sumo-gui opens
                 with contextlib.redirect_stdout(io.StringIO()):
@@ -122,11 +160,18 @@ class SumoAdapter:
                 self.api.close()  # flushes SUMO's message log
             except Exception:  # noqa: BLE001 - nothing was started
                 pass
-            said = self._sumo_says(exc)
+            said = self._sumo_says(exc, kept_log)
             if said in ("Process Error", type(exc).__name__, ""):
                 said = _ask_sumo_binary(binary, args) or said
+            if kept_log:
+                kept.copy_log(Path(kept_log).parent, 0, self.error_log)
+                kept.drop_folder(Path(kept_log).parent)
             raise SumoError(f"SUMO failed to start: {said}") from None
+        self._bind()
+
+    def _bind(self) -> None:
         self.started = True
+        self.network_changed = False
         self.simulation = self.api.simulation
         self.vehicle = self.api.vehicle
         # the reads of every step, bound straight to SUMO's functions (the methods below
@@ -135,13 +180,28 @@ class SumoAdapter:
         self.lane_position = self.vehicle.getLanePosition
         self.position = self.vehicle.getPosition
 
-    def close(self) -> None:
-        if self.started:
-            try:
-                self.api.close()
-            except Exception:  # noqa: BLE001 - closing a dead connection
-                pass
-            self.started = False
+    def close(self, keep: bool = False) -> None:
+        """Close SUMO (it writes its outputs now). With ``keep``, a SUMO started with
+        ``keep`` stays open for the process's next run, unless this run changed the
+        network's state (global efforts, closed lanes)."""
+        if not self.started:
+            return
+        self.started = False
+        if keep and self._kept_folder is not None and not self.network_changed:
+            kept.copy_log(self._kept_folder, self._log_from, self.error_log)
+            return
+        self._close_sumo()
+
+    def _close_sumo(self) -> None:
+        self.started = False
+        try:
+            self.api.close()  # SUMO writes its outputs and flushes its error log
+        except Exception:  # noqa: BLE001 - closing a dead connection
+            pass
+        if self._kept_folder is not None:
+            kept.copy_log(self._kept_folder, self._log_from, self.error_log)
+            kept.forget(close=False)
+            self._kept_folder = None
 
     # -- network and types --------------------------------------------------------
     def define_vehicle_type(self, speed_ms: float, type_id: str = VTYPE) -> None:
@@ -167,9 +227,11 @@ class SumoAdapter:
         return n
 
     def set_global_effort(self, edge: str, effort: float) -> None:
+        self.network_changed = True  # outlives loadState: this SUMO is not kept
         self.api.edge.setEffort(edge, effort)
 
     def disallow(self, edge: str, classes: Sequence[str]) -> None:
+        self.network_changed = True  # outlives loadState: this SUMO is not kept
         self.api.lane.setDisallowed(edge + "_0", list(classes))
 
     # -- time -------------------------------------------------------------------
@@ -205,13 +267,20 @@ class SumoAdapter:
         except self.exc as exc:
             raise SumoError(f"SUMO failed at t={self.time():g}: {self._sumo_says(exc)}") from None
 
-    def _sumo_says(self, exc: BaseException) -> str:
-        """SUMO's own error lines (from its error log) or the exception's text."""
-        log = getattr(self, "error_log", None)
+    def _sumo_says(self, exc: BaseException, log: str | None = None) -> str:
+        """SUMO's own error lines of this run (from its error log, or the kept SUMO's
+        from where this run began) or the exception's text."""
+        offset = 0
+        if log is None and getattr(self, "_kept_folder", None) is not None:
+            log, offset = str(self._kept_folder / kept.LOG_FILE), self._log_from
+        elif log is None:
+            log = getattr(self, "error_log", None)
         if log:
             try:
-                with open(log, encoding="utf-8", errors="replace") as fh:
-                    lines = [ln.strip() for ln in fh if ln.strip()]
+                with open(log, "rb") as fh:
+                    fh.seek(offset)
+                    text = fh.read().decode("utf-8", errors="replace")
+                lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
             except OSError:
                 lines = []
             if lines:
