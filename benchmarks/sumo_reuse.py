@@ -13,15 +13,16 @@ outputs, ``sumo_start="reuse"``), then every seed again in a process of its own 
 
 It prints, per seed: how the run's SUMO started (``start`` or ``state``), the wall
 seconds of that start, the run's CPU seconds (``run_scenario_cpu_s``) in the reusing
-process and in the fresh one, the reusing process's peak memory so far, and whether the
-tables are identical. It exits 1 if any table differs.
+process and in the fresh one, the reusing process's resident memory after the run
+(``/proc/self/statm``: a kept SUMO that leaked would grow it run after run), and
+whether the tables are identical. It exits 1 if any table differs.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
-import resource
 import subprocess
 import sys
 import tempfile
@@ -54,11 +55,17 @@ def reused_runs(scenario: Path, sets: list[list[str]], out: Path) -> list[dict]:
         res, run_dir = run_scenario(sc, out / f"reused{k}", net_dir=network_for(sc),
                                     copy_net=False, outputs="lean", sumo_start="reuse")
         info = read_marker(run_dir) or {}
+        gc.collect()
         rows.append({"how": info.get("sumo_start"), "status": res.status,
                      "start_s": res.timings["sumo_start_s"],
                      "cpu": res.timings["run_scenario_cpu_s"],
-                     "rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024})
+                     "rss_mib": resident_mib()})
     return rows
+
+
+def resident_mib() -> float:
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * 4096 / 2**20
 
 
 def identical(a: Path, b: Path) -> bool:
@@ -103,7 +110,7 @@ def main() -> int:
             bad += not same
             print(f"  seed {seed} ({r['status']}): SUMO {r['how']} in {r['start_s']:.3f} s; "
                   f"run_scenario {r['cpu']:.2f} s CPU (fresh process: {fresh_cpu:.2f} s); "
-                  f"peak memory {r['rss_mib']:.0f} MiB; tables "
+                  f"resident {r['rss_mib']:.0f} MiB; tables "
                   f"{'identical' if same else 'DIFFERENT'} to the fresh run's", flush=True)
     return 1 if bad else 0
 
