@@ -118,6 +118,36 @@ def test_a_run_with_sumo_outputs_starts_and_closes_its_own(tmp_path, monkeypatch
         kept.forget()
 
 
+@pytest.mark.sumo
+def test_a_failed_run_closes_the_kept_sumo(tmp_path, monkeypatch, hexbridge_cache):
+    """A run that fails after its SUMO loaded the kept state leaves no SUMO behind: the
+    next run starts one, and its tables are a fresh run's."""
+    from hexbridge.sim import run as run_mod
+
+    monkeypatch.delenv("HEXBRIDGE_CHECK_INVARIANTS", raising=False)
+    try:
+        run_scenario(_demo(1), tmp_path / "first", outputs="lean", sumo_start="reuse")
+        real_run = run_mod.Controller.run
+
+        def fail(self):
+            raise RuntimeError("the controller broke")
+
+        monkeypatch.setattr(run_mod.Controller, "run", fail)
+        with pytest.raises(RuntimeError, match="the controller broke"):
+            run_scenario(_demo(2), tmp_path / "broken", outputs="lean", sumo_start="reuse")
+        info = read_marker(tmp_path / "broken")
+        assert info["status"] == "error" and not info["complete"]
+        assert not kept.is_kept()
+        monkeypatch.setattr(run_mod.Controller, "run", real_run)
+        _res, rd = run_scenario(_demo(2), tmp_path / "after", outputs="lean",
+                                sumo_start="reuse")
+        assert read_marker(rd)["sumo_start"] == "start" and kept.is_kept()
+        _res, fresh = run_scenario(_demo(2), tmp_path / "fresh", outputs="lean")
+        _same_tables(rd, fresh)
+    finally:
+        kept.forget()
+
+
 STUDY = """
 name = "kept"
 seeds = 2

@@ -136,8 +136,8 @@ class SumoAdapter:
         folder = kept.new_folder() if keep else None
         self._start_process(args, gui_args, str(folder / kept.LOG_FILE) if folder else None)
         if folder is not None:
+            self._kept_folder = folder  # closed and removed with SUMO if saving fails
             kept.keep(self.api, args, folder)
-            self._kept_folder = folder
 
     def _start_process(self, args: Sequence[str], gui_args: Sequence[str],
                        kept_log: str | None) -> None:
@@ -201,6 +201,7 @@ class SumoAdapter:
         if self._kept_folder is not None:
             kept.copy_log(self._kept_folder, self._log_from, self.error_log)
             kept.forget(close=False)
+            kept.drop_folder(self._kept_folder)
             self._kept_folder = None
 
     # -- network and types --------------------------------------------------------
