@@ -88,7 +88,7 @@ def test_a_kept_sumo_gives_the_tables_of_fresh_runs(tmp_path, monkeypatch, hexbr
             assert (rd / "sumo-errors.log").read_bytes() == b""  # SUMO said nothing
             statuses.append(res.status)
             # the kept SUMO is open between runs, except after the closed cells' run
-            assert kept.is_kept() == ("grid.closed" not in over)
+            assert (kept.current() is not None) == ("grid.closed" not in over)
         assert statuses[1] == "max_time" and "complete" in statuses
         folder = kept.current()
         assert folder is not None and Path(folder.state).is_file()
@@ -96,7 +96,7 @@ def test_a_kept_sumo_gives_the_tables_of_fresh_runs(tmp_path, monkeypatch, hexbr
             _res, rd = run_scenario(_demo(seed, **over), tmp_path / f"fresh{k}",
                                     outputs="lean", sumo_start="fresh")
             assert read_marker(rd)["sumo_start"] == "start"
-            assert not kept.is_kept()  # a fresh start closed the kept SUMO first
+            assert kept.current() is None  # a fresh start closed the kept SUMO first
             _same_tables(tmp_path / f"kept{k}", rd)
         assert not folder.folder.exists()  # its state and log went with it
     finally:
@@ -109,10 +109,10 @@ def test_a_run_with_sumo_outputs_starts_and_closes_its_own(tmp_path, monkeypatch
     monkeypatch.delenv("HEXBRIDGE_CHECK_INVARIANTS", raising=False)
     try:
         run_scenario(_demo(1), tmp_path / "lean", outputs="lean", sumo_start="reuse")
-        assert kept.is_kept()
+        assert kept.current() is not None
         _res, rd = run_scenario(_demo(2), tmp_path / "full", outputs="full",
                                 sumo_start="reuse")
-        assert read_marker(rd)["sumo_start"] == "start" and not kept.is_kept()
+        assert read_marker(rd)["sumo_start"] == "start" and kept.current() is None
         assert (rd / "tripinfo.xml").read_text().rstrip().endswith("</tripinfos>")
     finally:
         kept.forget()
@@ -137,11 +137,11 @@ def test_a_failed_run_closes_the_kept_sumo(tmp_path, monkeypatch, hexbridge_cach
             run_scenario(_demo(2), tmp_path / "broken", outputs="lean", sumo_start="reuse")
         info = read_marker(tmp_path / "broken")
         assert info["status"] == "error" and not info["complete"]
-        assert not kept.is_kept()
+        assert kept.current() is None
         monkeypatch.setattr(run_mod.Controller, "run", real_run)
         _res, rd = run_scenario(_demo(2), tmp_path / "after", outputs="lean",
                                 sumo_start="reuse")
-        assert read_marker(rd)["sumo_start"] == "start" and kept.is_kept()
+        assert read_marker(rd)["sumo_start"] == "start" and kept.current() is not None
         _res, fresh = run_scenario(_demo(2), tmp_path / "fresh", outputs="lean")
         _same_tables(rd, fresh)
     finally:

@@ -405,7 +405,8 @@ def run_study(st: Study, study_dir: str | Path, *, workers: int | None = None,
 
 def _run_in_folder(st: Study, sdir: Path, dask: StudyDask, clocks: tuple[float, float],
                    progress: ProgressFn | None, notify: NotifyFn | None,
-                   outputs: str = STUDY_OUTPUTS, sumo_start: str = "fresh") -> StudyResult:
+                   outputs: str = STUDY_OUTPUTS,
+                   sumo_start: str = STUDY_SUMO_START) -> StudyResult:
     """The study in its locked and prepared folder (see :func:`run_study`); ``clocks``:
     the Unix time and the perf counter at its start."""
     t_start, t0 = clocks

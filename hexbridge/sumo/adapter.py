@@ -277,13 +277,8 @@ class SumoAdapter:
         elif log is None:
             log = getattr(self, "error_log", None)
         if log:
-            try:
-                with open(log, "rb") as fh:
-                    fh.seek(offset)
-                    text = fh.read().decode("utf-8", errors="replace")
-                lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
-            except OSError:
-                lines = []
+            text = kept.read_from(log, offset).decode("utf-8", errors="replace")
+            lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
             if lines:
                 return " ".join(lines)[:600]
         return _one_line(exc)

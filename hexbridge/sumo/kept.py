@@ -97,10 +97,6 @@ def current() -> KeptSumo | None:
     return _kept
 
 
-def is_kept() -> bool:
-    return _kept is not None
-
-
 def new_folder() -> Path:
     """A folder for the state and error log of a SUMO about to be started and kept."""
     return Path(tempfile.mkdtemp(prefix="hexbridge-sumo-"))
@@ -131,19 +127,22 @@ def forget(close: bool = True) -> None:
     shutil.rmtree(k.folder, ignore_errors=True)
 
 
+def read_from(path: str | Path, offset: int) -> bytes:
+    """The bytes of the file ``path`` from ``offset`` on (none if it cannot be read)."""
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(offset)
+            return fh.read()
+    except OSError:
+        return b""
+
+
 def copy_log(folder: Path, offset: int, dest: str | None) -> None:
     """Write to a run's error log ``dest`` what the kept SUMO wrote into its own log
     (in ``folder``) from byte ``offset`` on: what SUMO said during that run."""
-    if not dest:
-        return
-    try:
-        with open(folder / LOG_FILE, "rb") as fh:
-            fh.seek(offset)
-            data = fh.read()
-    except OSError:
-        data = b""
-    with open(dest, "wb") as out:
-        out.write(data)
+    if dest:
+        with open(dest, "wb") as out:
+            out.write(read_from(folder / LOG_FILE, offset))
 
 
 def drop_folder(folder: Path) -> None:
