@@ -53,7 +53,7 @@ from ..sumo.netgen import NET_FILE, generate_network, network_matches
 from ..sumo.rebuild import REPLAY_KEY, REPLAY_TRIPINFO, replay_record
 from ..sumo.replay import write_routes, write_sumocfg
 from .controller import Controller, RunResult
-from .tables import write_tables
+from .tables import result_tables, write_tables
 
 
 def _version(dist: str) -> str:
@@ -333,7 +333,7 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
     res, grid, routes_end = _simulate(sc, out, net, info, adapter, check_invariants, stepping,
                                       progress, gui_args, phases, xml, sumo_start == "reuse")
     t0 = _time.perf_counter()
-    tables = write_tables(res, out)
+    write_tables(res, out)
     t1 = _time.perf_counter()
     info.update(outputs=outputs, **{REPLAY_KEY: replay_record(net_rel, routes_end,
                                                                 res.open_holds)})
@@ -345,7 +345,7 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
 
         try:
             _check_no_teleports(out / "statistics.xml")  # written when checking
-            check_tables(tables, sc, grid, tol_s=1e-6)
+            check_tables(result_tables(res), sc, grid, tol_s=1e-6)
         except InvariantError as exc:
             info.update({"status": "error", "error": str(exc), "tables_written": True})
             write_marker(out, info)
@@ -354,13 +354,12 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
         info["invariants"] = {"passed": True, "while_running": list(RUNTIME_CHECKS),
                               "sumo": ["no teleports"],
                               "tables": [c.__name__.removeprefix("check_") for c in CHECKS]}
-    ac = tables["aircraft"]
     info.update({
         # an interrupted run keeps its tables but is not finished: studies rerun it
         "complete": res.status != "interrupted", "tables_written": True,
         "status": res.status, "message": res.message, "end_s": res.end_s,
-        "wall_s": res.wall_s, "aircraft": int(len(ac)),
-        "arrived": int((ac["status"] == "arrived").sum()) if len(ac) else 0,
+        "wall_s": res.wall_s, "aircraft": len(res.aircraft),
+        "arrived": sum(1 for a in res.aircraft if a["status"] == "arrived"),
         # size and checksum of every table and output: damage is found later
         FILES_KEY: record_files(out, [n for n in CHECKED_OUTPUTS]),
     })
