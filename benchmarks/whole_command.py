@@ -20,6 +20,7 @@ each case (the paper scenario as shipped, and limited with
    prints its network-load and simulation times (a few lines more output, no other
    work; without ``-v`` SUMO prints no step log either);
 
+after one untimed run of the command (bytecode cache written, network generated),
 and prints medians of both, the median of the pairwise ratios, and a breakdown of
 the difference from the run's ``run.json`` ``timings`` (docs/tables.md) and two
 small processes per pair: ``python -c pass`` (the interpreter) and ``python -c
@@ -88,6 +89,17 @@ def run_command(tree: Path, out: Path, sets: list[str], progress: bool) -> dict:
     r.update(status=info.get("status"), end_s=info.get("end_s"), loop_s=info.get("wall_s"),
              timings=info.get("timings", {}))
     return r
+
+
+def warm_up(tree: Path, out: Path) -> None:
+    """One untimed run of the tree's command first, with Python's bytecode cache on (as
+    after a user's first run: an environment with PYTHONDONTWRITEBYTECODE would
+    otherwise compile hexbridge's modules in every timed process) and the network
+    generated if the cache has none."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    cmd = [sys.executable, "-m", "hexbridge.cli", "run", str(tree / "scenarios" / "paper.toml"),
+           "--out", str(out), "--no-progress", "--set", "end.max_time_s=600"]
+    timed(cmd, cwd=tree, env=env)
 
 
 def bare_sumo(binary: str, env: dict[str, str], folder: Path) -> dict:
@@ -198,6 +210,9 @@ def main() -> None:
           f"{platform.python_version()}), {time.strftime('%Y-%m-%d %H:%M')}, load average "
           + " ".join(f"{x:.2f}" for x in os.getloadavg()))
     with tempfile.TemporaryDirectory(prefix="hexwhole-") as d:
+        trees = [ROOT, *([args.baseline.resolve()] if args.baseline else [])]
+        for k, tree in enumerate(trees):
+            warm_up(tree, Path(d) / f"warm{k}")
         for name, sets in CASES.items():
             if args.only and name != args.only:
                 continue

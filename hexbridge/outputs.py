@@ -2,7 +2,7 @@
 the finished-run test, atomic writes, the completion marker, the checksums of a
 run's files, and the lock that allows one writer per folder.
 
-Engine-free (pandas only): the simulation writes these folders, and the
+Engine-free (pandas and pyarrow only): the simulation writes these folders, and the
 checker, the report and the calibration read them.
 """
 

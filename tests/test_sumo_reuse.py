@@ -185,3 +185,33 @@ def test_a_study_worker_keeps_its_sumo(tmp_path, monkeypatch, sumo_home):
     assert hows == {"reuse": ["start", "state", "state", "state"], "fresh": ["start"] * 4}
     for rd in sorted((tmp_path / "reuse" / "runs").iterdir()):
         _same_tables(rd, tmp_path / "fresh" / "runs" / rd.name)
+
+
+@pytest.mark.sumo
+def test_a_state_that_does_not_load_gives_sumo_own_message(tmp_path, monkeypatch,
+                                                           hexbridge_cache):
+    """The kept state gone: the run fails in one line with SUMO's own words, and nothing
+    of what the kept SUMO logged before this run (its error log is read from where the
+    run began), and closes SUMO; the next run starts a new one."""
+    from hexbridge.errors import SumoError
+
+    monkeypatch.delenv("HEXBRIDGE_CHECK_INVARIANTS", raising=False)
+    try:
+        run_scenario(_demo(1), tmp_path / "first", outputs="lean", sumo_start="reuse")
+        folder = kept.current()
+        assert folder is not None
+        with open(folder.log, "ab") as fh:  # what an earlier run's SUMO said stays out
+            fh.write(b"Error: said during an earlier run\n")
+        Path(folder.state).unlink()
+        with pytest.raises(SumoError) as info:
+            run_scenario(_demo(2), tmp_path / "broken", outputs="lean", sumo_start="reuse")
+        msg = str(info.value)
+        assert msg.startswith("SUMO failed to load its saved state: ")
+        assert "\n" not in msg and "earlier run" not in msg and kept.STATE_FILE in msg
+        assert read_marker(tmp_path / "broken")["status"] == "error"
+        assert kept.current() is None
+        _res, rd = run_scenario(_demo(2), tmp_path / "after", outputs="lean",
+                                sumo_start="reuse")
+        assert read_marker(rd)["sumo_start"] == "start"
+    finally:
+        kept.forget()
