@@ -141,6 +141,9 @@ def test_progress_bar_run_also_succeeds(tmp_path, hexbridge_cache):
     assert proc.stdout.startswith("run demo seed 1: max_time")
     assert json.loads((out / "run.json").read_text())["complete"] is True
     assert "Traceback" not in proc.stderr
+    # the bar's last drawing: every aircraft released by then counted, at the last step
+    final = proc.stderr.replace("\r", "\n").strip().splitlines()[-1]
+    assert final.startswith("demo s1:") and final.endswith("t=700s]"), final
 
 
 def test_summary_output_on_request_agrees_with_the_tables(tmp_path, hexbridge_cache):

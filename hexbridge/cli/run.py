@@ -112,35 +112,44 @@ def _cmd_run(args) -> int:
     sc = load_cli_scenario(args.scenario, args.set, args.seed, args.overrides)
     out = Path(args.out) if args.out else default_run_dir(sc)
     bar = None
-    last = [0]
+    last = [0, 0.0, 0.0]  # arrivals shown, when the bar was last drawn, the latest t
 
     def progress(t: float, arrived: int, total: int) -> None:
+        """Called at every step the run advances SUMO to: the bar is drawn when an
+        aircraft arrived or every half second, not at every call."""
         nonlocal bar
-        if args.no_progress:
-            return
         if bar is None:  # made once the run really runs: no empty bar before an error
             from tqdm import tqdm
 
             bar = tqdm(total=total, unit="ac", desc=f"{sc.name} s{sc.seed}", file=sys.stderr,
                        dynamic_ncols=True, mininterval=0.5)
-        if bar.total != total:
-            bar.total = total
+        last[2] = t
+        now = time.monotonic()
+        if arrived == last[0] and now - last[1] < 0.5 and bar.total == total:
+            return
+        last[1] = now
+        bar.total = total
+        bar.set_postfix_str(f"t={t:,.0f}s", refresh=False)
         if arrived != last[0]:
             bar.update(arrived - last[0])
             last[0] = arrived
-        bar.set_postfix_str(f"t={t:,.0f}s", refresh=False)
+        else:
+            bar.refresh()
 
     old = signal.getsignal(signal.SIGINT)
     t0 = time.perf_counter()
     try:
         res, out = run_scenario(sc, out, gui=args.gui, check_invariants=args.check_invariants,
-                                stepping=args.stepping, progress=progress, net_dir=args.net,
+                                stepping=args.stepping,
+                                progress=None if args.no_progress else progress, net_dir=args.net,
                                 force=args.force, **gui_opts)
+        last[2] = res.end_s  # the bar closes at the run's end
     except (SumoError, RunError, NetgenError, FolderLocked) as exc:
         raise CliError(str(exc)) from None
     finally:
         signal.signal(signal.SIGINT, old)
         if bar is not None:
+            bar.set_postfix_str(f"t={last[2]:,.0f}s", refresh=False)
             bar.close()
     wall = time.perf_counter() - t0
     ac = res.aircraft
