@@ -131,9 +131,13 @@ def test_other_columns_are_left_to_pandas(case):
     assert arrow_table(name, rows) is None
 
 
-def test_no_rows_give_pandas_empty_table():
+def test_no_rows_give_pandas_empty_table(tmp_path):
     for name in TABLES:
         assert _arrow_bytes(name, []) == _pandas_bytes(name, [])
+    write_tables(_result({}), tmp_path)
+    dec = pd.read_parquet(tmp_path / "decisions.parquet")
+    assert len(dec) == 0 and list(dec.columns) == list(TABLE_COLUMNS["decisions"])
+    assert dec["held_edge"].dtype == "Int64" and dec["t_s"].dtype == "float64"
 
 
 def _result(rows: dict[str, list[dict]]) -> RunResult:

@@ -36,14 +36,15 @@ INT64_MIN, INT64_MAX = -(2 ** 63), 2 ** 63 - 1
 
 def frame(name: str, rows: list[dict[str, Any]]) -> pd.DataFrame:
     """The rows of table ``name``: its schema's columns first, the rows' other keys after."""
-    if not rows:
-        return empty_table(name)
-    import pandas as pd  # here, not at import: the run imports it only to write tables
+    if rows:
+        import pandas as pd  # here, not at import: the run imports it only to write tables
 
-    columns = list(TABLE_COLUMNS[name])
-    df = pd.DataFrame(rows)
-    rest = [c for c in df.columns if c not in columns]
-    df = df[[*columns, *rest]]
+        columns = list(TABLE_COLUMNS[name])
+        df = pd.DataFrame(rows)
+        rest = [c for c in df.columns if c not in columns]
+        df = df[[*columns, *rest]]
+    else:
+        df = empty_table(name)
     for table, col in NULLABLE_INT:
         if table == name and col in df:
             df[col] = df[col].astype("Int64")
@@ -189,9 +190,9 @@ def arrow_table(name: str, rows: list[dict[str, Any]]) -> pa.Table | None:
     through pandas)."""
     if not _pandas_3():
         return None
-    if not rows:
+    if not rows:  # empty_table: float64 columns (held_edge Int64, as in frame)
         columns = list(TABLE_COLUMNS[name])
-        kinds = ["float"] * len(columns)  # empty_table: float64 columns
+        kinds = ["Int64" if (name, c) in NULLABLE_INT else "float" for c in columns]
         data: list[list[Any]] = [[] for _ in columns]
     else:
         columns = _column_order(name, rows)
