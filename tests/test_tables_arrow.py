@@ -47,7 +47,8 @@ def _arrow_bytes(name: str, rows: list[dict]) -> bytes | None:
 
 TEXT = st.text(alphabet=st.characters(blacklist_categories=("Cs",)), max_size=6)
 SMALL_INT = st.integers(-(2 ** 40), 2 ** 40)
-FLOAT = st.floats(allow_nan=True, allow_infinity=True) | st.just(math.nan) | st.just(-0.0)
+FLOAT = (st.floats(allow_nan=True, allow_infinity=True) | st.just(math.nan) | st.just(-0.0)
+         | st.floats(allow_nan=True).map(np.float64))  # numpy's floats, as numpy code gives
 MISSING = object()  # the row has no such key
 
 # the kinds written without pandas: a value strategy, whether a value may be missing
@@ -64,6 +65,7 @@ HANDLED = {
 LEFT_TO_PANDAS = {
     "bool_or_missing": (st.booleans(), True),
     "float32": (st.floats(width=32).map(np.float32), False),
+    "numpy_int": (st.integers(-5, 5).map(np.int64), False),
     "str_and_int": (TEXT | SMALL_INT, False),
     "tuple": (st.tuples(SMALL_INT), False),
     "list_of_str": (st.lists(TEXT, min_size=1, max_size=2), False),

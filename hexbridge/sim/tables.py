@@ -95,24 +95,20 @@ def _column_order(name: str, rows: list[dict[str, Any]]) -> list[str]:
 def _kind(values: list[Any], nullable_int: bool) -> str | None:
     """How pandas stores a column of these Python values: "bool", "int", "float",
     "str", "list_int" or "Int64" (nullable_int), None for anything else."""
-    import numpy as np
-
     types = {type(v) for v in values}
     missing = type(None) in types
     types.discard(type(None))
     if nullable_int:  # may be missing in every row (a run without hold timeouts)
-        ok = all(t is int or issubclass(t, np.signedinteger) for t in types)
-        return "Int64" if ok and _in_int64(values) else None
+        return "Int64" if types <= {int} and _in_int64(values) else None
     if not types:
         return None  # all missing: an object column of None
     if types == {bool}:
         return None if missing else "bool"
-    if all(t is int or issubclass(t, np.signedinteger) for t in types):
+    if types == {int}:
         if not _in_int64(values):
             return None
         return "float" if missing else "int"
-    if all(t is int or issubclass(t, np.signedinteger) or issubclass(t, float)
-           for t in types):
+    if all(t is int or issubclass(t, float) for t in types):  # numpy's float64 too
         return "float"
     if types == {str}:
         return "str"
