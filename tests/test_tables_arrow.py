@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -104,9 +105,6 @@ def table_rows(draw, kinds: dict):
     for i in range(n):
         keys = draw(st.permutations(names))  # rows list their keys in any order
         rows.append({c: cols[c][1][i] for c in keys if cols[c][1][i] is not MISSING})
-    if any(c not in r for r in rows for c in TABLE_COLUMNS[name]) and not all(
-            any(c in r for r in rows) for c in TABLE_COLUMNS[name]):
-        rows[0].update({c: None for c in TABLE_COLUMNS[name] if c not in rows[0]})
     return name, rows, {c: k for c, (k, _) in cols.items()}
 
 
@@ -204,14 +202,7 @@ def test_the_run_command_does_not_import_pandas(tmp_path, hexbridge_cache):
             "sys.exit(rc)\n")
     proc = subprocess.run([sys.executable, "-c", code, str(REPO / "scenarios" / "demo.toml"),
                            str(tmp_path / "r")], capture_output=True, text=True, cwd=tmp_path,
-                          env=_env_without_checks())
+                          env={k: v for k, v in os.environ.items()
+                               if k != "HEXBRIDGE_CHECK_INVARIANTS"})
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert (tmp_path / "r" / "aircraft.parquet").is_file()
-
-
-def _env_without_checks() -> dict[str, str]:
-    import os
-
-    env = dict(os.environ)
-    env.pop("HEXBRIDGE_CHECK_INVARIANTS", None)
-    return env

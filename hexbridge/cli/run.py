@@ -112,27 +112,29 @@ def _cmd_run(args) -> int:
     sc = load_cli_scenario(args.scenario, args.set, args.seed, args.overrides)
     out = Path(args.out) if args.out else default_run_dir(sc)
     bar = None
-    last = [0, 0.0, 0.0]  # arrivals shown, when the bar was last drawn, the latest t
+    shown = 0  # the arrivals the bar shows
+    drawn_at = 0.0  # when it was last drawn (time.monotonic)
+    latest_t = 0.0  # the simulated time of the latest call
 
     def progress(t: float, arrived: int, total: int) -> None:
         """Called at every step the run advances SUMO to: the bar is drawn when an
         aircraft arrived or every half second, not at every call."""
-        nonlocal bar
+        nonlocal bar, shown, drawn_at, latest_t
         if bar is None:  # made once the run really runs: no empty bar before an error
             from tqdm import tqdm
 
             bar = tqdm(total=total, unit="ac", desc=f"{sc.name} s{sc.seed}", file=sys.stderr,
                        dynamic_ncols=True, mininterval=0.5)
-        last[2] = t
+        latest_t = t
         now = time.monotonic()
-        if arrived == last[0] and now - last[1] < 0.5 and bar.total == total:
+        if arrived == shown and now - drawn_at < 0.5 and bar.total == total:
             return
-        last[1] = now
+        drawn_at = now
         bar.total = total
         bar.set_postfix_str(f"t={t:,.0f}s", refresh=False)
-        if arrived != last[0]:
-            bar.update(arrived - last[0])
-            last[0] = arrived
+        if arrived != shown:
+            bar.update(arrived - shown)
+            shown = arrived
         else:
             bar.refresh()
 
@@ -143,13 +145,13 @@ def _cmd_run(args) -> int:
                                 stepping=args.stepping,
                                 progress=None if args.no_progress else progress, net_dir=args.net,
                                 force=args.force, **gui_opts)
-        last[2] = res.end_s  # the bar closes at the run's end
+        latest_t = res.end_s  # the bar closes at the run's end
     except (SumoError, RunError, NetgenError, FolderLocked) as exc:
         raise CliError(str(exc)) from None
     finally:
         signal.signal(signal.SIGINT, old)
         if bar is not None:
-            bar.set_postfix_str(f"t={last[2]:,.0f}s", refresh=False)
+            bar.set_postfix_str(f"t={latest_t:,.0f}s", refresh=False)
             bar.close()
     wall = time.perf_counter() - t0
     ac = res.aircraft

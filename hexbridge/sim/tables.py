@@ -16,6 +16,7 @@ written through pandas (:func:`frame`), as before.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from pathlib import Path
@@ -144,15 +145,14 @@ def _array(kind: str, values: list[Any]) -> pa.Array:
     if kind == "float":  # pandas' NaN is Arrow's null
         data = np.array([math.nan if v is None else v for v in values], dtype=np.float64)
         return _from_buffers(pa.float64(), n, ~np.isnan(data), pa.py_buffer(data))
-    if kind in ("int", "Int64"):
-        valid = np.array([v is not None for v in values], dtype=bool)
-        data = np.array([0 if v is None else v for v in values], dtype=np.int64)
-        return _from_buffers(pa.int64(), n, valid, pa.py_buffer(data))
     if kind == "bool":
         bits = np.packbits(np.array(values, dtype=bool), bitorder="little")
         return _from_buffers(pa.bool_(), n, None, pa.py_buffer(bits))
+    valid = np.array([v is not None for v in values], dtype=bool)
+    if kind in ("int", "Int64"):
+        data = np.array([0 if v is None else v for v in values], dtype=np.int64)
+        return _from_buffers(pa.int64(), n, valid, pa.py_buffer(data))
     if kind == "str":
-        valid = np.array([v is not None for v in values], dtype=bool)
         encoded = [b"" if v is None else v.encode("utf-8") for v in values]
         offsets = np.zeros(n + 1, dtype=np.int64)
         np.cumsum([len(b) for b in encoded], out=offsets[1:])
@@ -224,16 +224,12 @@ def _pandas_metadata(columns: list[str], kinds: list[str]) -> bytes:
     return json.dumps(meta).encode("utf8")
 
 
-_PANDAS_VERSION: list[str] = []
-
-
+@functools.cache
 def _pandas_version() -> str:
     """The installed pandas' version, read from its distribution (without importing it)."""
-    if not _PANDAS_VERSION:
-        from importlib.metadata import version
+    from importlib.metadata import version
 
-        _PANDAS_VERSION.append(version("pandas"))
-    return _PANDAS_VERSION[0]
+    return version("pandas")
 
 
 def _pandas_3() -> bool:
