@@ -109,6 +109,10 @@ def test_skipping_unchanged_routes_changes_nothing(tmp_path, hexbridge_cache, mo
     {},  # R_s covers the airspace: samples and k_t updates are controller-only steps
     {"kt.mode": "fixed", "kt.value": 3.0},  # the same
     {"kt.range_miles": 5.0, "holding.t_hold_s": 60.0},  # k_t needs SUMO's positions
+    # entrants waiting while holders are about: the self-limitation rule (the airspace
+    # full), and the density rule at the origins (an entrant looks again every step)
+    {"holding.max_in_airspace": 6},
+    {"holding.max_density_at_origin": 0.04, "kt.range_miles": 8.0},
 ])
 def test_event_stepping_equals_stepping_every_second(tmp_path, hexbridge_cache, over):
     # SUMO advanced to the next step the controller must act at (samples and k_t

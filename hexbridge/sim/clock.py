@@ -108,8 +108,12 @@ class EventClock:
         if self.every or self.all_done():
             return k + 1
         cand = [self.max_step]  # samples (and k_t updates, if virtual) are virtual steps
-        if self.occ.changed_step == k and (self.holders or self.entries.n_waiting):
-            cand.append(k + 1)  # occupancy changed: holders and entrants look again
+        if (self.occ.changed_step == k and self.holders
+                and self.occ.holders_next_to(self.occ.changed_now, self.aircraft)):
+            # a holder next to a cell that changed looks again in the next step. Entrants
+            # need no such step: the admission at the end of this one saw every change
+            # of it, and the next one admits nobody unless something changes first
+            cand.append(k + 1)
         if self.entries.density_wait:
             cand.append(k + 1)  # an entrant waits for the density at its origin to fall
         for idx in self.touched:
