@@ -14,13 +14,18 @@ import os
 import sys
 from collections.abc import Sequence
 
-from .. import __version__
-from . import export as _export_cmd
-from . import netgen as _netgen_cmd
-from . import replay as _replay_cmd
-from . import run as _run_cmd
-from . import study as _study_cmd
-from .common import CliError, OneLineParser, positive_int
+# Before numpy is imported: numpy's OpenBLAS starts a thread per core that spins on
+# its own for about 0.1 s of CPU, and hexbridge makes no BLAS call worth a thread (a
+# study runs one process per core instead). A value set by the user is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from .. import __version__  # noqa: E402
+from . import export as _export_cmd  # noqa: E402
+from . import netgen as _netgen_cmd  # noqa: E402
+from . import replay as _replay_cmd  # noqa: E402
+from . import run as _run_cmd  # noqa: E402
+from . import study as _study_cmd  # noqa: E402
+from .common import CliError, OneLineParser, positive_int  # noqa: E402
 
 COMMAND_MODULES = (_netgen_cmd, _run_cmd, _study_cmd, _export_cmd, _replay_cmd)
 

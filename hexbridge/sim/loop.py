@@ -4,6 +4,7 @@ timings, and SIGINT as a request to stop at the next step boundary."""
 
 from __future__ import annotations
 
+import gc
 import time as _time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
@@ -29,6 +30,11 @@ class RunLoop:
         status, message = "complete", ""
         self.stop_requested = False
         restore = _install_sigint(self)
+        # The loop makes no reference cycles (none in the paper run, limited or not), and
+        # the cyclic collector's passes over the rows it keeps cost about 1% of the run:
+        # the collector is off during the loop, and as it was before once the loop ends.
+        gc_was_on = gc.isenabled()
+        gc.disable()
         try:
             while True:
                 t0 = _time.perf_counter()
@@ -42,6 +48,8 @@ class RunLoop:
             status = "interrupted"
             message = "interrupted by the user (SIGINT) in the middle of a step"
         finally:
+            if gc_was_on:
+                gc.enable()
             restore()
         return ctl.result(status, k * ctl.dt, _time.perf_counter() - wall0, message)
 
