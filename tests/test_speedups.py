@@ -112,7 +112,12 @@ def test_skipping_unchanged_routes_changes_nothing(tmp_path, hexbridge_cache, mo
     # entrants waiting while holders are about: the self-limitation rule (the airspace
     # full), and the density rule at the origins (an entrant looks again every step)
     {"holding.max_in_airspace": 6},
-    {"holding.max_density_at_origin": 0.04, "kt.range_miles": 8.0},
+    {"holding.max_density_at_origin": 0.01, "kt.range_miles": 8.0},
+    # hold timeouts in plenty, holders that wait for any neighbour to change (every
+    # neighbour occupied at the timeout), and the other exclusion policy
+    {"holding.t_hold_s": 20.0, "holding.max_in_airspace": 12},
+    {"holding.policy": "exclude-waited", "holding.t_hold_s": 30.0,
+     "holding.max_in_airspace": 10},
 ])
 def test_event_stepping_equals_stepping_every_second(tmp_path, hexbridge_cache, over):
     # SUMO advanced to the next step the controller must act at (samples and k_t
@@ -122,8 +127,10 @@ def test_event_stepping_equals_stepping_every_second(tmp_path, hexbridge_cache, 
     event, _ = run_scenario(sc, tmp_path / "event", check_invariants=False)
     every, _ = run_scenario(sc, tmp_path / "every", check_invariants=False, stepping="every")
     assert len(event.holds) > 5
-    assert event.timings["sumo_steps"] < every.timings["sumo_steps"] / 2
     assert_same_run(tmp_path / "event", tmp_path / "every")
+    # an entrant held back by the origin density looks again at every step
+    fewer = 0.7 if "holding.max_density_at_origin" in over else 0.5
+    assert event.timings["sumo_steps"] < every.timings["sumo_steps"] * fewer
 
 
 @pytest.mark.parametrize("over", [{}, {"kt.mode": "fixed", "kt.value": 3.0},

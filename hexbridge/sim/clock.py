@@ -60,8 +60,9 @@ class EventClock:
 
     def due(self, k: int) -> list[int]:
         """The aircraft step ``k`` looks at, in creation order: those with an event in it
-        and the holders next to a cell that changed in the step before (every aircraft
-        in the airspace with ``stepping = "every"``)."""
+        and the holders whose outcome a change in the step before may have changed
+        (:meth:`Occupancy.holders_next_to`; every aircraft in the airspace with
+        ``stepping = "every"``)."""
         if self.every:
             due = sorted(self.airborne)
         else:
@@ -110,7 +111,7 @@ class EventClock:
         cand = [self.max_step]  # samples (and k_t updates, if virtual) are virtual steps
         if (self.occ.changed_step == k and self.holders
                 and self.occ.holders_next_to(self.occ.changed_now, self.aircraft)):
-            # a holder next to a cell that changed looks again in the next step. Entrants
+            # a holder that a change may free looks again in the next step. Entrants
             # need no such step: the admission at the end of this one saw every change
             # of it, and the next one admits nobody unless something changes first
             cand.append(k + 1)

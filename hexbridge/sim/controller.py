@@ -287,8 +287,9 @@ class Controller:
         due_kt = [self.aircraft[i] for i in due if self.aircraft[i].next_kt_s <= T + EPS_T]
         if due_kt:
             self.kt.update_due(due_kt, T)
-        # then movement, in creation order; a holder next to a cell that changes during
-        # this step is looked at in this step too if its turn has not passed yet
+        # then movement, in creation order; a holder that a change during this step may
+        # free (Occupancy.holders_next_to) is looked at in this step too if its turn has
+        # not passed yet
         queue = list(due)
         heapq.heapify(queue)
         queued = set(due)

@@ -20,6 +20,9 @@ if TYPE_CHECKING:
     from .occupancy import Occupancy
 
 EPS_T = 1e-6  # seconds: times this close count as equal
+# a holder's wake step that never comes: it waits for a neighbour to change (its hold
+# timed out while every neighbour was occupied, or its replan found no plan)
+NEVER = 2**62
 
 
 @dataclass

@@ -16,12 +16,12 @@ import math
 
 from ..model.config import Scenario
 from .entry import EntryQueue
-from .fleet import EPS_T, Aircraft
+from .fleet import EPS_T, NEVER, Aircraft
 from .occupancy import Occupancy
 from .recorder import Recorder
 
-NEVER = 2**62  # a wake step that never comes: the holder waits for a neighbour to change
 WAIT, GO, REPLAN = "wait", "go", "replan"
+__all__ = ["GO", "NEVER", "REPLAN", "WAIT", "Holding"]
 
 
 class Holding:

@@ -2,8 +2,8 @@
 
 :class:`Occupancy` alone decides whether a cell may be entered at a time: it is free
 when nobody is in it and its last occupant left no later than that time. It also
-keeps which cells changed in this step and the one before (holders next to them
-look again), when an aircraft last changed cell (the gridlock rule) and when one
+keeps which cells changed in this step and the one before (the holders waiting for
+them look again), when an aircraft last changed cell (the gridlock rule) and when one
 last entered or left the airspace (the stall rule).
 """
 
@@ -13,7 +13,7 @@ import math
 from collections.abc import Sequence
 
 from ..model.geometry import HexGrid
-from .fleet import EPS_T, Aircraft
+from .fleet import EPS_T, NEVER, Aircraft
 
 
 class Occupancy:
@@ -63,15 +63,21 @@ class Occupancy:
         self.changed_step = k
 
     def holders_next_to(self, cells: set[int], aircraft: Sequence[Aircraft]) -> set[int]:
-        """The holders in the neighbours of ``cells``."""
+        """The holders whose outcome a change of ``cells`` may change: those waiting for
+        one of them, and those next to one that wait for any neighbour to change (wake
+        step NEVER). Until its timeout a holder's outcome depends only on the cell it
+        waits for (:meth:`hexbridge.sim.holding.Holding.outcome`)."""
         out: set[int] = set()
         occ = self.occupant
         nbsets = self.nbsets
+        nb = self.nb
         for c in cells:
             for n in nbsets[c]:
                 o = occ[n]
-                if o >= 0 and aircraft[o].phase == "hold":
-                    out.add(o)
+                if o >= 0:
+                    h = aircraft[o]
+                    if h.phase == "hold" and (nb[n][h.exit] == c or h.wake_step == NEVER):
+                        out.add(o)
         return out
 
     def n_occupied(self) -> int:
