@@ -67,7 +67,8 @@ class EventClock:
             due = sorted(self.airborne)
         else:
             due_set = self.pop_due(k)
-            due_set |= self.occ.holders_next_to(self.occ.changed_prev, self.aircraft)
+            if self.holders and self.occ.changed_prev:
+                due_set |= self.occ.holders_next_to(self.occ.changed_prev, self.aircraft)
             due_set.update(self.kt.pop_due(k))
             due = sorted(due_set)
         self.touched.update(due)

@@ -300,7 +300,7 @@ class Controller:
                 continue
             before = len(self.occ.changed_now)
             self._move(a, k, T, every)
-            if not every and len(self.occ.changed_now) != before:
+            if not every and self.holders and len(self.occ.changed_now) != before:
                 for h in self.occ.holders_next_to(self.occ.changed_now, self.aircraft):
                     if h > idx and h not in queued:
                         queued.add(h)
