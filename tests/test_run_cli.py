@@ -362,3 +362,19 @@ def test_check_invariants_says_what_passed(tmp_path, hexbridge_cache):
                     f"teleports; on the tables {', '.join(tables)}")
     assert "invariants" not in json.loads((tmp_path / "plain" / "run.json").read_text())
     assert "  invariants  " not in runs["plain"].stdout
+
+
+@pytest.mark.parametrize(("preset", "threads"), [(None, "1"), ("2", "2")])
+def test_the_cli_keeps_numpy_blas_to_one_thread_unless_the_user_set_it(preset, threads):
+    # OpenBLAS starts a thread per core at numpy's import, spinning for about 0.1 s of
+    # CPU; the CLI sets OPENBLAS_NUM_THREADS=1 before numpy is imported, a user's value
+    # stays. The process's thread count shows which OpenBLAS started.
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if preset is not None:
+        env["OPENBLAS_NUM_THREADS"] = preset
+    code = ("import os, hexbridge.cli, numpy\n"
+            "status = open('/proc/self/status').read().split('Threads:')[1].split()[0]\n"
+            "print(os.environ['OPENBLAS_NUM_THREADS'], status)")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True, cwd=REPO).stdout.split()
+    assert out == [threads, threads]

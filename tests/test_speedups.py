@@ -172,3 +172,22 @@ def test_the_compiled_kernels_change_nothing(tmp_path, hexbridge_cache, monkeypa
     assert (used["compiled"]["router_search"], used["compiled"]["cost_kernels"]) == (
         "compiled", "compiled")
     assert (used["scipy"]["router_search"], used["scipy"]["cost_kernels"]) == ("scipy", "numpy")
+
+
+@pytest.mark.parametrize("on_before", [True, False])
+def test_the_collector_is_off_in_the_loop_and_as_before_after_it(tmp_path, hexbridge_cache,
+                                                                  on_before):
+    import gc
+
+    seen: set[bool] = set()
+    was = gc.isenabled()
+    try:
+        if not on_before:
+            gc.disable()
+        run_scenario(demo(**{"end.max_time_s": 300.0}), tmp_path / "run",
+                     progress=lambda t, n, total: seen.add(gc.isenabled()))
+        after = gc.isenabled()
+    finally:
+        gc.enable() if was else gc.disable()
+    assert seen == {False}
+    assert after is on_before
