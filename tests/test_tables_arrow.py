@@ -61,6 +61,7 @@ HANDLED = {
     "float": (FLOAT | SMALL_INT, True),
     "str": (TEXT, True),
     "list_int": (st.lists(SMALL_INT, max_size=4), False),
+    "list_empty": (st.just([]), False),  # Arrow's list<null>
 }
 # columns pandas stores in ways the writer leaves to pandas
 LEFT_TO_PANDAS = {
@@ -86,7 +87,7 @@ def column(draw, kinds: dict, n: int):
     if n and all(v is None or v is MISSING for v in out):
         out[draw(st.integers(0, n - 1))] = draw(values)  # at least one value
     if kind == "list_int" and n and not any(out):
-        out[0] = [draw(SMALL_INT)]  # all-empty lists are list<null> to pyarrow
+        out[0] = [draw(SMALL_INT)]  # all-empty lists are the list_empty kind
     if kind == "str_and_int" and n:  # really both
         out[0], out[-1] = "a", 1
     if kind == "bool_or_missing" and n:
@@ -166,6 +167,8 @@ RUNS = {
     "demo": {},
     "limited": {"holding.max_in_airspace": 4},
     "cut_short": {"end.max_time_s": 700.0},
+    # no hold timeout yet: every decision's excluded_cells is an empty list
+    "no_timeouts": {"end.max_time_s": 300.0},
     "fleet": {"fleet.classes": [
         {"name": "slow", "share": 0.5, "speed_mph": 100.0, "speed_spread_mph": 10.0},
         {"name": "fast", "share": 0.5, "speed_mph": 150.0, "behaviour": "direct"}]},
@@ -188,20 +191,30 @@ def test_a_run_writes_the_files_pandas_writes(tmp_path, variant, monkeypatch, he
     if variant == "limited":
         assert res.holds and pd.read_parquet(out / "decisions.parquet")["held_edge"].dtype \
             == "Int64"
+    if variant == "no_timeouts":
+        assert res.decisions and not any(d["excluded_cells"] for d in res.decisions)
     if variant == "cut_short":
         assert res.status == "max_time"
         assert pd.read_parquet(out / "aircraft.parquet")["exit_s"].isna().any()
 
 
 @pytest.mark.sumo
-def test_the_run_command_does_not_import_pandas(tmp_path, hexbridge_cache):
+@pytest.mark.parametrize("sets", [[], ["--set", "end.max_time_s=300"]])
+def test_the_run_command_does_not_import_pandas(tmp_path, hexbridge_cache, sets):
+    from hexbridge.sim.run import network_for
+
+    # the network first: generating it (once per grid, then cached) writes its edge
+    # table with pandas, and a run whose network is cached must not import pandas
+    network_for(load_scenario(REPO / "scenarios" / "demo.toml"))
     code = ("import sys\n"
             "from hexbridge.cli import main\n"
-            "rc = main(['run', sys.argv[1], '--out', sys.argv[2], '--no-progress'])\n"
+            "rc = main(['run', sys.argv[1], '--out', sys.argv[2], '--no-progress', "
+            "*sys.argv[3:]])\n"
             "assert 'pandas' not in sys.modules, 'pandas imported'\n"
             "sys.exit(rc)\n")
     proc = subprocess.run([sys.executable, "-c", code, str(REPO / "scenarios" / "demo.toml"),
-                           str(tmp_path / "r")], capture_output=True, text=True, cwd=tmp_path,
+                           str(tmp_path / "r"), *sets], capture_output=True, text=True,
+                          cwd=tmp_path,
                           env={k: v for k, v in os.environ.items()
                                if k != "HEXBRIDGE_CHECK_INVARIANTS"})
     assert proc.returncode == 0, proc.stderr[-2000:]

@@ -95,7 +95,7 @@ def _column_order(name: str, rows: list[dict[str, Any]]) -> list[str]:
 
 def _kind(values: list[Any], nullable_int: bool) -> str | None:
     """How pandas stores a column of these Python values: "bool", "int", "float",
-    "str", "list_int" or "Int64" (nullable_int), None for anything else."""
+    "str", "list_int", "list_empty" or "Int64" (nullable_int), None for anything else."""
     types = {type(v) for v in values}
     missing = type(None) in types
     types.discard(type(None))
@@ -115,6 +115,8 @@ def _kind(values: list[Any], nullable_int: bool) -> str | None:
         return "str"
     if types == {list} and not missing:
         items = {type(x) for v in values for x in v}
+        if not items:  # every list empty (a run without hold timeouts: excluded_cells)
+            return "list_empty"
         if items == {int} and _in_int64([x for v in values for x in v]):
             return "list_int"
     return None
@@ -132,6 +134,7 @@ _KINDS = {
     "float": ("float64", "float64"),
     "str": ("object", "str"),
     "list_int": ("list[int64]", "object"),
+    "list_empty": ("list[empty]", "object"),
 }
 
 
@@ -158,12 +161,18 @@ def _array(kind: str, values: list[Any]) -> pa.Array:
         np.cumsum([len(b) for b in encoded], out=offsets[1:])
         return _from_buffers(pa.large_string(), n, valid, pa.py_buffer(offsets),
                              pa.py_buffer(b"".join(encoded)))
-    # list_int: a list of integers in every row
+    # list_int: a list of integers in every row; list_empty: an empty list in every
+    # row, which Arrow types as a list of nulls
     offsets = np.zeros(n + 1, dtype=np.int32)
     np.cumsum([len(v) for v in values], out=offsets[1:])
-    flat = np.array([x for v in values for x in v], dtype=np.int64)
-    child = _from_buffers(pa.int64(), len(flat), None, pa.py_buffer(flat))
-    return pa.ListArray.from_buffers(pa.list_(pa.int64()), n, [None, pa.py_buffer(offsets)],
+    if kind == "list_empty":
+        item = pa.null()
+        child = pa.Array.from_buffers(item, 0, [None])
+    else:
+        item = pa.int64()
+        flat = np.array([x for v in values for x in v], dtype=np.int64)
+        child = _from_buffers(item, len(flat), None, pa.py_buffer(flat))
+    return pa.ListArray.from_buffers(pa.list_(item), n, [None, pa.py_buffer(offsets)],
                                      children=[child])
 
 
