@@ -61,14 +61,14 @@ class EventClock:
     def due(self, k: int) -> list[int]:
         """The aircraft step ``k`` looks at, in creation order: those with an event in it
         and the holders whose outcome a change in the step before may have changed
-        (:meth:`Occupancy.holders_next_to`; every aircraft in the airspace with
+        (:meth:`Occupancy.holders_to_wake`; every aircraft in the airspace with
         ``stepping = "every"``)."""
         if self.every:
             due = sorted(self.airborne)
         else:
             due_set = self.pop_due(k)
             if self.holders and self.occ.changed_prev:
-                due_set |= self.occ.holders_next_to(self.occ.changed_prev, self.aircraft)
+                due_set |= self.occ.holders_to_wake(self.occ.changed_prev, self.aircraft)
             due_set.update(self.kt.pop_due(k))
             due = sorted(due_set)
         self.touched.update(due)
@@ -111,7 +111,7 @@ class EventClock:
             return k + 1
         cand = [self.max_step]  # samples (and k_t updates, if virtual) are virtual steps
         if (self.occ.changed_step == k and self.holders
-                and self.occ.holders_next_to(self.occ.changed_now, self.aircraft)):
+                and self.occ.holders_to_wake(self.occ.changed_now, self.aircraft)):
             # a holder that a change may free looks again in the next step. Entrants
             # need no such step: the admission at the end of this one saw every change
             # of it, and the next one admits nobody unless something changes first

@@ -288,7 +288,7 @@ class Controller:
         if due_kt:
             self.kt.update_due(due_kt, T)
         # then movement, in creation order; a holder that a change during this step may
-        # free (Occupancy.holders_next_to) is looked at in this step too if its turn has
+        # free (Occupancy.holders_to_wake) is looked at in this step too if its turn has
         # not passed yet
         queue = list(due)
         heapq.heapify(queue)
@@ -301,7 +301,7 @@ class Controller:
             before = len(self.occ.changed_now)
             self._move(a, k, T, every)
             if not every and self.holders and len(self.occ.changed_now) != before:
-                for h in self.occ.holders_next_to(self.occ.changed_now, self.aircraft):
+                for h in self.occ.holders_to_wake(self.occ.changed_now, self.aircraft):
                     if h > idx and h not in queued:
                         queued.add(h)
                         self.clock.touched.add(h)

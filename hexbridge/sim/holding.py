@@ -21,7 +21,6 @@ from .occupancy import Occupancy
 from .recorder import Recorder
 
 WAIT, GO, REPLAN = "wait", "go", "replan"
-__all__ = ["GO", "NEVER", "REPLAN", "WAIT", "Holding"]
 
 
 class Holding:

@@ -62,7 +62,7 @@ class Occupancy:
         self.last_progress_s = t
         self.changed_step = k
 
-    def holders_next_to(self, cells: set[int], aircraft: Sequence[Aircraft]) -> set[int]:
+    def holders_to_wake(self, cells: set[int], aircraft: Sequence[Aircraft]) -> set[int]:
         """The holders whose outcome a change of ``cells`` may change: those waiting for
         one of them, and those next to one that wait for any neighbour to change (wake
         step NEVER). Until its timeout a holder's outcome depends only on the cell it
