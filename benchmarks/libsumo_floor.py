@@ -49,7 +49,8 @@ from whole_command import (  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# the floor process: libsumo, the recorded start, the recorded calls, close
+# the floor process: libsumo, the recorded start, the recorded calls, close. It imports
+# libsumo itself, not hexbridge: what it measures is libsumo without any controller
 FLOOR = """
 import marshal, os, sys
 import libsumo
@@ -88,10 +89,11 @@ class _Recorded:
 
 def record(sets: list[str], out: Path, trace_file: Path) -> int:
     """One run in this process with its libsumo calls recorded; returns their number."""
-    import libsumo
-
     from hexbridge.model.config import load_scenario, parse_override
     from hexbridge.sim.run import run_scenario
+    from hexbridge.sumo.adapter import SumoAdapter
+
+    libsumo = SumoAdapter().api  # the module hexbridge's adapter drives
 
     trace: list = []
     started: list[list[str]] = []
