@@ -49,16 +49,18 @@ from whole_command import (  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# the libsumo domains whose calls are recorded and made again
+DOMAINS = ("vehicle", "route", "vehicletype", "lane", "edge", "simulation")
+
 # the floor process: libsumo, the recorded start, the recorded calls, close. It imports
 # libsumo itself, not hexbridge: what it measures is libsumo without any controller
-FLOOR = """
+FLOOR = f"""
 import marshal, os, sys
 import libsumo
 with open(sys.argv[1], "rb") as f:
     args, trace = marshal.load(f)
 libsumo.start(args)
-doms = {d: getattr(libsumo, d) for d in ("vehicle", "route", "vehicletype", "lane", "edge",
-                                         "simulation")}
+doms = {{d: getattr(libsumo, d) for d in {DOMAINS!r}}}
 for dom, name, a, k in trace:
     getattr(doms[dom], name)(*a, **k)
 libsumo.close()
@@ -97,8 +99,7 @@ def record(sets: list[str], out: Path, trace_file: Path) -> int:
 
     trace: list = []
     started: list[list[str]] = []
-    saved = {d: getattr(libsumo, d) for d in ("vehicle", "route", "vehicletype", "lane",
-                                              "edge", "simulation")}
+    saved = {d: getattr(libsumo, d) for d in DOMAINS}
     real_start = libsumo.start
 
     def start(args, *a, **k):
