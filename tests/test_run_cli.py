@@ -378,3 +378,34 @@ def test_the_cli_keeps_numpy_blas_to_one_thread_unless_the_user_set_it(preset, t
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, check=True, cwd=REPO).stdout.split()
     assert out == [threads, threads]
+
+
+@pytest.mark.parametrize("watched", [False, True])
+def test_run_ends_at_once_unless_a_profiler_is_set(tmp_path, hexbridge_cache, watched):
+    # the fast exit skips the interpreter's clean-up (atexit handlers included); with
+    # a profiler set the normal exit runs, so that the profiler writes its results
+    code = ("import atexit, sys\n"
+            "atexit.register(lambda: print('clean-up ran'))\n"
+            + ("sys.setprofile(lambda *a: None)\n" if watched else "")
+            + f"sys.argv = ['hexbridge', 'run', {str(DEMO)!r}, '--out', 'out',"
+              " '--no-progress', '--set', 'end.max_time_s=120']\n"
+            "from hexbridge.cli import console\n"
+            "console()\n")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "results" in proc.stdout
+    assert ("clean-up ran" in proc.stdout) is watched
+
+
+def test_cprofile_of_the_run_command_writes_its_profile(tmp_path, hexbridge_cache):
+    import pstats
+
+    prof = tmp_path / "run.prof"
+    proc = subprocess.run([sys.executable, "-m", "cProfile", "-o", str(prof), "-m",
+                           "hexbridge.cli", "run", str(DEMO), "--out", "out", "--no-progress",
+                           "--set", "end.max_time_s=120"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    names = {func for (_, _, func) in pstats.Stats(str(prof)).stats}
+    assert {"run_scenario", "console"} <= names

@@ -75,9 +75,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 def console() -> None:
     """The ``hexbridge`` command (and ``python -m hexbridge.cli``): :func:`main`, then the
     exit. After the commands of :data:`FAST_EXIT_COMMANDS` the output is flushed and
-    the process ends at once (``os._exit``) with main's exit status."""
+    the process ends at once (``os._exit``) with main's exit status, unless a profiler
+    or tracer is set (``python -m cProfile -o F -m hexbridge.cli run ...``, coverage):
+    it writes its results at the normal exit."""
     rc = main()
-    if sys.argv[1:2] and sys.argv[1] in FAST_EXIT_COMMANDS:
+    watched = sys.getprofile() is not None or sys.gettrace() is not None
+    if sys.argv[1:2] and sys.argv[1] in FAST_EXIT_COMMANDS and not watched:
         try:
             sys.stdout.flush()
             sys.stderr.flush()
