@@ -1,13 +1,13 @@
 """The floor of any controller that drives SUMO through libsumo from Python.
 
-    python benchmarks/libsumo_floor.py                  # 5 triples, unlimited and limited
+    python benchmarks/libsumo_floor.py                  # 5 rounds, unlimited and limited
     python benchmarks/libsumo_floor.py --pairs 9 --only limited
 
 For each case of ``whole_command.py`` (the paper scenario as shipped, and limited with
 ``--set holding.max_in_airspace=40``) one run is made in this process with every call
 it makes to libsumo after SUMO's start recorded in order (the vehicle type, every
-insertion, route, stop, resume, read and step). Then N triples are alternated, each a
-new process:
+insertion, route, stop, resume, read and step). Then N rounds of four processes are
+alternated, each a new process:
 
 1. ``python -m hexbridge.cli run`` of the scenario (the whole command, as
    ``whole_command.py`` times it);
@@ -16,13 +16,20 @@ new process:
    controller at all, and closes SUMO (numpy's OpenBLAS kept to one thread, as the
    CLI keeps it). Its SUMO outputs are checked to be those of the recorded run
    (tripinfo and vehroutes, but for the line with the date);
-3. the bare ``sumo -c run.sumocfg`` of the recorded run's folder.
+3. the bound: the floor's process with the command's imports first (hexbridge's
+   CLI and run modules, numpy and pyarrow with them: what ``hexbridge run`` imports
+   before its run) and nothing of hexbridge used; the recorded run's tables and
+   replay files are added to its time (``timings.tables_s`` and ``replay_files_s`` of
+   the round's run);
+4. the bare ``sumo -c run.sumocfg`` of the recorded run's folder.
 
 The floor is what a controller costs that decides nothing: the interpreter, libsumo's
 import, SUMO's start, SUMO's stepping with the run's stops and route changes, and the
 calls themselves. A controller in C behind the same libsumo calls could approach it,
-never go below it; the tables (written by every run) come on top. It prints the
-medians and the pairwise ratios run / bare, floor / bare and run / floor.
+never go below it. The bound is what the whole command would cost if its controller
+(the Python of the loop, routing included) cost nothing and everything else stayed:
+its imports, its tables and replay files. It prints the medians and the pairwise
+ratios run / bare, floor / bare, bound / bare and run / floor.
 """
 
 from __future__ import annotations
@@ -39,6 +46,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from whole_command import (  # noqa: E402
     CASES,
+    COMMAND_IMPORTS,
     PAPER,
     med,
     run_command,
@@ -67,6 +75,8 @@ libsumo.close()
 sys.stdout.flush()
 os._exit(0)
 """
+# the bound's process: the command's imports, then the floor
+BOUND = COMMAND_IMPORTS + "\n" + FLOOR
 
 
 class _Recorded:
@@ -132,26 +142,31 @@ def case(name: str, sets: list[str], pairs: int, tmp: Path) -> None:
     folder, trace_file = tmp / f"{name}-recorded", tmp / f"{name}.trace"
     n_calls = record(sets, folder, trace_file)
     want = _outputs(folder)
-    runs, floors, bares = [], [], []
+    runs, floors, bounds, bares = [], [], [], []
     for k in range(pairs):
         runs.append(run_command(ROOT, tmp / f"{name}-run{k}", sets, progress=False))
-        floors.append(timed([sys.executable, "-c", FLOOR, str(trace_file)], cwd=folder,
-                            env=floor_env))
-        if _outputs(folder) != want:
-            raise SystemExit(f"{name}: the floor's SUMO outputs differ from the recorded run's")
+        for script, into in ((FLOOR, floors), (BOUND, bounds)):
+            into.append(timed([sys.executable, "-c", script, str(trace_file)], cwd=folder,
+                              env=floor_env))
+            if _outputs(folder) != want:
+                raise SystemExit(f"{name}: the floor's SUMO outputs differ from the "
+                                 "recorded run's")
         bares.append(timed([binary, "-c", "run.sumocfg", "--no-step-log"], cwd=folder,
                            env=env))
-    w = {key: [r["wall_s"] for r in rs] for key, rs in
-         (("run", runs), ("floor", floors), ("bare", bares))}
+    for b, r in zip(bounds, runs, strict=True):  # + what any controller writes
+        written = r["timings"]["tables_s"] + r["timings"]["replay_files_s"]
+        b["wall_s"] += written
+        b["cpu_s"] += written
+    procs = {"run": runs, "floor": floors, "bound": bounds, "bare": bares}
+    w = {key: [r["wall_s"] for r in rs] for key, rs in procs.items()}
     print(f"\n{name} ({', '.join(sets) or 'as shipped'}): {n_calls:,} libsumo calls "
-          f"recorded; {pairs} triples, alternated (wall s)")
+          f"recorded; {pairs} rounds, alternated (wall s)")
     for key, label in (("run", "hexbridge run (process)"), ("floor", "floor (calls alone)"),
-                       ("bare", "sumo -c run.sumocfg")):
+                       ("bound", "bound (+ imports, tables)"), ("bare", "sumo -c run.sumocfg")):
         print(f"  {label:<26} median {med(w[key]):.2f} s  (all: "
               + ", ".join(f"{x:.2f}" for x in w[key]) + ")")
-    for a, b in (("run", "bare"), ("floor", "bare"), ("run", "floor")):
+    for a, b in (("run", "bare"), ("floor", "bare"), ("bound", "bare"), ("run", "floor")):
         rs = [x / y for x, y in zip(w[a], w[b], strict=True)]
-        procs = {"run": runs, "floor": floors, "bare": bares}
         cpu = med([x["cpu_s"] / y["cpu_s"] for x, y in zip(procs[a], procs[b], strict=True)])
         print(f"  {a} / {b}: median of the pairwise ratios {med(rs):.2f} (all: "
               + ", ".join(f"{x:.2f}" for x in rs) + f"); in CPU time {cpu:.2f}")
@@ -159,7 +174,7 @@ def case(name: str, sets: list[str], pairs: int, tmp: Path) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--pairs", type=int, default=5, help="alternated triples per case")
+    ap.add_argument("--pairs", type=int, default=5, help="alternated rounds per case")
     ap.add_argument("--only", choices=tuple(CASES), default=None)
     args = ap.parse_args()
     print(f"libsumo floor on {platform.node()} ({os.cpu_count()} cores, Python "

@@ -50,6 +50,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.toml"
 CASES = {"unlimited": [], "limited": ["holding.max_in_airspace=40"]}
+# what the command imports before it starts the run (libsumo comes inside the run)
+COMMAND_IMPORTS = "import hexbridge.cli.run, hexbridge.sim.run"
 
 
 def timed(cmd: list[str], cwd: Path, env: dict[str, str] | None = None) -> dict:
@@ -116,8 +118,7 @@ def small(tree: Path) -> tuple[float, float]:
     """Wall seconds of ``python -c pass`` and of the command's imports (with the
     interpreter), each in a new process."""
     a = timed([sys.executable, "-c", "pass"], cwd=tree)["wall_s"]
-    b = timed([sys.executable, "-c", "import hexbridge.cli.run, hexbridge.sim.run"],
-              cwd=tree)["wall_s"]
+    b = timed([sys.executable, "-c", COMMAND_IMPORTS], cwd=tree)["wall_s"]
     return a, b
 
 
