@@ -145,11 +145,11 @@ def case(name: str, sets: list[str], pairs: int, tmp: Path) -> None:
     runs, floors, bounds, bares = [], [], [], []
     for k in range(pairs):
         runs.append(run_command(ROOT, tmp / f"{name}-run{k}", sets, progress=False))
-        for script, into in ((FLOOR, floors), (BOUND, bounds)):
+        for label, script, into in (("floor", FLOOR, floors), ("bound", BOUND, bounds)):
             into.append(timed([sys.executable, "-c", script, str(trace_file)], cwd=folder,
                               env=floor_env))
             if _outputs(folder) != want:
-                raise SystemExit(f"{name}: the floor's SUMO outputs differ from the "
+                raise SystemExit(f"{name}: the {label}'s SUMO outputs differ from the "
                                  "recorded run's")
         bares.append(timed([binary, "-c", "run.sumocfg", "--no-step-log"], cwd=folder,
                            env=env))
