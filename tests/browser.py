@@ -18,7 +18,7 @@ A report page is one line in a test: ``assert check_report_page(html) == []``. T
 browser is found as ``chromium``/``chromium-browser`` and ``chromedriver`` on PATH
 (or HEXBRIDGE_CHROMIUM / HEXBRIDGE_CHROMEDRIVER); a ``browser`` test is skipped when
 one is missing (failed with ``HEXBRIDGE_REQUIRE_VIEWERS=1``; tests/viewers.py), and a
-call from any other test fails and says what to install. Nothing is downloaded.
+call from a test without the marker fails and says to add it. Nothing is downloaded.
 """
 
 from __future__ import annotations
@@ -46,7 +46,10 @@ def _binary(env: str, *names: str) -> str:
 
 
 def start_browser():
-    """A headless Chromium under selenium, logging the console."""
+    """A headless Chromium under selenium, logging the console. A test without the
+    ``browser`` marker fails here, and a marked one is skipped (or fails, with
+    ``HEXBRIDGE_REQUIRE_VIEWERS=1``) when a program is missing (tests/viewers.py)."""
+    viewers.need("browser")
     try:
         from selenium import webdriver
         from selenium.webdriver.chrome.service import Service
@@ -109,6 +112,7 @@ def _screenshot(driver, page: Path, width: int, folder: Path) -> Path:
 def check_report_page(path: str | os.PathLike[str], widths=WIDTHS) -> list[str]:
     """What is wrong with the HTML page at ``path`` in a real browser (see the module
     docstring); an empty list when nothing is."""
+    viewers.need("browser")
     page = Path(path).resolve()
     if not page.is_file():
         return [f"{page}: no such file"]

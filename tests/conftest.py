@@ -83,17 +83,33 @@ def hexbridge_cache(tmp_path_factory, sumo_home):
 def pytest_runtest_setup(item):
     """A ``gui`` or ``browser`` test whose programs are missing is skipped (one line:
     the program and its install command) before any of its fixtures run; with
-    ``HEXBRIDGE_REQUIRE_VIEWERS=1`` it fails with that line instead."""
+    ``HEXBRIDGE_REQUIRE_VIEWERS=1`` it fails with that line instead. The test is also
+    recorded for the viewer helpers (:func:`tests.viewers.need`), which check its
+    marker again where the viewer is started."""
+    viewers.current_item = item
     gap = viewers.missing_for(item)
     if gap is None:
         return
     if viewers.required():
         pytest.fail(f"{gap} ({viewers.REQUIRE_ENV}=1 requires these tests)", pytrace=False)
-    item.config.stash[_SKIPPED_VIEWERS] = item.config.stash.get(_SKIPPED_VIEWERS, 0) + 1
     pytest.skip(gap)
 
 
-_SKIPPED_VIEWERS = pytest.StashKey[int]()
+@pytest.hookimpl(trylast=True)
+def pytest_runtest_teardown(item, nextitem):  # noqa: ARG001
+    viewers.current_item = None
+
+
+def _skipped_for_viewers(terminalreporter) -> int:
+    """The tests skipped for want of a viewer: their skip line starts with
+    :data:`tests.viewers.PREFIX`, wherever the skip was raised (the setup hook or a
+    helper)."""
+    n = 0
+    for rep in terminalreporter.stats.get("skipped", []):
+        longrepr = getattr(rep, "longrepr", None)
+        reason = longrepr[2] if isinstance(longrepr, tuple) and len(longrepr) == 3 else ""
+        n += viewers.PREFIX in str(reason)
+    return n
 
 
 @pytest.hookimpl(wrapper=True, tryfirst=True)
@@ -101,13 +117,12 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
     """One line at the end (after the short summary): how many tests were skipped for
     want of a display or a browser, and how to run them."""
     yield
-    n = config.stash.get(_SKIPPED_VIEWERS, 0)
+    n = _skipped_for_viewers(terminalreporter)
     if n:
         terminalreporter.write_line(
             f"{n} test{'s' if n != 1 else ''} skipped for want of a display or browser "
             f"(gui, browser): {viewers.XVFB_INSTALL} chromium chromium-driver to run them; "
             f"{viewers.REQUIRE_ENV}=1 makes them required")
-
 
 
 @pytest.fixture(scope="session")
@@ -121,6 +136,7 @@ def x_display(tmp_path_factory):
     import shutil
     import subprocess
 
+    viewers.need("gui")
     if os.environ.get("DISPLAY"):
         yield os.environ["DISPLAY"]
         return
@@ -157,5 +173,6 @@ def x_display(tmp_path_factory):
 @pytest.fixture
 def gui_env(x_display, monkeypatch):
     """DISPLAY set to :func:`x_display` for one test (and its subprocesses)."""
+    viewers.need("gui")
     monkeypatch.setenv("DISPLAY", x_display)
     return x_display

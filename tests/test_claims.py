@@ -290,18 +290,24 @@ def test_an_audits_claims_must_name_its_configurations(tmp_path, capsys):
         load_study(tmp_path / "audit.toml")
 
 
-@pytest.mark.sumo
-def test_the_audit_report_adds_the_verdict_table(tmp_path, sumo_home):
+@pytest.fixture(scope="module")
+def audit_with_claims(tmp_path_factory, sumo_home):
+    """An audit that names a claims file, run and reported once for the tests below."""
     from hexbridge.cli import main
     from hexbridge.report.audit_report import write_audit_report
-    from tests.browser import check_report_page
 
-    write_claims(tmp_path)
-    (tmp_path / "audit.toml").write_text(AUDIT)
-    out = tmp_path / "out"
-    assert main(["study", str(tmp_path / "audit.toml"), "--workers", "2", "--out", str(out),
+    d = tmp_path_factory.mktemp("audit_claims")
+    write_claims(d)
+    (d / "audit.toml").write_text(AUDIT)
+    out = d / "out"
+    assert main(["study", str(d / "audit.toml"), "--workers", "2", "--out", str(out),
                  "--no-progress"]) == 0
-    rep = write_audit_report(out)
+    return write_audit_report(out)
+
+
+@pytest.mark.sumo
+def test_the_audit_report_adds_the_verdict_table(audit_with_claims):
+    rep = audit_with_claims
     v = pd.read_csv(rep.out / "audit-verdicts.csv")
     assert len(v) == 4 * 2 and set(v["form"]) == {"baseline", "limit6"}
     assert (v.loc[v["claim"] == "adaptive-faster", "alpha"] == 0.05).all()  # one look
@@ -310,7 +316,14 @@ def test_the_audit_report_adds_the_verdict_table(tmp_path, sumo_home):
                                "limit6+fixed3"}
     page = rep.html.read_text()
     assert "Verdicts of the claims" in page and page.count("<table class='verdicts'>") == 1
-    assert check_report_page(rep.html) == []
+
+
+@pytest.mark.sumo
+@pytest.mark.browser
+def test_the_audit_report_with_verdicts_in_a_browser(audit_with_claims):
+    from tests.browser import check_report_page
+
+    assert check_report_page(audit_with_claims.html) == []
 
 
 def _synthetic_folder(d: Path, travel: dict[tuple[str, int], float]) -> Path:

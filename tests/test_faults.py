@@ -18,22 +18,33 @@ from hexbridge.outputs import atomic_path, atomic_write_parquet, is_complete
 from hexbridge.verify import check_tables, load_tables
 
 ROOT = Path(__file__).resolve().parents[1]
+GATE_CODE = ROOT / "tests" / "drill_gate"
 
 
 @pytest.mark.sumo
 def test_sigint_during_run_writes_what_was_recorded(tmp_path, hexbridge_cache):
+    """SIGINT in the middle of the traffic: the run is held at a gate (tests/drill_gate)
+    at the first step with an arrival, interrupted there, then let go, so it stops at
+    the next step boundary on every machine, however fast (no clock decides)."""
     out = tmp_path / "run"
+    gate = tmp_path / "gate"
+    gate.mkdir()
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(GATE_CODE), *filter(None, [os.environ.get("PYTHONPATH")])]),
+        "HEXBRIDGE_DRILL_GATE": str(gate), "HEXBRIDGE_DRILL_GATE_ARRIVED": "1"}
     proc = subprocess.Popen(
         [sys.executable, "-m", "hexbridge.cli", "run", str(ROOT / "scenarios" / "paper.toml"),
          "--out", str(out), "--no-progress"],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    # wait until the controller is running (SUMO started, run.json written), then interrupt
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (out / "tripinfo.xml").exists():
-        time.sleep(0.05)
-    time.sleep(1.5)
-    proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=120)
+        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        held = _wait_for_gate(gate, proc)
+        proc.send_signal(signal.SIGINT)  # pending before the gate can see its go file
+        (gate / f"{held}.go").write_text("")
+        stdout, stderr = proc.communicate(timeout=600)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
     assert proc.returncode == 130, stderr
     assert "interrupted" in stdout
     marker = json.loads((out / "run.json").read_text())
@@ -47,6 +58,21 @@ def test_sigint_during_run_writes_what_was_recorded(tmp_path, hexbridge_cache):
     # it stopped at a step boundary, so what was recorded is consistent
     sc = load_scenario(ROOT / "scenarios" / "paper.toml")
     check_tables(tables, sc, sc.make_grid(), 1e-6)
+
+
+def _wait_for_gate(gate: Path, proc: subprocess.Popen) -> str:
+    """The tag of the run held at ``gate`` (its ``.inflight`` file), once it is there; a
+    run that ends first fails the test with its output (the timeout stops a hang only)."""
+    deadline = time.monotonic() + 600
+    while time.monotonic() < deadline:
+        found = sorted(gate.glob("*.inflight"))
+        if found:
+            return found[0].stem
+        if proc.poll() is not None:
+            out, err = proc.communicate()
+            pytest.fail(f"the run ended before its gate (exit {proc.returncode}): {err[-2000:]}")
+        time.sleep(0.02)
+    pytest.fail("the run never reached its gate")
 
 
 def test_atomic_write_leaves_nothing_half_written(tmp_path):

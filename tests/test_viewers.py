@@ -7,6 +7,7 @@ HEXBRIDGE_CHROMIUM naming a file that does not exist."""
 
 from __future__ import annotations
 
+import ast
 import os
 import re
 import subprocess
@@ -74,3 +75,95 @@ def test_ci_requires_the_viewers():
     text = (REPO / ".ci" / "run").read_text()
     assert "export HEXBRIDGE_REQUIRE_VIEWERS=1" in text
     assert text.index("export HEXBRIDGE_REQUIRE_VIEWERS=1") < text.index("python -m pytest -q")
+
+
+# What shows that a test uses a viewer: a name it calls (the browser helpers) or a
+# fixture it takes (the display fixtures), directly or through a fixture of its module.
+VIEWER_NAMES = {"check_report_page": "browser", "start_browser": "browser"}
+VIEWER_FIXTURES = {"x_display": "gui", "gui_env": "gui"}
+
+
+def _marks(decorators) -> set[str]:
+    """The ``pytest.mark.X`` names among ``decorators`` (or a ``pytestmark`` value)."""
+    out = set()
+    for d in decorators:
+        for node in ast.walk(d):
+            if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Attribute) \
+                    and node.value.attr == "mark":
+                out.add(node.attr)
+    return out
+
+
+def _is_fixture(fn) -> bool:
+    return any("fixture" in ast.unparse(d) for d in fn.decorator_list)
+
+
+def _viewers_used(fn, fixtures: dict) -> set[str]:
+    """The viewers (gui, browser) that ``fn`` uses: by the helpers it names, the display
+    fixtures it takes, or a fixture of its module that uses one."""
+    used = {VIEWER_NAMES[n.id] for n in ast.walk(fn)
+            if isinstance(n, ast.Name) and n.id in VIEWER_NAMES}
+    for arg in fn.args.args:
+        if arg.arg in VIEWER_FIXTURES:
+            used.add(VIEWER_FIXTURES[arg.arg])
+        elif arg.arg in fixtures and fixtures[arg.arg] is not fn:
+            used |= _viewers_used(fixtures[arg.arg], fixtures)
+    return used
+
+
+def unmarked_viewer_tests(paths) -> list[str]:
+    """``file::test (viewer)`` for every test of ``paths`` that uses a viewer without its
+    marker (on the test or the module's ``pytestmark``)."""
+    out = []
+    for path in paths:
+        tree = ast.parse(Path(path).read_text(encoding="utf-8"))
+        module_marks = set()
+        for node in tree.body:
+            if isinstance(node, ast.Assign) and any(getattr(t, "id", "") == "pytestmark"
+                                                    for t in node.targets):
+                module_marks |= _marks([node.value])
+        fns = [n for n in tree.body if isinstance(n, ast.FunctionDef)]
+        fixtures = {f.name: f for f in fns if _is_fixture(f)}
+        for fn in fns:
+            if not fn.name.startswith("test"):
+                continue
+            missing = _viewers_used(fn, fixtures) - _marks(fn.decorator_list) - module_marks
+            out += [f"{Path(path).name}::{fn.name} ({m})" for m in sorted(missing)]
+    return out
+
+
+def test_every_test_that_uses_a_viewer_carries_its_marker():
+    assert unmarked_viewer_tests(sorted((REPO / "tests").glob("test_*.py"))) == []
+
+
+def test_the_marker_check_finds_a_forgotten_marker(tmp_path):
+    sample = tmp_path / "test_sample.py"
+    sample.write_text(
+        "import pytest\n\n"
+        "@pytest.fixture\n"
+        "def shown(x_display):\n    return x_display\n\n"
+        "def test_page(tmp_path):\n    from tests.browser import check_report_page\n"
+        "    assert check_report_page(tmp_path / 'a.html') == []\n\n"
+        "def test_gui(shown):\n    pass\n\n"
+        "@pytest.mark.browser\ndef test_marked(tmp_path):\n"
+        "    assert check_report_page(tmp_path) == []\n\n"
+        "@pytest.mark.gui(needs='xvfb-run')\ndef test_marked_gui(gui_env):\n    pass\n")
+    assert unmarked_viewer_tests([sample]) == ["test_sample.py::test_page (browser)",
+                                               "test_sample.py::test_gui (gui)"]
+
+
+def test_a_helper_fails_a_test_without_the_marker(tmp_path):
+    """The rule where the viewer is used: an unmarked test that calls the browser helper
+    fails on every machine (with or without chromium), naming the marker to add."""
+    sample = tmp_path / "test_unmarked_helper.py"
+    sample.write_text("def test_page(tmp_path):\n"
+                      "    from tests.browser import check_report_page\n"
+                      "    assert check_report_page(tmp_path / 'a.html') == []\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTEST_ADDOPTS", "COLUMNS")}
+    proc = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--rootdir", str(REPO),
+         "-c", str(REPO / "pyproject.toml"), "--confcutdir", str(REPO / "tests"),
+         "-p", "tests.conftest", str(sample)],
+        cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "lacks @pytest.mark.browser" in proc.stdout, proc.stdout

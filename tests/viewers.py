@@ -8,6 +8,14 @@ HEXBRIDGE_CHROMEDRIVER, and selenium from the ``test`` extra).
 :func:`missing_for` says, in one line, which program a test lacks and how to install
 it; conftest.py skips the test with that line, or fails it when
 ``HEXBRIDGE_REQUIRE_VIEWERS=1`` (as ``.ci/run`` sets), so CI never skips them.
+
+The rule also lives where the viewers are used: :func:`need` is called by the browser
+helpers (tests/browser.py) and the display fixture (conftest.py) before they start
+anything. It fails a test that uses a viewer without carrying its marker (on every
+machine, so CI sees a forgotten marker too), and skips or fails, as above, a marked
+test whose program is missing. A test cannot forget the rule by forgetting the marker;
+tests/test_viewers.py also reads every test's source for viewers used without their
+marker.
 """
 
 from __future__ import annotations
@@ -15,6 +23,8 @@ from __future__ import annotations
 import importlib.util
 import os
 import shutil
+
+import pytest
 
 REQUIRE_ENV = "HEXBRIDGE_REQUIRE_VIEWERS"
 XVFB_INSTALL = "sudo apt-get install xvfb"
@@ -76,3 +86,32 @@ def missing_for(item) -> str | None:
     if item.get_closest_marker("browser") is not None:
         return missing_browser()
     return None
+
+
+# The test being run (set by conftest.py's autouse fixture), so that a helper can ask
+# whether it carries the marker of the viewer it is about to start.
+current_item = None
+
+
+def need(marker: str) -> None:
+    """Called by a helper before it starts a viewer (``marker`` "gui" or "browser").
+
+    Fails the current test when it lacks ``@pytest.mark.<marker>``; skips it (one line
+    naming the program and its install command) when the program is missing, or fails
+    it so with ``HEXBRIDGE_REQUIRE_VIEWERS=1``."""
+    item = current_item
+    if item is not None and item.get_closest_marker(marker) is None:
+        pytest.fail(f"{item.nodeid} uses a viewer ({marker}) but lacks "
+                    f"@pytest.mark.{marker}: add the marker, so that a machine without "
+                    f"the program skips it", pytrace=False)
+    if marker == "gui":
+        gui = item.get_closest_marker("gui") if item is not None else None
+        gap = missing_display(need_xvfb_run=gui is not None
+                              and gui.kwargs.get("needs") == "xvfb-run")
+    else:
+        gap = missing_browser()
+    if gap is None:
+        return
+    if required():
+        pytest.fail(f"{gap} ({REQUIRE_ENV}=1 requires these tests)", pytrace=False)
+    pytest.skip(gap)

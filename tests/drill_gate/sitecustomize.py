@@ -15,6 +15,11 @@ the simulations).
 
 So the drill decides when each run proceeds and whom to SIGKILL, instead of
 racing the runs with a clock: the same sequence of events on every machine.
+
+``HEXBRIDGE_DRILL_GATE_ARRIVED=N`` (default 0) holds the run at the first controller
+step at which at least N aircraft have arrived instead: the SIGINT drill of
+``hexbridge run`` (tests/test_faults.py) interrupts a run there, in the middle of its
+traffic, whatever the machine's speed.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from __future__ import annotations
 import os
 
 _GATE = os.environ.get("HEXBRIDGE_DRILL_GATE")
+_ARRIVED = int(os.environ.get("HEXBRIDGE_DRILL_GATE_ARRIVED", "0"))
 
 if _GATE:
     import functools
@@ -42,7 +48,7 @@ if _GATE:
         armed = [True]
 
         def progress(t, arrived, total):
-            if armed[0]:
+            if armed[0] and arrived >= _ARRIVED:
                 armed[0] = False
                 tag = f"{run}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
                 tmp = gate / f"{tag}.tmp"
