@@ -66,7 +66,8 @@ def scenario(rings: int, factor: float, limit_per_cell: float, scaled: bool,
              tmp: Path) -> Path:
     """The paper profile on ``rings`` rings: batch sizes times ``factor`` (and the cell
     ratio if ``scaled``), max_in_airspace = limit_per_cell x cells (0 = off)."""
-    from hexbridge.model.config import PAPER_BATCH_SIZES, dump_toml, load_toml
+    from hexbridge.model.config import dump_toml, load_toml
+    from hexbridge.model.config.traffic import PAPER_BATCH_SIZES
     from hexbridge.model.geometry import cell_count
 
     data = load_toml(PAPER)

@@ -178,7 +178,8 @@ def modes(tmp: Path, repeats: int, sets: list[str]) -> None:
 
 def scaled_scenario(rings: int, tmp: Path) -> Path:
     """The paper profile with batch sizes scaled by the cell count (91 cells = 1x)."""
-    from hexbridge.model.config import PAPER_BATCH_SIZES, dump_toml, load_toml
+    from hexbridge.model.config import dump_toml, load_toml
+    from hexbridge.model.config.traffic import PAPER_BATCH_SIZES
     from hexbridge.model.geometry import cell_count
 
     data = load_toml(PAPER)

@@ -97,7 +97,8 @@ print(json.dumps({"status": res.status, "end_s": res.end_s, "aircraft": len(res.
 
 
 def ring20_scenario(tmp: Path, limit: int | None) -> Path:
-    from hexbridge.model.config import PAPER_BATCH_SIZES, dump_toml, load_toml
+    from hexbridge.model.config import dump_toml, load_toml
+    from hexbridge.model.config.traffic import PAPER_BATCH_SIZES
     from hexbridge.model.geometry import cell_count
 
     data = load_toml(PAPER)

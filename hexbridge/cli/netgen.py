@@ -53,7 +53,7 @@ def _origin(text: str | None) -> tuple[float, ...]:
     """``LON,LAT`` checked like ``grid.origin_lonlat``; () without it."""
     if text is None:
         return ()
-    from ..model.config import _valid_origin
+    from ..model.config.grid import valid_origin as _valid_origin
 
     try:
         parts = [float(v) for v in text.split(",")]

@@ -36,7 +36,8 @@ import pandas as pd
 
 from .. import __version__
 from ..errors import CalibrationError
-from ..model.config import KtConfig, load_toml, scenario_from_dict
+from ..model.config import load_toml, scenario_from_dict
+from ..model.config.kt import KtConfig
 from ..model.kt import KtCurve
 from ..outputs import (
     RESOLVED_CONFIG,

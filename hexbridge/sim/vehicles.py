@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from ..errors import InvariantError, RunError
-from ..model.config import FleetClass
+from ..model.config.fleet import FleetClass
 from ..model.geometry import MILE_M
 from ..sumo.edges import AIRCRAFT_VCLASS, HOLD_VCLASS, class_vtype
 from ..sumo.effort import EffortRouter
