@@ -38,7 +38,7 @@ class TrafficConfig:
 
 def valid_traffic(tr: TrafficConfig, grid: HexGrid) -> TrafficConfig:
     kind = choice("traffic.kind", tr.kind,
-                   ("batches", "releases", "pairs", "constant", "sweep"))
+                  ("batches", "releases", "pairs", "constant", "sweep"))
     sizes = tuple(integer(f"traffic.batch_sizes[{k}]", x) for k, x in enumerate(sequence(
         "traffic.batch_sizes", tr.batch_sizes)))
     times = tuple(nonneg(f"traffic.batch_times_s[{k}]", x) for k, x in enumerate(sequence(

@@ -62,7 +62,7 @@ def cell_pair(key: str, v: Any) -> tuple[int, int]:
 
 
 def table_keys(key: str, table: Mapping[str, Any], allowed: set[str],
-                required: Sequence[str]) -> None:
+               required: Sequence[str]) -> None:
     """ConfigError for the first unknown key of ``table`` (at ``key``), naming the
     allowed ones, or for the first ``required`` key it lacks."""
     extra = sorted(set(table) - allowed)
