@@ -13,13 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from ..model import costs as costs_mod
-from ..model import entropy as entropy_mod
-from ..model.geometry import MILE_M, N_EDGES, opposite
-from ..model.kt import KtCurve
-from ..model.patternmap import PatternMap
-from ..model.router import Router
-from .index import Aircraft, RunIndex, as_float, col
+from ...model import costs as costs_mod
+from ...model import entropy as entropy_mod
+from ...model.geometry import MILE_M, N_EDGES, opposite
+from ...model.kt import KtCurve
+from ...model.patternmap import PatternMap
+from ...model.router import Router
+from ..index import Aircraft, RunIndex, as_float, col
 
 STATUSES = ("arrived", "in_airspace", "gridlock", "waiting")  # of aircraft
 COST_RTOL = 1e-6  # relative tolerance of path costs
@@ -527,7 +527,7 @@ def _density_entries(ix: RunIndex) -> None:
     covers the airspace (the density is then the aircraft in the airspace over the
     clipped area, the same at every origin), no entrant was admitted at or above it.
     (With a smaller disc the density needs positions, which the tables do not hold.)"""
-    from ..model.kt import centre_area, range_covers_airspace
+    from ...model.kt import centre_area, range_covers_airspace
 
     mdo = ix.sc.holding.max_density_at_origin
     if not mdo or not range_covers_airspace(ix.g, ix.sc.kt.range_miles, 0.01):
