@@ -17,8 +17,8 @@ import math
 from collections.abc import Callable, Sequence
 
 from ..model.config import Scenario
+from .aircraft import EPS_T, Aircraft
 from .entry import EntryQueue
-from .fleet import EPS_T, Aircraft
 from .kt_schedule import KtSchedule
 from .occupancy import Occupancy
 

@@ -48,9 +48,10 @@ from ..sumo.edges import (
     entry_stub_id,
 )
 from ..sumo.netgen import STUB_M
+from .aircraft import EPS_T, Aircraft
 from .clock import EventClock
 from .entry import EntryQueue
-from .fleet import EPS_T, Aircraft, RunResult, new_aircraft
+from .fleet import RunResult, new_aircraft
 from .holding import GO, WAIT, Holding
 from .kt_schedule import KtSchedule
 from .loop import RunLoop
@@ -276,6 +277,23 @@ class Controller:
     def run(self) -> RunResult:
         """Run to the end: complete, gridlock, stalled, max_time or interrupted (SIGINT)."""
         return RunLoop(self).run()
+
+    def check_conservation(self, T: float) -> None:
+        """Every aircraft is exactly one of: not yet released, waiting, airborne, arrived;
+        and the airborne ones occupy one cell each (with check_invariants, every step)."""
+        entries, airborne, n_arrived = self.entries, self.airborne, self.n_arrived
+        n_aircraft = len(self.aircraft)
+        unreleased = entries.unreleased()
+        total = unreleased + entries.n_waiting + len(airborne) + n_arrived
+        if total != n_aircraft:
+            raise InvariantError(
+                f"conservation: at t={T:.2f} {unreleased} unreleased + {entries.n_waiting} "
+                f"waiting + {len(airborne)} airborne + {n_arrived} arrived != "
+                f"{n_aircraft} aircraft")
+        occupied = self.occ.n_occupied()
+        if len(airborne) != occupied:
+            raise InvariantError(f"capacity: at t={T:.2f} {len(airborne)} aircraft in the "
+                                 f"airspace but {occupied} cells occupied")
 
     def step(self, k: int) -> None:
         """The controller's work of step ``k`` (SUMO's state is the one at its start)."""

@@ -19,7 +19,7 @@ import numpy as np
 from ..model.config import Scenario
 from ..model.geometry import HexGrid
 from ..model.kt import _clipped_areas, range_covers_airspace
-from .fleet import EPS_T, Aircraft
+from .aircraft import EPS_T, Aircraft
 from .occupancy import Occupancy
 
 # as in kt_schedule: lanes lie within this of the cells

@@ -15,8 +15,8 @@ from __future__ import annotations
 import math
 
 from ..model.config import Scenario
+from .aircraft import EPS_T, NEVER, Aircraft
 from .entry import EntryQueue
-from .fleet import EPS_T, NEVER, Aircraft
 from .occupancy import Occupancy
 from .recorder import Recorder
 

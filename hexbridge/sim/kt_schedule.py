@@ -22,7 +22,7 @@ from ..errors import InvariantError
 from ..model.config import Scenario
 from ..model.geometry import HexGrid
 from ..model.kt import KtCurve, centre_area, densities_in_range, range_covers_airspace
-from .fleet import EPS_T, Aircraft
+from .aircraft import EPS_T, Aircraft
 from .recorder import Recorder
 
 # positions lie on lanes inside the cells; lanes sit up to half a lane width (1.6 m)

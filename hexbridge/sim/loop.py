@@ -1,24 +1,51 @@
-"""The run loop of a :class:`hexbridge.sim.controller.Controller`: when the run ends, one
-step done by the controller, SUMO advanced to the next step that needs it, the loop's
-timings, and SIGINT as a request to stop at the next step boundary."""
+"""The run loop of a controller (:class:`hexbridge.sim.controller.Controller`, which
+starts it): when the run ends, one step done by the controller, SUMO advanced to the
+next step that needs it, the loop's timings, and SIGINT as a request to stop at the
+next step boundary. The loop sees the controller only through :class:`Stepped`, what it
+needs of it, so the controller imports the loop and not the other way round."""
 
 from __future__ import annotations
 
 import gc
 import time as _time
 from collections.abc import Callable
-from typing import TYPE_CHECKING
-
-from .fleet import RunResult, check_conservation
+from typing import TYPE_CHECKING, Any, Protocol
 
 if TYPE_CHECKING:
-    from .controller import Controller
+    from ..model.config import Scenario
+    from .aircraft import Aircraft
+    from .clock import EventClock
+    from .fleet import RunResult
+    from .vehicles import Vehicles
+
+
+class Stepped(Protocol):
+    """What the loop needs of the controller it runs."""
+
+    sc: Scenario
+    dt: float
+    clock: EventClock
+    veh: Vehicles
+    sumo: Any  # the vehicle kernel: step_to(t)
+    check: bool  # check the invariants every step
+    progress: Callable[[float, int, int], None] | None
+    aircraft: list[Aircraft]
+    n_arrived: int
+    timings: dict[str, Any]
+
+    def sample(self, T: float) -> None: ...
+
+    def step(self, k: int) -> None: ...
+
+    def check_conservation(self, T: float) -> None: ...
+
+    def result(self, status: str, end_s: float, wall_s: float, message: str) -> RunResult: ...
 
 
 class RunLoop:
     """Runs one controller to the end of its run (see :meth:`run`)."""
 
-    def __init__(self, ctl: Controller):
+    def __init__(self, ctl: Stepped):
         self.ctl = ctl
         self.stop_requested = False
 
@@ -77,8 +104,7 @@ class RunLoop:
         ctl.veh.new_step(T)
         ctl.step(k)
         if ctl.check:
-            check_conservation(T, len(ctl.aircraft), ctl.entries, ctl.airborne,
-                               ctl.n_arrived, ctl.occ)
+            ctl.check_conservation(T)
         if ctl.progress is not None:
             ctl.progress(T, ctl.n_arrived, len(ctl.aircraft))
         k_next = ctl.clock.next_step(k)

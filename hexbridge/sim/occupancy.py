@@ -13,7 +13,7 @@ import math
 from collections.abc import Sequence
 
 from ..model.geometry import HexGrid
-from .fleet import EPS_T, NEVER, Aircraft
+from .aircraft import EPS_T, NEVER, Aircraft
 
 
 class Occupancy:

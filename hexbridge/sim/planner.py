@@ -25,7 +25,7 @@ from ..model.patternmap import PatternMap
 from ..model.router import Plan, Router
 from ..sumo.edges import EdgeIndex, hold_edge_id
 from ..sumo.effort import EffortRouter
-from .fleet import Aircraft
+from .aircraft import Aircraft
 from .recorder import Recorder
 
 TIE_STREAM = 0x71E  # the tie draws' own random stream: [seed, TIE_STREAM]

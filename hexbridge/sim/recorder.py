@@ -17,7 +17,8 @@ from ..model.entropy import EntropyTracker
 from ..model.geometry import MILE_M, HexGrid
 from ..model.patternmap import PatternMap
 from ..model.router import Plan
-from .fleet import EPS_T, Aircraft, RunResult
+from .aircraft import EPS_T, Aircraft
+from .fleet import RunResult
 
 
 class Recorder:

@@ -19,7 +19,7 @@ from ..model.config.fleet import FleetClass
 from ..model.geometry import MILE_M
 from ..sumo.edges import AIRCRAFT_VCLASS, HOLD_VCLASS, class_vtype
 from ..sumo.effort import EffortRouter
-from .fleet import EPS_T, Aircraft
+from .aircraft import EPS_T, Aircraft
 
 
 class Vehicles:
