@@ -168,37 +168,113 @@ def run_study(study_or_path: Any, out: PathLike | None = None, *, seeds: int | N
 def make_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
                 out: PathLike | None = None, *, animate: bool = False, frame_s: float | None = None,
                 reference: str | None = None) -> Any:
-    """The report that ``hexbridge report`` writes, for a run folder or for one or two
-    study folders (default folder ``DIR/report``).
+    """The report that ``hexbridge report`` writes for the folder(s) ``dirs``, chosen by
+    what they hold (:func:`report_kind`; default folder ``DIR/report``).
 
     A run folder gives a :class:`hexbridge.report.run_report.RunReport` (``.html``,
     ``.figures``, ``.animation`` with ``animate``: ``frame_s`` simulated seconds between
     frames, by default a multiple of 10 s keeping it to 300 frames; ``.screenshots``: the
-    PNGs of ``RUN_DIR/screenshots``); study folders give a
-    :class:`hexbridge.report.Report` (``reference`` as ``--reference``), a claims folder
+    PNGs of ``RUN_DIR/screenshots``); one or two study folders a
+    :class:`hexbridge.report.Report` (``reference`` as ``--reference``); a claims folder
     a :class:`hexbridge.report.claims_report.ClaimsReport` (``.verdicts``,
-    ``.comparisons``, ``.html``). Raises ReportError."""
-    from .errors import ReportError
-    from .report.run_report import is_run_dir, write_run_report
+    ``.comparisons``, ``.html``); an audit folder an ``AuditReport``, a capacity study
+    folder a ``CapacityReport``, a calibration study folder the fit's
+    :class:`hexbridge.report.CalibrationResult` (default folder ``DIR/calibration``, as
+    ``hexbridge calibrate --fit-only``). Raises ReportError."""
+    return write_folder_report(dirs, out, animate=animate, frame_s=frame_s,
+                               reference=reference)[1]
 
-    many = isinstance(dirs, (list, tuple))
-    paths = [Path(d) for d in dirs] if many else [Path(dirs)]
-    if len(paths) == 1 and is_run_dir(paths[0]):
+
+# the folder kinds that are reported alone (one folder, no reference), each with its
+# test and what the one-line errors call it
+_ALONE = (("claims", "a claims folder"), ("audit", "an audit folder"),
+          ("capacity", "a capacity study folder"),
+          ("calibration", "a calibration study folder"))
+
+
+def _is_calibration_dir(d: Path) -> bool:
+    import tomllib
+
+    from .outputs import STUDY_RESOLVED
+
+    try:
+        return tomllib.loads((d / STUDY_RESOLVED).read_text(encoding="utf-8")).get(
+            "kind") == "calibration"
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return False
+
+
+def _paths(dirs: PathLike | list[PathLike] | tuple[PathLike, ...]) -> list[Path]:
+    return [Path(d) for d in dirs] if isinstance(dirs, (list, tuple)) else [Path(dirs)]
+
+
+def report_kind(dirs: PathLike | list[PathLike] | tuple[PathLike, ...]) -> str:
+    """Which report ``hexbridge report`` (and :func:`make_report`) writes for ``dirs``:
+    ``run``, ``claims``, ``audit``, ``capacity``, ``calibration`` or ``study`` (one or
+    two study folders). Raises ReportError for a run folder given with others."""
+    from .errors import ReportError
+    from .report.audit_data import is_audit_dir
+    from .report.capacity_report import is_capacity_dir
+    from .report.claims_data import is_claims_dir
+    from .report.run_report import is_run_dir
+
+    paths = _paths(dirs)
+    runs = [is_run_dir(p) for p in paths]
+    if runs == [True]:
+        return "run"
+    if any(runs):
+        raise ReportError("a run folder is reported on its own: give one run folder, or one "
+                          "or two study folders")
+    tests = {"claims": is_claims_dir, "audit": is_audit_dir, "capacity": is_capacity_dir,
+             "calibration": _is_calibration_dir}
+    for kind, _what in _ALONE:  # a claims folder has an audit's plan too: claims first
+        if any(tests[kind](p) for p in paths):
+            return kind
+    return "study"
+
+
+def write_folder_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
+                        out: PathLike | None = None, *, reference: str | None = None,
+                        animate: bool = False, frame_s: float | None = None,
+                        progress: Callable[[int, int], None] | None = None) -> tuple[str, Any]:
+    """The one dispatch of ``hexbridge report`` and :func:`make_report`: (the
+    :func:`report_kind` of ``dirs``, the report written). ``progress(frame, frames)``:
+    the run report's animation. Raises ReportError (ConfigError for a damaged study
+    file)."""
+    from .errors import CalibrationError, ReportError
+
+    paths = _paths(dirs)
+    kind = report_kind(paths)
+    if kind == "run":
+        from .report.run_report import write_run_report
+
         if reference is not None:
             raise ReportError("reference: for study folders; a run folder has no "
                               "configurations")
-        return write_run_report(paths[0], out, animate=animate, frame_s=frame_s)
+        return kind, write_run_report(paths[0], out, animate=animate, frame_s=frame_s,
+                                      progress=progress)
     if animate:
-        raise ReportError(f"animate: for a run folder; {paths[0]} is not one")
-    from .report.claims_data import is_claims_dir
+        raise ReportError(f"animate: for a run folder (written by hexbridge run); "
+                          f"{paths[0]} is not one")
+    if kind == "study":
+        from .report import write_report
 
-    if len(paths) == 1 and is_claims_dir(paths[0]) and reference is None:
-        from .report.claims_report import write_claims_report
-
-        return write_claims_report(paths[0], out)
-    from .report import write_report
-
-    return write_report(paths, out, reference=reference)
+        return kind, write_report(paths, out, reference=reference)
+    what = dict(_ALONE)[kind]
+    if len(paths) != 1 or reference is not None:
+        raise ReportError(f"{paths[0]}: {what} is reported alone: one folder, no reference")
+    if kind == "claims":
+        from .report.claims_report import write_claims_report as write
+    elif kind == "audit":
+        from .report.audit_report import write_audit_report as write
+    elif kind == "capacity":
+        from .report.capacity_report import write_capacity_report as write
+    else:
+        from .report.calibrate import write_calibration as write
+    try:
+        return kind, write(paths[0], out)
+    except CalibrationError as exc:
+        raise ReportError(str(exc)) from None
 
 
 def netgen(rings: int = 5, edge_miles: float = 2.5, out: PathLike | None = None,

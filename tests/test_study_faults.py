@@ -71,8 +71,10 @@ TIMEOUT_S = 300.0
 
 
 def _start(study: Path, out: Path, cwd: Path, gate: Path | None = None,
-           sigint_ignored: bool = False) -> subprocess.Popen:
+           sigint_ignored: bool = False, close_gate: bool = False) -> subprocess.Popen:
     env = dict(os.environ)
+    if close_gate:
+        env["HEXBRIDGE_DRILL_GATE_CLOSE"] = "1"
     if gate is not None:
         env["HEXBRIDGE_DRILL_GATE"] = str(gate)
         env["PYTHONPATH"] = os.pathsep.join(
@@ -361,3 +363,46 @@ def test_sigint_stops_a_study_started_with_sigint_ignored(tmp_path, sumo_home):
     rc2, stdout2, _ = _finish(_start(study, out, tmp_path))
     assert rc2 == 0
     assert _summary(stdout2) == (len(stopped), len(RUNS) - len(stopped))
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+def test_a_run_that_finishes_during_ctrl_c_is_kept_as_finished(tmp_path, sumo_home):
+    """Ctrl-C while two runs are in flight, and one of them finishes while the study stops
+    (its process held where it closes its cluster): study.parquet lists that run as
+    finished, with its code fingerprint, not as not_run. The one line says how many runs
+    are kept and the command that goes on; that command, run as printed, runs only the
+    other runs and keeps the finished one with its fingerprint."""
+    import shlex
+
+    study, out = _study(tmp_path)
+    gate = Gate(tmp_path / "gate")
+    proc = gate.proc = _start(study, out, tmp_path, gate.path, close_gate=True)
+    held = gate.wait("both workers to hold a run",
+                     lambda: (h := gate.held()) and len({x.pid for x in h}) >= 2 and h)
+    a, b = held[0], held[1]
+    proc.send_signal(signal.SIGINT)
+    gate.wait("the study to stop at the closing of its cluster",
+              lambda: (gate.path / "study-close.waiting").is_file())
+    gate.release(a)  # it finishes during the interrupt
+    gate.wait(f"{a.run} to finish", lambda: a.run in _finished(out))
+    (gate.path / "study-close.go").write_text("")
+    rc, _stdout, stderr = _finish(proc)
+    assert rc == 130, stderr
+    t = _table(out)
+    assert t.loc[a.run, "status"] in FINAL and t.loc[a.run, "code"], t.loc[a.run].to_dict()
+    assert t.loc[b.run, "status"] == "not_run"
+    assert (t["status"] == "not_run").sum() == len(RUNS) - 1
+    again = (f"hexbridge study {study} --workers 2 --out {out} --no-progress")
+    assert stderr.strip().splitlines()[-1] == (
+        f"hexbridge study: interrupted: 1 of {len(RUNS)} runs finished and are kept in "
+        f"{out}; the same command runs the other {len(RUNS) - 1}: {again}"), stderr
+    argv = shlex.split(again)
+    assert argv[0] == "hexbridge"
+    proc2 = subprocess.run([sys.executable, "-m", "hexbridge.cli", *argv[1:]], cwd=tmp_path,
+                           capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert proc2.returncode == 0, proc2.stderr
+    assert _summary(proc2.stdout) == (len(RUNS) - 1, 1)
+    t2 = _table(out)
+    assert t2.loc[a.run, "code"] == t.loc[a.run, "code"] and bool(t2.loc[a.run, "reused"])
+    assert set(t2["status"]) <= FINAL

@@ -25,7 +25,7 @@ from . import netgen as _netgen_cmd  # noqa: E402
 from . import replay as _replay_cmd  # noqa: E402
 from . import run as _run_cmd  # noqa: E402
 from . import study as _study_cmd  # noqa: E402
-from .common import CliError, OneLineParser, positive_int  # noqa: E402
+from .common import CliError, CliInterrupted, OneLineParser, positive_int  # noqa: E402
 
 COMMAND_MODULES = (_netgen_cmd, _run_cmd, _study_cmd, _export_cmd, _replay_cmd)
 
@@ -42,6 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = OneLineParser(
         prog="hexbridge",
         description="SUMO co-simulation of self-organising air traffic on a hex airspace",
+        epilog="hexbridge COMMAND --help lists a command's options; README.md describes "
+               "every command",
     )
     p.add_argument("--version", action="version", version=f"hexbridge {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
@@ -52,7 +54,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv:  # `hexbridge` alone: what it does and its commands
+        parser.print_help()
+        return 0
     args, extra = parser.parse_known_args(argv)
+    args.argv = argv  # the command as given, for the messages that say to run it again
     if extra:
         # `--set kt.mode fixed`: the value went astray; say what --set takes
         loose = [v for v in getattr(args, "set", None) or [] if "=" not in v]
@@ -67,6 +74,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CliError as exc:
         print(f"hexbridge {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except CliInterrupted as exc:
+        print(f"hexbridge {args.command}: interrupted: {exc}", file=sys.stderr)
+        return 130
     except KeyboardInterrupt:
         print(f"hexbridge {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -11,6 +11,11 @@ class CliError(Exception):
     """A user-facing error: printed as one line, exit status 2."""
 
 
+class CliInterrupted(Exception):
+    """Ctrl-C, with what the user should know (what is kept, how to go on): printed as
+    ``hexbridge CMD: interrupted: MESSAGE``, exit status 130."""
+
+
 class OneLineParser(argparse.ArgumentParser):
     """An argument parser whose errors are one line (``hexbridge run: error: argument
     --seed: ...``, then where the options are listed), not argparse's usage block.

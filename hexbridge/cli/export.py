@@ -9,12 +9,16 @@ import argparse
 from pathlib import Path
 
 from .common import CliError
+from .kinds import check_run_dir
 
 
 def add_commands(sub) -> None:
-    ex = sub.add_parser("export", help="export a run folder (GeoJSON of a geo-referenced run)",
+    ex = sub.add_parser("export", help="export a run folder: GeoJSON and a longitude/latitude "
+                                       "pattern map (a geo-referenced run), a BlueSky "
+                                       "scenario, trajectories for the traffic library",
                         description="Export a run folder: give at least one of the flags "
-                                    "that say what to write (--geojson, --pattern-figure).")
+                                    "that say what to write (--geojson, --pattern-figure, "
+                                    "--bluesky, --trajectories).")
     ex.add_argument("run_dir", help="run folder (hexbridge run --out)")
     ex.add_argument("--geojson", action="store_true",
                     help="write cells.geojson, patternmap.geojson and tracks.geojson "
@@ -65,9 +69,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
                                    ("--csv", args.csv, "--trajectories", args.trajectories)):
         if given and not ok:
             raise CliError(f"{name}: only with {needs}")
-    run_dir = Path(args.run_dir)
-    if not run_dir.is_dir():
-        raise CliError(f"{run_dir}: no such run folder")
+    run_dir = check_run_dir(args.run_dir, "export")  # a file or another kind of folder
     out = Path(args.out) if args.out is not None else run_dir / "geojson"
     try:
         if args.bluesky or args.trajectories:

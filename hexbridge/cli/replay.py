@@ -4,9 +4,9 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from .common import CliError
+from .kinds import check_run_dir
 
 
 def add_commands(sub) -> None:
@@ -26,9 +26,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from ..outputs import acquire
     from ..sumo.rebuild import REPLAY_TRIPINFO, arrival_drift, rebuild_replay, run_replay
 
-    d = Path(args.run_dir)
-    if not d.is_dir():
-        raise CliError(f"{d}: no such run folder")
+    d = check_run_dir(args.run_dir, "replay")  # a file or another kind of folder
     try:
         with acquire(d, "hexbridge replay"):
             cfg, n = rebuild_replay(d)

@@ -35,7 +35,7 @@ def is_for_runs(args) -> bool:
 
 
 def report_run(args) -> int:
-    from ..report.run_report import write_run_report
+    from ..api import write_folder_report
 
     if args.reference is not None:
         raise CliError("--reference is for study folders; a run folder has no configurations")
@@ -54,7 +54,8 @@ def report_run(args) -> int:
 
     t0 = time.perf_counter()
     try:
-        rep = write_run_report(run_dir, args.out, animate=args.animate, progress=progress)
+        _kind, rep = write_folder_report([run_dir], args.out, animate=args.animate,
+                                         progress=progress)
     except ReportError as exc:
         raise CliError(str(exc)) from None
     finally:

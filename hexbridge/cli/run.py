@@ -51,7 +51,11 @@ def add_commands(sub) -> None:
     r.add_argument("--net", default=None, metavar="DIR",
                    help="use the network in DIR (from hexbridge netgen) instead of the cache")
     r.add_argument("--check-invariants", action="store_true",
-                   help="check capacity, continuity and conservation while running")
+                   help="check the model's invariants: while running (capacity, "
+                        "conservation, holds stand still, k_t density), in SUMO (no "
+                        "teleports) and on the tables at the end (conservation, continuity, "
+                        "capacity, decisions, holding, entries, flight, timeseries, pattern "
+                        "map, k_t, optimal decisions); the summary and run.json list them")
     r.add_argument("--stepping", choices=("event", "every"), default="event",
                    help=argparse.SUPPRESS)
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -111,6 +115,7 @@ def _cmd_run(args) -> int:
     gui_opts = _gui_options(args)
     sc = load_cli_scenario(args.scenario, args.set, args.seed, args.overrides)
     out = Path(args.out) if args.out else default_run_dir(sc)
+    earlier = _earlier_run(out, sc)
     bar = None
     shown = 0  # the arrivals the bar shows
     drawn_at = 0.0  # when it was last drawn (time.monotonic)
@@ -180,7 +185,43 @@ def _cmd_run(args) -> int:
         n = sum(1 for p in folder.iterdir() if is_screenshot(p.name)) if folder.is_dir() else 0
         print(f"  screenshots     {n} in {folder}")
     print(f"  results         {out}")
+    if earlier is not None:
+        print(f"  replaced        the earlier run in {out} ({earlier}); --out DIR keeps a run "
+              f"beside another")
     return 0 if res.status in FINAL_STATUSES else 130
+
+
+def _flat(data: dict, prefix: str = "") -> dict:
+    flat: dict = {}
+    for k, v in data.items():
+        if isinstance(v, dict):
+            flat.update(_flat(v, f"{prefix}{k}."))
+        else:
+            flat[f"{prefix}{k}"] = v
+    return flat
+
+
+def _earlier_run(out: Path, sc) -> str | None:
+    """None when ``out`` holds no run, else what the run there was against ``sc``: the
+    keys that differ (``kt.mode fixed, now adaptive``) or ``the same settings``."""
+    from ..model.config import ConfigError, load_toml
+    from ..outputs import RESOLVED_CONFIG, RUN_MARKER
+
+    if not ((out / RUN_MARKER).is_file() or (out / RESOLVED_CONFIG).is_file()):
+        return None
+    try:
+        old = load_toml(out / RESOLVED_CONFIG)
+    except ConfigError:  # missing or damaged: the run there is replaced all the same
+        return f"its {RESOLVED_CONFIG} unreadable"
+    old.pop("versions", None)
+    old.pop("network", None)
+    before, now = _flat(old), _flat(sc.to_dict())
+    diff = [k for k in sorted(set(before) | set(now)) if before.get(k) != now.get(k)]
+    if not diff:
+        return "the same settings"
+    shown = ", ".join(f"{k} {before.get(k, 'unset')}, now {now.get(k, 'unset')}"
+                      for k in diff[:3])
+    return shown + (f" and {len(diff) - 3} more keys" if len(diff) > 3 else "")
 
 
 def _print_invariants(out: Path) -> None:

@@ -14,8 +14,8 @@ from pathlib import Path
 from ..errors import CalibrationError, ConfigError, FolderLocked, ReportError, StudyError
 from ..outputs import OUTPUTS, STUDY_TABLE, SUMO_STARTS
 from . import report_run as _report_run
-from .common import CliError, positive_int
-from .kinds import check_file_for, check_report_dirs
+from .common import CliError, CliInterrupted, positive_int
+from .kinds import check_file_for, check_report_dirs, check_study_file
 
 
 def add_commands(sub) -> None:
@@ -31,13 +31,22 @@ def add_commands(sub) -> None:
                          "verdicts of each look go in STUDY_DIR/report/looks.csv")
     st.set_defaults(func=_cmd_study)
 
-    rp = sub.add_parser("report", help="tables, tests, figures and an HTML report of one study "
-                                       "folder, or of two side by side, or of an audit folder; "
-                                       "or the figures and HTML report of one run folder")
+    rp = sub.add_parser("report", help="the report of a folder: a run's figures and HTML "
+                                       "page; a study's tables, tests and figures (two study "
+                                       "folders side by side); an audit's, a claims "
+                                       "folder's verdicts, a capacity study's, a calibration's "
+                                       "fit",
+                        description="Write the report of a folder, chosen by what the folder "
+                                    "holds: a run folder (hexbridge run), one or two study "
+                                    "folders, an audit folder, a claims folder (the verdict "
+                                    "page), a capacity study folder, or a calibration study "
+                                    "folder (the fit, as hexbridge calibrate --fit-only).")
     rp.add_argument("study_dirs", nargs="+", metavar="DIR",
-                    help="study folder(s) written by hexbridge study (one or two), one "
-                         "audit folder, or one run folder written by hexbridge run")
-    rp.add_argument("--out", default=None, help="report folder (default DIR/report)")
+                    help="one run folder (hexbridge run), one or two study folders "
+                         "(hexbridge study), or one audit, claims, capacity or calibration "
+                         "study folder")
+    rp.add_argument("--out", default=None, help="report folder (default DIR/report; a "
+                                                "calibration's DIR/calibration)")
     rp.add_argument("--reference", default=None,
                     help="test every configuration against this one (default: the study's "
                          "reference, else every pair)")
@@ -56,7 +65,9 @@ def add_commands(sub) -> None:
 
 def _run_args(p) -> None:
     p.add_argument("--seeds", type=positive_int("--seeds"), default=None,
-                   help="number of seeds (the study's first N; default: all of them)")
+                   help="number of seeds: the study's first N, continued with the seeds "
+                        "after its last (default: the study file's seeds; a claims file's "
+                        "first look)")
     p.add_argument("--workers", type=positive_int("--workers"), default=None,
                    help="local worker processes (default: the number of CPUs, as "
                         "hexbridge.run_study)")
@@ -84,6 +95,7 @@ def _load(args):
             check_scheduler_address(args.scheduler)
         except ValueError as exc:
             raise CliError(str(exc)) from None
+    check_study_file(args.study, args.command)  # a folder: what it is, what to do with it
     check_file_for(args.study, args.command, "comparison", "audit", "claims", "calibration")
     try:
         st = load_study(args.study)
@@ -153,6 +165,8 @@ def _run(st, args):
                         sumo_start=args.sumo_start or STUDY_SUMO_START)
     except (StudyError, FolderLocked) as exc:
         raise CliError(str(exc)) from None
+    except KeyboardInterrupt:
+        raise CliInterrupted(_kept_note(out, args)) from None
     finally:
         signal.signal(signal.SIGINT, old)
         if bar is not None:
@@ -167,6 +181,29 @@ def _run(st, args):
         print(f"  ... {len(failed) - 5} more failed runs: see {res.study_dir / STUDY_TABLE}")
     print(f"  results  {res.study_dir}")
     return res
+
+
+def _kept_note(out: Path, args) -> str:
+    """After Ctrl-C: how many runs the study folder keeps, and the command that goes on."""
+    import pandas as pd
+
+    from ..outputs import FINAL_STATUSES
+
+    try:
+        table = pd.read_parquet(out / STUDY_TABLE, columns=["status"])
+    except (OSError, ValueError):  # stopped before its table: nothing is kept
+        return f"no run finished; the same command starts again: {_again(args)}"
+    kept = int(table["status"].isin(FINAL_STATUSES).sum())
+    left = len(table) - kept
+    return (f"{kept} of {len(table)} runs finished and are kept in {out}; the same command "
+            f"runs the other {left}: {_again(args)}" if left else
+            f"all {kept} runs finished and are kept in {out}")
+
+
+def _again(args) -> str:
+    import shlex
+
+    return "hexbridge " + shlex.join(getattr(args, "argv", None) or [args.command, args.study])
 
 
 def _cmd_study(args) -> int:
@@ -213,22 +250,19 @@ def _until_decided(st, args) -> int:
 
 
 def _report(dirs, out, reference) -> None:
-    from ..report import write_report
-    from ..report.audit_report import is_audit_dir
-    from ..report.claims_data import is_claims_dir
+    """The report of study, audit, claims, capacity or calibration folders (the kind
+    chosen by hexbridge.api.write_folder_report, as make_report does), and its lines."""
+    from ..api import write_folder_report
 
-    if any(is_claims_dir(d) for d in dirs):
-        return _claims_report(dirs, out, reference)
-    if any(is_audit_dir(d) for d in dirs):
-        return _audit_report(dirs, out, reference)
-    from ..report.capacity_report import is_capacity_dir
-
-    if any(is_capacity_dir(d) for d in dirs):
-        return _capacity_report(dirs, out, reference)
     try:
-        rep = write_report(dirs, out, reference=reference)
+        kind, rep = write_folder_report(dirs, out, reference=reference)
     except (ReportError, ConfigError) as exc:
-        raise CliError(str(exc)) from None
+        raise CliError(str(exc).replace("no reference", "no --reference")) from None
+    {"study": _print_study, "audit": _print_audit, "claims": _print_claims,
+     "capacity": _print_capacity, "calibration": _print_fit}[kind](rep)
+
+
+def _print_study(rep) -> None:
     print(f"report: {rep.html}")
     for d in rep.studies:
         for line in d.damaged:
@@ -241,30 +275,13 @@ def _report(dirs, out, reference) -> None:
     print(f"  figures {len(rep.figures)} in {rep.out / 'figures'}")
 
 
-def _alone(dirs, out, reference, what: str, write):
-    """``write(folder, out)`` for a folder whose report stands alone (an audit, claims or
-    capacity folder): one folder, no --reference; its errors as one line."""
-    if len(dirs) != 1 or reference is not None:
-        raise CliError(f"{dirs[0]}: {what} is reported alone, without --reference")
-    try:
-        return write(dirs[0], out)
-    except (ReportError, ConfigError) as exc:
-        raise CliError(str(exc)) from None
-
-
-def _audit_report(dirs, out, reference) -> None:
-    from ..report.audit_report import write_audit_report
-
-    rep = _alone(dirs, out, reference, "an audit folder", write_audit_report)
+def _print_audit(rep) -> None:
     print(f"audit report: {rep.html}")
     print(f"  tables  {len(rep.tables)} CSV files in {rep.out}")
     print(f"  figures {len(rep.figures)} forest plots in {rep.out / 'figures'}")
 
 
-def _claims_report(dirs, out, reference) -> None:
-    from ..report.claims_report import write_claims_report
-
-    rep = _alone(dirs, out, reference, "a claims folder", write_claims_report)
+def _print_claims(rep) -> None:
     c = rep.verdicts["verdict"].value_counts()
     print(f"claims report: {rep.html}")
     print(f"  {rep.look_note}")
@@ -275,10 +292,7 @@ def _claims_report(dirs, out, reference) -> None:
     print(f"  figures {len(rep.figures)} forest plots in {rep.out / 'figures'}")
 
 
-def _capacity_report(dirs, out, reference) -> None:
-    from ..report.capacity_report import write_capacity_report
-
-    rep = _alone(dirs, out, reference, "a capacity study folder", write_capacity_report)
+def _print_capacity(rep) -> None:
     print(f"capacity report: {rep.html}")
     for b in rep.agreement.itertuples(index=False):
         print(f"  {b.config} / {b.demand}: best limit {b.best_limit:g}, MFD critical "
@@ -304,6 +318,10 @@ def _fit(study_dir: Path) -> None:
         cal = write_calibration(study_dir)
     except (CalibrationError, ConfigError) as exc:
         raise CliError(str(exc)) from None
+    _print_fit(cal)
+
+
+def _print_fit(cal) -> None:
     if cal.fit is not None:
         f = cal.fit
         print(f"calibration fit: k_t = {f.k_max:.4g} / (1 + exp(-(rho / {f.slope:.4g} - "
@@ -336,7 +354,7 @@ def _cmd_calibrate(args) -> int:
     st = _load(args)
     if st.kind != "calibration":
         raise CliError(f"{args.study}: not a calibration study (kind = \"calibration\"); "
-                       f"use hexbridge study")
+                       f"use hexbridge study {args.study}")
     res = _run(st, args)
     _fit(res.study_dir)
     return 1 if (res.table["status"] == "error").any() else 0

@@ -395,17 +395,19 @@ def _run_network(sc: Scenario, out: Path, net_dir: str | os.PathLike[str] | None
     (a copy in the folder, unless the network is large or ``copy_net`` is False)."""
     netd = Path(net_dir) if net_dir is not None else network_for(sc)
     net = netd / NET_FILE
+    geo = (f" --origin-lonlat {sc.grid.origin_lonlat[0]:.9g},"
+           f"{sc.grid.origin_lonlat[1]:.9g}" if sc.grid.origin_lonlat else "")
+    netgen = f"hexbridge netgen --rings {sc.grid.rings} --edge-miles {sc.grid.edge_miles:g}{geo}"
     if not net.is_file():
-        raise RunError(f"network file {net} is missing: run hexbridge netgen")
+        raise RunError(f"network file {net} is missing: run {netgen} --out {netd}")
     if not network_matches(netd, sc.grid.rings, sc.grid.edge_miles, sc.grid.origin_lonlat):
         origin = (f", origin_lonlat {list(sc.grid.origin_lonlat)}"
                   if sc.grid.origin_lonlat else "")
-        geo = (f" --origin-lonlat {sc.grid.origin_lonlat[0]:.9g},"
-               f"{sc.grid.origin_lonlat[1]:.9g}" if sc.grid.origin_lonlat else "")
+        # a folder of its own: the network in netd may serve other scenarios
+        mine = netd.parent / f"r{sc.grid.rings}-s{sc.grid.edge_miles:g}{'-geo' if geo else ''}"
         raise RunError(f"network in {netd} was not generated for this grid (rings "
                        f"{sc.grid.rings}, edge_miles {sc.grid.edge_miles:g}{origin}; see "
-                       f"its netgen.json): run hexbridge netgen --rings {sc.grid.rings} "
-                       f"--edge-miles {sc.grid.edge_miles:g}{geo}")
+                       f"its netgen.json): run {netgen} --out {mine}, then give --net {mine}")
     if copy_net is None:  # self-contained run folders, unless the network is large
         copy_net = net.stat().st_size <= COPY_NET_MAX_BYTES
     if copy_net:

@@ -110,9 +110,11 @@ class StudyDask:
         return self.client
 
     def close(self) -> None:
-        if self.client is not None:
-            if self.cluster is not None:
-                _quiet_worker_shutdown(self.client)
-            self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+        """Close the client and the local cluster (once; a second call does nothing)."""
+        client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
+        if client is not None:
+            if cluster is not None:
+                _quiet_worker_shutdown(client)
+            client.close()
+        if cluster is not None:
+            cluster.close()

@@ -443,6 +443,9 @@ def _run_in_folder(st: Study, sdir: Path, dask: StudyDask, clocks: tuple[float, 
             write_table()
             if progress is not None:
                 progress(done, total, row)
+    except BaseException:  # Ctrl-C, ...: the runs in flight end first (the cluster closed),
+        dask.close()  # so that one that finished meanwhile is listed finished, with its code
+        raise
     finally:
         for k, r in rows.items():
             if r["status"] == "pending":

@@ -96,4 +96,21 @@ def check_main_guard() -> None:
         return
     line = frame.f_lineno
     if not any(lo <= line <= hi for lo, hi in ranges):
-        raise StudyError(_message(f"{path} (line {line})"))
+        exc = StudyError(_message(f"{path} (line {line})"))
+        _one_line_if_uncaught(exc)
+        raise exc
+
+
+def _one_line_if_uncaught(exc: BaseException) -> None:
+    """Python reports ``exc``, should the script not catch it, in one line (its type and
+    message) instead of a traceback through hexbridge: the call is at the script's top
+    level, the message says where; any other uncaught exception is reported as before."""
+    previous = sys.excepthook
+
+    def hook(tp, value, tb) -> None:  # type: ignore[no-untyped-def]
+        if value is exc:
+            sys.stderr.write(f"{tp.__module__}.{tp.__qualname__}: {value}\n")
+        else:
+            previous(tp, value, tb)
+
+    sys.excepthook = hook

@@ -20,6 +20,11 @@ racing the runs with a clock: the same sequence of events on every machine.
 step at which at least N aircraft have arrived instead: the SIGINT drill of
 ``hexbridge run`` (tests/test_faults.py) interrupts a run there, in the middle of its
 traffic, whatever the machine's speed.
+
+``HEXBRIDGE_DRILL_GATE_CLOSE=1`` also holds the study's own process when it first closes
+its Dask cluster (after Ctrl-C, before the runs in flight are stopped): it writes
+``<gate>/study-close.waiting`` and waits for ``<gate>/study-close.go``, so that a drill
+can let a held run finish during the interrupt.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ import os
 
 _GATE = os.environ.get("HEXBRIDGE_DRILL_GATE")
 _ARRIVED = int(os.environ.get("HEXBRIDGE_DRILL_GATE_ARRIVED", "0"))
+_CLOSE = os.environ.get("HEXBRIDGE_DRILL_GATE_CLOSE") == "1"
 
 if _GATE:
     import functools
@@ -64,3 +70,20 @@ if _GATE:
         return _run_scenario(sc, out_dir, **kw)
 
     _sim.run_scenario = _gated_run_scenario
+
+if _GATE and _CLOSE:
+    import hexbridge.study.cluster as _cluster
+
+    _close = _cluster.StudyDask.close
+    _waited = [False]
+
+    def _gated_close(self):
+        if not _waited[0] and self.client is not None:
+            _waited[0] = True
+            gate = Path(_GATE)
+            (gate / "study-close.waiting").write_text(str(os.getpid()))
+            while not (gate / "study-close.go").exists():
+                time.sleep(0.01)
+        return _close(self)
+
+    _cluster.StudyDask.close = _gated_close
