@@ -112,6 +112,14 @@ def test_a_small_capacity_study_end_to_end(tmp_path, sumo_home, capsys):
     assert main(["report", str(out)]) == 0
     assert "capacity report:" in capsys.readouterr().out
     rep = write_capacity_report(out)
+    # the API writes what the CLI wrote (issue 38, item 4): the capacity report
+    import hexbridge
+    from hexbridge.report.capacity_report import CapacityReport
+
+    api = hexbridge.make_report(out, tmp_path / "api")
+    assert isinstance(api, CapacityReport)
+    assert sorted(str(p.relative_to(tmp_path / "api")) for p in (tmp_path / "api").rglob("*")) \
+        == sorted(str(p.relative_to(out / "report")) for p in (out / "report").rglob("*"))
     runs = rep.tables["capacity-runs"]
     table = pd.read_csv(runs)
     sweep = table[table["volume"].isna()]

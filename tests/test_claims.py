@@ -318,6 +318,33 @@ def test_the_audit_report_adds_the_verdict_table(audit_with_claims):
     assert "Verdicts of the claims" in page and page.count("<table class='verdicts'>") == 1
 
 
+def _names(d: Path) -> list[str]:
+    return sorted(str(p.relative_to(d)) for p in d.rglob("*"))
+
+
+@pytest.mark.sumo
+def test_make_report_of_an_audit_or_claims_folder_writes_what_hexbridge_report_does(
+        audit_with_claims, decided, tmp_path, capsys):
+    """hexbridge.make_report of an audit folder is its audit report, of a claims folder
+    its verdict page: the files hexbridge report writes (issue 38, item 4)."""
+    import hexbridge
+    from hexbridge.api import report_kind
+    from hexbridge.cli import main
+    from hexbridge.report.audit_report import AuditReport
+    from hexbridge.report.claims_report import ClaimsReport
+
+    audit_dir = audit_with_claims.out.parent
+    claims_dir, _rc = decided
+    for d, kind, cls in ((audit_dir, "audit", AuditReport), (claims_dir, "claims",
+                                                             ClaimsReport)):
+        assert report_kind(d) == kind
+        assert main(["report", str(d), "--out", str(tmp_path / kind / "cli")]) == 0
+        rep = hexbridge.make_report(d, tmp_path / kind / "api")
+        assert isinstance(rep, cls)
+        assert _names(tmp_path / kind / "api") == _names(tmp_path / kind / "cli")
+    capsys.readouterr()
+
+
 @pytest.mark.sumo
 @pytest.mark.browser
 def test_the_audit_report_with_verdicts_in_a_browser(audit_with_claims):

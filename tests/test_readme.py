@@ -50,3 +50,19 @@ def test_first_look_commands_work_as_written(tmp_path, hexbridge_cache):
     page = tmp_path / look[1][3]
     assert page.is_file() and page.read_text().startswith("<!DOCTYPE html>")
     assert (page.parent / "figures" / "pattern.png").is_file()
+
+
+def test_what_a_run_writes_names_every_file_of_a_run_folder(tmp_path, hexbridge_cache):
+    """Every file a plain run writes into its folder is named in "What a run writes"
+    (the network by its role, "+ the network")."""
+    from hexbridge.sim.run import NET_FILE
+
+    section = _section("What a run writes")
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "hexbridge.cli", "run",
+                           str(ROOT / "scenarios" / "demo.toml"), "--out", str(out),
+                           "--no-progress"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    names = sorted(p.name for p in out.iterdir() if p.is_file() and p.name != NET_FILE)
+    assert "sumo-errors.log" in names
+    assert [n for n in names if f"`{n}`" not in section] == []

@@ -384,6 +384,18 @@ def test_tiny_calibration(tmp_path, sumo_home):
     assert set(cal.best["best_kt"]) <= {0.0, 3.0}
     for k in ("runs", "sweep", "best", "figure", "html"):
         assert cal.files[k].is_file()
+    # hexbridge report and hexbridge.make_report of the folder: the same fit, where
+    # hexbridge calibrate --fit-only writes it (issue 38, item 4)
+    import hexbridge
+    from hexbridge.api import report_kind
+    from hexbridge.cli import main
+    from hexbridge.report import CalibrationResult
+
+    assert report_kind(tmp_path / "cal") == "calibration"
+    api = hexbridge.make_report(tmp_path / "cal")
+    assert isinstance(api, CalibrationResult) and api.files["html"] == cal.files["html"]
+    assert api.best.equals(cal.best)
+    assert main(["report", str(tmp_path / "cal")]) == 0
     if cal.fit is not None:  # three points: the fit is defined; its snippet is a [kt] table
         kt = tomllib.loads(cal.files["toml"].read_text())["kt"]
         assert set(kt) == {"k_max", "slope", "intercept"}

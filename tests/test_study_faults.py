@@ -208,7 +208,7 @@ def _kill_after_a_finished_run(gate: Gate, out: Path) -> Kill:
 
 def _summary(stdout: str) -> tuple[int, int]:
     """(runs run, runs kept) from the CLI's summary line."""
-    m = re.search(r"study faults: (\d+) runs in [\d.]+ s, (\d+) kept from before", stdout)
+    m = re.search(r"study faults: (\d+) runs? in [\d.]+ s, (\d+) kept from before", stdout)
     assert m, stdout
     return int(m.group(1)), int(m.group(2))
 

@@ -26,6 +26,11 @@ class OneLineParser(argparse.ArgumentParser):
         sys.exit(2)
 
 
+def plural(n: int, word: str) -> str:
+    """``1 seed``, ``2 seeds``, ``0 runs``."""
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
 def _int_at_least(low: int):
     def parse(text: str) -> int:
         try:

@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import signal
 import sys
+import time
 from pathlib import Path
 
 from ..errors import CalibrationError, ConfigError, FolderLocked, ReportError, StudyError
 from ..outputs import OUTPUTS, STUDY_TABLE, SUMO_STARTS
 from . import report_run as _report_run
-from .common import CliError, CliInterrupted, positive_int
+from .common import CliError, CliInterrupted, plural, positive_int
 from .kinds import check_file_for, check_report_dirs, check_study_file
 
 
@@ -119,8 +120,9 @@ def _run(st, args):
     workers = args.workers or default_workers()
     n_total = len(st.configs) * len(st.seeds)
     where = args.scheduler or f"{workers} local worker{'s' if workers != 1 else ''}"
-    print(f"study {st.name}: {len(st.configs)} configurations x {len(st.seeds)} seeds = "
-          f"{n_total} runs on {where} -> {out}", file=sys.stderr)
+    print(f"study {st.name}: {plural(len(st.configs), 'configuration')} x "
+          f"{plural(len(st.seeds), 'seed')} = {plural(n_total, 'run')} on {where} -> {out}",
+          file=sys.stderr)
     if st.audit is not None:
         n_cfg = sum(len(s["configs"]) for s in st.audit["studies"])
         what = "forms" if st.kind == "claims" else "variants"
@@ -137,15 +139,13 @@ def _run(st, args):
                  if c["mfd"] else ""), file=sys.stderr)
     bar = None
     counts: dict[str, int] = {}
+    started = time.time()
 
     def progress(done: int, total: int, row: dict) -> None:
         nonlocal bar
         counts[row["status"]] = counts.get(row["status"], 0) + 1
         if bar is None and not args.no_progress:  # made at the first run: kept runs known
-            from tqdm import tqdm
-
-            bar = tqdm(total=total, initial=done - 1, unit="run", desc=st.name,
-                       file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
+            bar = study_bar(st.name, total, done - 1, started)
         if bar is not None:
             bar.update(1)
             bar.set_postfix_str(" ".join(f"{k}={v}" for k, v in sorted(counts.items())))
@@ -172,8 +172,8 @@ def _run(st, args):
         if bar is not None:
             bar.close()
     c = res.counts()
-    print(f"study {st.name}: {res.ran} runs in {res.wall_s:.1f} s, {res.reused} kept from "
-          f"before; " + ", ".join(f"{k} {v}" for k, v in sorted(c.items())))
+    print(f"study {st.name}: {plural(res.ran, 'run')} in {res.wall_s:.1f} s, {res.reused} kept "
+          f"from before; " + ", ".join(f"{k} {v}" for k, v in sorted(c.items())))
     failed = res.table[res.table["status"] == "error"]
     for row in failed.head(5).itertuples():
         print(f"  failed: {row.config} seed {row.seed}: {row.error}")
@@ -181,6 +181,19 @@ def _run(st, args):
         print(f"  ... {len(failed) - 5} more failed runs: see {res.study_dir / STUDY_TABLE}")
     print(f"  results  {res.study_dir}")
     return res
+
+
+def study_bar(name: str, total: int, done: int, started: float, file=None):
+    """The study's progress bar, made when its first run ends (``done`` runs kept from
+    before): its clock starts at ``started`` (time.time() when the study started), so the
+    first rate is that run over the time it took, not over the microseconds since the
+    bar was made."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, initial=done, unit="run", desc=name, file=file or sys.stderr,
+               dynamic_ncols=True, mininterval=0.5)
+    bar.start_t = bar.last_print_t = started
+    return bar
 
 
 def _kept_note(out: Path, args) -> str:
