@@ -269,6 +269,26 @@ def test_out_replaces_a_run_and_refuses_other_folders(tmp_path, hexbridge_cache)
     assert (mine / "notes.txt").read_text() == "keep me" and (mine / "run.json").is_file()
 
 
+def test_a_run_that_replaces_an_earlier_run_says_so(tmp_path, hexbridge_cache):
+    """The README's --set comparison in the default folder: the second run replaces the
+    first and says so, with what differed; the same settings again say that; a run into
+    a new folder says nothing of it (issue 38, item 2)."""
+    p1 = hexbridge_run(str(DEMO), "--no-progress", cwd=tmp_path)
+    assert p1.returncode == 0, p1.stderr
+    assert "replaced" not in p1.stdout
+    p2 = hexbridge_run(str(DEMO), "--set", "kt.mode=fixed", "--no-progress", cwd=tmp_path)
+    assert p2.returncode == 0, p2.stderr
+    folder = Path("runs") / "demo-s1"
+    assert p2.stdout.splitlines()[-1] == (
+        f"  replaced        the earlier run in {folder} (kt.mode adaptive, now fixed); --out "
+        f"DIR keeps a run beside another")
+    p3 = hexbridge_run(str(DEMO), "--set", "kt.mode=fixed", "--no-progress", cwd=tmp_path)
+    assert p3.stdout.splitlines()[-1].startswith(
+        f"  replaced        the earlier run in {folder} (the same settings)")
+    assert tomllib.loads((tmp_path / folder / "config.resolved.toml").read_text())["kt"][
+        "mode"] == "fixed"
+
+
 def test_calibration_fit_file_is_taken_by_run(tmp_path, hexbridge_cache):
     """The kt-fit.toml that hexbridge calibrate writes is taken as it is by
     `hexbridge run --overrides`, also by a scenario that has a [kt] table of its own,
