@@ -122,6 +122,27 @@ def test_no_empty_progress_bar_before_an_error(tmp_path, hexbridge_cache, case):
     (["report", "sumo_net"],
      "hexbridge report: error: sumo_net: not a run, study or audit folder: this is a network "
      "folder (written by hexbridge netgen)"),
+    (["export", "scenarios/paper.toml", "--bluesky"],
+     "hexbridge export: error: scenarios/paper.toml: this is a scenario file, not a run "
+     "folder: run it with hexbridge run scenarios/paper.toml, then give hexbridge export a "
+     "run folder it writes"),
+    (["replay", "scenarios/studies/discounting.toml"],
+     "hexbridge replay: error: scenarios/studies/discounting.toml: this is a study file, not "
+     "a run folder: run it with hexbridge study scenarios/studies/discounting.toml, then "
+     "give hexbridge replay a run folder it writes"),
+    (["export", "sumo_net", "--geojson"],
+     "hexbridge export: error: sumo_net: this is a network folder (written by hexbridge "
+     "netgen), not a run folder (hexbridge export takes a run folder, written by hexbridge "
+     "run)"),
+    (["replay", "runs/papr-s1"],
+     "hexbridge replay: error: runs/papr-s1: no such run folder (hexbridge replay takes a "
+     "run folder, written by hexbridge run)"),
+    (["study", "scenarios"],
+     "hexbridge study: error: scenarios: a folder, not a study file: hexbridge study takes a "
+     "study file (TOML), e.g. scenarios/studies/discounting.toml"),
+    (["calibrate", "sumo_net"],
+     "hexbridge calibrate: error: sumo_net: a folder, not a study file: hexbridge calibrate "
+     "takes a study file (TOML), e.g. scenarios/studies/discounting.toml"),
 ])
 def test_the_wrong_kind_of_file_or_folder_says_what_it_is(capsys, monkeypatch, argv, line):
     monkeypatch.chdir(REPO)
@@ -145,3 +166,25 @@ def test_a_report_or_runs_folder_given_to_report_says_what_it_is(tmp_path, capsy
 def test_export_without_a_flag_says_what_to_give(capsys, tmp_path):
     assert _one_line(capsys, ["export", str(tmp_path)]).startswith(
         "hexbridge export: error: say what to export: --geojson")
+
+
+def test_a_claims_folder_given_to_export_replay_or_study_says_what_it_is(tmp_path, capsys):
+    """A claims folder (its plan, its table, one run folder): export and replay say it
+    is a claims folder and name one of its run folders; study says it is a folder, not
+    a study file, and how to report it (issue 38, item 12)."""
+    d = tmp_path / "claims"
+    run = d / "runs" / "published+adaptive-s1"
+    run.mkdir(parents=True)
+    (run / "run.json").write_text("{}")
+    (d / "claims.json").write_text("{}")
+    (d / "study.parquet").write_bytes(b"")
+    (d / "study.resolved.toml").write_text('kind = "claims"\n')
+    what = "a claims folder (written by hexbridge study of a claims file)"
+    for argv in (["export", str(d), "--bluesky"], ["replay", str(d)]):
+        assert _one_line(capsys, argv) == (
+            f"hexbridge {argv[0]}: error: {d}: this is {what}, not a run folder: give "
+            f"hexbridge {argv[0]} one of its run folders, e.g. {run}")
+    assert _one_line(capsys, ["study", str(d)]) == (
+        f"hexbridge study: error: {d}: this is {what}, not a study file: hexbridge study "
+        f"takes a study file (TOML), and the same file again continues the study; report "
+        f"the folder with hexbridge report {d}")

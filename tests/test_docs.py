@@ -156,3 +156,43 @@ def test_citation_cff():
 
     project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
     assert str(cff["version"]) == project["version"]
+
+
+def _api_headings() -> list[tuple[str, str]]:
+    text = (ROOT / "docs" / "api.md").read_text(encoding="utf-8")
+    return re.findall(r"^## `hexbridge\.(\w+)\((.*?)\)(?: -> [^`]+)?`$", text, re.M)
+
+
+def test_the_api_signatures_in_docs_api_md_are_the_functions_own():
+    """Every ``## `hexbridge.f(...)` `` heading of docs/api.md is a valid Python
+    signature, with the function's own parameters, kinds and defaults."""
+    import ast
+    import inspect
+
+    import hexbridge
+
+    headings = _api_headings()
+    assert len(headings) >= 6
+    for name, args in headings:
+        try:
+            tree = ast.parse(f"def {name}({args}): pass")
+        except SyntaxError as exc:
+            pytest.fail(f"docs/api.md: hexbridge.{name}({args}) is not a signature: {exc}")
+        fn = tree.body[0].args
+        doc = [(a.arg, "pos") for a in fn.posonlyargs + fn.args] + \
+              [(a.arg, "kw") for a in fn.kwonlyargs]
+        defaults = {a.arg: ast.literal_eval(d) for a, d in
+                    zip(fn.args[len(fn.args) - len(fn.defaults):], fn.defaults,
+                                       strict=True)}
+        defaults.update({a.arg: ast.literal_eval(d) for a, d in
+                         zip(fn.kwonlyargs, fn.kw_defaults, strict=True)
+                         if d is not None})
+        sig = inspect.signature(getattr(hexbridge, name))
+        own = [(p.name, "kw" if p.kind is p.KEYWORD_ONLY else "pos")
+               for p in sig.parameters.values()]
+        assert doc == own, name
+        for p in sig.parameters.values():
+            if p.default is not p.empty:
+                assert defaults.get(p.name, "missing") == p.default, (name, p.name)
+            else:
+                assert p.name not in defaults, (name, p.name)
