@@ -185,10 +185,15 @@ def _cmd_run(args) -> int:
         n = sum(1 for p in folder.iterdir() if is_screenshot(p.name)) if folder.is_dir() else 0
         print(f"  screenshots     {n} in {folder}")
     print(f"  results         {out}")
+    _print_replaced(out, earlier)
+    return 0 if res.status in FINAL_STATUSES else 130
+
+
+def _print_replaced(out: Path, earlier: str | None) -> None:
+    """The summary's line of the earlier run the folder held (:func:`_earlier_run`)."""
     if earlier is not None:
         print(f"  replaced        the earlier run in {out} ({earlier}); --out DIR keeps a run "
               f"beside another")
-    return 0 if res.status in FINAL_STATUSES else 130
 
 
 def _flat(data: dict, prefix: str = "") -> dict:
