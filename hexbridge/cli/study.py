@@ -33,10 +33,10 @@ def add_commands(sub) -> None:
     st.set_defaults(func=_cmd_study)
 
     rp = sub.add_parser("report", help="the report of a folder: a run's figures and HTML "
-                                       "page; a study's tables, tests and figures (two study "
-                                       "folders side by side); an audit's, a claims "
-                                       "folder's verdicts, a capacity study's, a calibration's "
-                                       "fit",
+                                       "page; a study's tables, tests and figures (or two "
+                                       "studies side by side); the page of an audit, of a "
+                                       "claims folder (its verdicts) or of a capacity study; "
+                                       "a calibration's fit",
                         description="Write the report of a folder, chosen by what the folder "
                                     "holds: a run folder (hexbridge run), one or two study "
                                     "folders, an audit folder, a claims folder (the verdict "
