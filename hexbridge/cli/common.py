@@ -11,6 +11,11 @@ class CliError(Exception):
     """A user-facing error: printed as one line, exit status 2."""
 
 
+class CliInterrupted(Exception):
+    """Ctrl-C, with what the user should know (what is kept, how to go on): printed as
+    ``hexbridge CMD: interrupted: MESSAGE``, exit status 130."""
+
+
 class OneLineParser(argparse.ArgumentParser):
     """An argument parser whose errors are one line (``hexbridge run: error: argument
     --seed: ...``, then where the options are listed), not argparse's usage block.
@@ -19,6 +24,11 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str):  # type: ignore[override]
         print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
         sys.exit(2)
+
+
+def plural(n: int, word: str) -> str:
+    """``1 seed``, ``2 seeds``, ``0 runs``."""
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
 
 
 def _int_at_least(low: int):
