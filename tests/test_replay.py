@@ -238,7 +238,8 @@ def test_a_lean_run_is_replayed_from_its_tables(tmp_path, hex_net, sumo_home, ca
 def test_replay_errors_are_one_line(tmp_path, capsys):
     assert main(["replay", str(tmp_path / "nope")]) == 2
     assert capsys.readouterr().err.strip() == \
-        f"hexbridge replay: error: {tmp_path / 'nope'}: no such run folder"
+        f"hexbridge replay: error: {tmp_path / 'nope'}: no such run folder (hexbridge replay " \
+        f"takes a run folder, written by hexbridge run)"
     assert main(["replay", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not a run folder" in err[0]
