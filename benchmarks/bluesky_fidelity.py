@@ -33,9 +33,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import bluesky_harness as H  # noqa: E402
 import bluesky_lnav as L  # noqa: E402
 
-from hexbridge.report import flightpath  # noqa: E402
-from hexbridge.report.bluesky import route_points, write_scenario  # noqa: E402
-from hexbridge.report.trajectories import (  # noqa: E402
+from hexbridge.export import flightpath  # noqa: E402
+from hexbridge.export.bluesky import route_points, write_scenario  # noqa: E402
+from hexbridge.export.trajectories import (  # noqa: E402
     DEFAULT_ALT_FT,
     _tv_by,
     aircraft_knots,

@@ -22,7 +22,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from hexbridge.report.study_report import (
+from hexbridge.report.study.report import (
     holm,
     load_study_data,
     paired_tests,

@@ -14,8 +14,8 @@ import argparse
 import time
 from pathlib import Path
 
-from hexbridge.report.bluesky import write_scenario
-from hexbridge.report.trajectories import load_run, parse_origin, trajectories
+from hexbridge.export.bluesky import write_scenario
+from hexbridge.export.trajectories import load_run, parse_origin, trajectories
 
 
 def _timed(fn):

@@ -82,8 +82,8 @@ def timed_report(tree: Path, study: Path, out: Path) -> float:
 PHASES = """
 import sys, time
 import scipy.stats  # the imports are paid before the clock
-import hexbridge.report.study_data as sd
-from hexbridge.report.study_tables import comparison_table, mean_series, summary_table
+import hexbridge.report.study.data as sd
+from hexbridge.report.study.tables import comparison_table, mean_series, summary_table
 kw = ({"aircraft_columns": sd.REPORT_AIRCRAFT_COLUMNS}
       if hasattr(sd, "REPORT_AIRCRAFT_COLUMNS") else {})
 t0 = time.process_time()

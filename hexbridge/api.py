@@ -171,15 +171,15 @@ def make_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
     """The report that ``hexbridge report`` writes, for a run folder or for one or two
     study folders (default folder ``DIR/report``).
 
-    A run folder gives a :class:`hexbridge.report.run_report.RunReport` (``.html``,
+    A run folder gives a :class:`hexbridge.report.run.report.RunReport` (``.html``,
     ``.figures``, ``.animation`` with ``animate``: ``frame_s`` simulated seconds between
     frames, by default a multiple of 10 s keeping it to 300 frames; ``.screenshots``: the
     PNGs of ``RUN_DIR/screenshots``); study folders give a
     :class:`hexbridge.report.Report` (``reference`` as ``--reference``), a claims folder
-    a :class:`hexbridge.report.claims_report.ClaimsReport` (``.verdicts``,
+    a :class:`hexbridge.report.claims.report.ClaimsReport` (``.verdicts``,
     ``.comparisons``, ``.html``). Raises ReportError."""
     from .errors import ReportError
-    from .report.run_report import is_run_dir, write_run_report
+    from .report.run.report import is_run_dir, write_run_report
 
     many = isinstance(dirs, (list, tuple))
     paths = [Path(d) for d in dirs] if many else [Path(dirs)]
@@ -190,10 +190,10 @@ def make_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
         return write_run_report(paths[0], out, animate=animate, frame_s=frame_s)
     if animate:
         raise ReportError(f"animate: for a run folder; {paths[0]} is not one")
-    from .report.claims_data import is_claims_dir
+    from .report.claims.data import is_claims_dir
 
     if len(paths) == 1 and is_claims_dir(paths[0]) and reference is None:
-        from .report.claims_report import write_claims_report
+        from .report.claims.report import write_claims_report
 
         return write_claims_report(paths[0], out)
     from .report import write_report
@@ -242,8 +242,8 @@ def run_until_decided(study_or_path: Any, out: PathLike | None = None, *,
     and returns its StudyResult. Returns (the last look's StudyResult, its seeds, its
     verdicts: one row per claim x form). Raises ConfigError for a study that is not a
     claims file."""
-    from .report.claims_eval import all_decided, evaluate_claims
-    from .report.claims_report import append_look
+    from .report.claims.evaluate import all_decided, evaluate_claims
+    from .report.claims.report import append_look
     from .study import Study, load_study
 
     st = study_or_path if isinstance(study_or_path, Study) else load_study(study_or_path)

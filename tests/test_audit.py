@@ -226,7 +226,7 @@ def test_audit_report_equals_scipy_on_the_run_tables(tiny_audit, tmp_path):
     from scipy import stats
 
     from hexbridge.cli import main
-    from hexbridge.report.audit_report import write_audit_report
+    from hexbridge.report.audit.report import write_audit_report
 
     _path, out, _ = tiny_audit
     rep = write_audit_report(out, tmp_path / "rep")
@@ -306,7 +306,7 @@ def test_more_seeds_run_only_the_new_seed_and_failed_runs_are_left_out(tiny_audi
     import shutil
 
     from hexbridge.outputs import read_marker, write_marker
-    from hexbridge.report.audit_report import write_audit_report
+    from hexbridge.report.audit.report import write_audit_report
 
     path, out, _ = tiny_audit
     d = tmp_path / "copy"

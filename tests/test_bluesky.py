@@ -20,15 +20,15 @@ pytest.importorskip("bluesky")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bluesky_harness as H  # noqa: E402
 
-from hexbridge.model.config import load_scenario  # noqa: E402
-from hexbridge.report import flightpath  # noqa: E402
-from hexbridge.report.bluesky import route_points, write_scenario  # noqa: E402
-from hexbridge.report.trajectories import (  # noqa: E402
+from hexbridge.export import flightpath  # noqa: E402
+from hexbridge.export.bluesky import route_points, write_scenario  # noqa: E402
+from hexbridge.export.trajectories import (  # noqa: E402
     DEFAULT_ALT_FT,
     _tv_by,
     aircraft_knots,
     load_run,
 )
+from hexbridge.model.config import load_scenario  # noqa: E402
 from hexbridge.sim.run import run_scenario  # noqa: E402
 
 pytestmark = pytest.mark.bluesky

@@ -82,7 +82,7 @@ def demo_run(tmp_path_factory, sumo_home):
 
 @pytest.mark.sumo
 def test_the_run_report_in_a_browser(demo_run, tmp_path):
-    from hexbridge.report.run_report import write_run_report
+    from hexbridge.report.run.report import write_run_report
 
     rep = write_run_report(demo_run, tmp_path / "report", animate=True)
     assert check_report_page(rep.html) == []
@@ -91,7 +91,7 @@ def test_the_run_report_in_a_browser(demo_run, tmp_path):
 @pytest.mark.sumo
 def test_the_audit_report_in_a_browser(tmp_path, sumo_home):
     from hexbridge.cli import main
-    from hexbridge.report.audit_report import write_audit_report
+    from hexbridge.report.audit.report import write_audit_report
     from tests.test_audit import write_audit
 
     out = tmp_path / "out"

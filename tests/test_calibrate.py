@@ -1,11 +1,11 @@
-"""The bootstrap interval of the best k_t per volume (hexbridge.report.calibrate)."""
+"""The bootstrap interval of the best k_t per volume (hexbridge.report.calibration.report)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
 
-from hexbridge.report.calibrate import best_kt_intervals
+from hexbridge.report.calibration.report import best_kt_intervals
 
 
 def _runs(times: dict[float, list[float]], volume: int = 10) -> pd.DataFrame:

@@ -95,7 +95,7 @@ def test_capacity_errors_name_the_key(over, message):
 @pytest.mark.sumo
 def test_a_small_capacity_study_end_to_end(tmp_path, sumo_home, capsys):
     from hexbridge.cli import main
-    from hexbridge.report.capacity_report import write_capacity_report
+    from hexbridge.report.capacity.report import write_capacity_report
 
     p = tmp_path / "cap.toml"
     lines = ['name = "cap"', 'kind = "capacity"', f'base = "{DEMO}"', "seeds = 1",

@@ -196,7 +196,7 @@ def test_until_decided_runs_the_looks_and_records_each(decided):
 def test_the_verdicts_equal_scipy_on_the_run_tables(decided, tmp_path):
     from scipy import stats
 
-    from hexbridge.report.claims_report import write_claims_report
+    from hexbridge.report.claims.report import write_claims_report
 
     out, _rc = decided
     rep = write_claims_report(out, tmp_path / "rep")
@@ -294,7 +294,7 @@ def test_an_audits_claims_must_name_its_configurations(tmp_path, capsys):
 def audit_with_claims(tmp_path_factory, sumo_home):
     """An audit that names a claims file, run and reported once for the tests below."""
     from hexbridge.cli import main
-    from hexbridge.report.audit_report import write_audit_report
+    from hexbridge.report.audit.report import write_audit_report
 
     d = tmp_path_factory.mktemp("audit_claims")
     write_claims(d)
@@ -353,7 +353,7 @@ def _synthetic_folder(d: Path, travel: dict[tuple[str, int], float]) -> Path:
 def test_a_failed_run_drops_its_seed_from_the_claims_that_need_it(tmp_path):
     from scipy import stats
 
-    from hexbridge.report.claims_eval import evaluate_claims
+    from hexbridge.report.claims.evaluate import evaluate_claims
 
     travel = {}
     for form in ("published", "limited"):

@@ -200,7 +200,7 @@ def test_the_checker_catches_a_direct_aircraft_that_leaves_its_plan(mixed_run):
 
 
 def test_the_report_splits_by_class(mixed_run):
-    from hexbridge.report.fleet import class_table
+    from hexbridge.report.study.fleet import class_table
 
     _sc, out, _res, _ = mixed_run
     ac = pd.read_parquet(out / "hexbridge" / "aircraft.parquet")

@@ -83,7 +83,7 @@ def test_plain_scenarios_never_import_pyproj(tmp_path, sumo_home):
     code = ("import sys\n"
             "from hexbridge.sumo.netgen import NetworkSpec\n"
             "from hexbridge.model.geometry import HexGrid\n"
-            "import hexbridge.report.geo, hexbridge.model.geo, hexbridge.cli\n"
+            "import hexbridge.export.geojson, hexbridge.model.geo, hexbridge.cli\n"
             "''.join(NetworkSpec(HexGrid(2, 2.5)).node_xml())\n"
             "print('pyproj' in sys.modules)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -180,7 +180,7 @@ def test_export_of_a_plain_run_says_why_not(tmp_path, hexbridge_cache, capsys):
 
 
 def test_the_run_report_of_a_geo_run_has_its_pattern_map_in_lon_lat(geo_run, tmp_path):
-    from hexbridge.report.run_report import write_run_report
+    from hexbridge.report.run.report import write_run_report
 
     _sc, out, _res = geo_run
     rep = write_run_report(out, tmp_path / "rep")

@@ -61,7 +61,7 @@ def _hits(layer: str, forbidden: tuple[str, ...]) -> list[str]:
     return hits
 
 
-LAYERS = ("model", "sumo", "sim", "verify", "study", "report", "cli")
+LAYERS = ("model", "sumo", "sim", "verify", "study", "stats", "report", "export", "cli")
 
 
 def _layers(*names: str) -> tuple[str, ...]:
@@ -94,6 +94,22 @@ def test_only_the_sumo_package_imports_the_engine():
 def test_the_report_reads_tables_and_folders_only():
     assert _hits("report", ("dask", "distributed", *_layers("sumo", "sim", "cli"),
                             "hexbridge.study.execute", *ENGINE)) == []
+
+
+def test_the_exports_import_no_report():
+    assert _hits("export", ("dask", "distributed", *_layers("sumo", "sim", "study", "report",
+                                                            "cli"), *ENGINE)) == []
+
+
+def test_the_statistics_are_pure():
+    """numpy and scipy only: no other hexbridge layer, no pandas, no files."""
+    hits = []
+    for p in _sources("stats"):
+        hits += [f"{p.name}:{line} imports {mod}" for line, mod in _imports(p)
+                 if mod.split(".")[0] not in {"numpy", "scipy", "math", "dataclasses",
+                                               "collections", "typing", "__future__"}
+                 and not mod.startswith("hexbridge.stats")]
+    assert hits == []
 
 
 def test_the_run_loop_imports_no_study_report_or_cli():

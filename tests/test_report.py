@@ -27,7 +27,7 @@ from hexbridge.report import (
     welch_test,
     write_report,
 )
-from hexbridge.report.calibrate import fit_sigmoid, sigmoid
+from hexbridge.report.calibration.report import fit_sigmoid, sigmoid
 from hexbridge.study import STUDY_RESOLVED, dump_study, run_study, study_from_dict, study_table
 
 RNG = np.random.default_rng(20250101)
@@ -377,7 +377,7 @@ def test_report_from_study_table_equals_report_from_run_tables(two_studies, tmp_
     gets them from the runs' tables, and every CSV of its report is the same."""
     import shutil
 
-    from hexbridge.report.study_data import RUN_MEASURES
+    from hexbridge.report.study.data import RUN_MEASURES
     from hexbridge.study.row_measures import MEASURE_COLUMNS
 
     plain, _ = two_studies
@@ -409,7 +409,7 @@ def test_report_from_study_table_equals_report_from_run_tables(two_studies, tmp_
 def test_calibration_warns_when_the_fit_cannot_tell():
     """An exactly determined fit, a k_max above the largest k_t tried and a k_max on the
     fit's bound each get a warning; a well-posed fit gets none."""
-    from hexbridge.report.calibrate import Fit, fit_warnings
+    from hexbridge.report.calibration.report import Fit, fit_warnings
 
     ok = Fit(6.0, 0.0005, 15.0, 0.1, 9)
     assert fit_warnings(ok, [0, 1, 2, 3, 4, 5, 6], 12.0) == ()
@@ -437,7 +437,7 @@ def _drawn(monkeypatch, module):
 
 
 def test_statuses_count_runs_on_integer_ticks(tmp_path, monkeypatch):
-    from hexbridge.report import study_figures
+    from hexbridge.report.study import figures as study_figures
 
     _fake_study(tmp_path / "fake", (1,))
     figs = _drawn(monkeypatch, study_figures)
@@ -448,7 +448,7 @@ def test_statuses_count_runs_on_integer_ticks(tmp_path, monkeypatch):
 
 
 def test_every_entropy_panel_names_its_unit(tmp_path, monkeypatch):
-    from hexbridge.report import study_figures
+    from hexbridge.report.study import figures as study_figures
 
     _fake_study(tmp_path / "fake", (1, 2))
     data = load_study_data(tmp_path / "fake")

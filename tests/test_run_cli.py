@@ -273,7 +273,7 @@ def test_calibration_fit_file_is_taken_by_run(tmp_path, hexbridge_cache):
     """The kt-fit.toml that hexbridge calibrate writes is taken as it is by
     `hexbridge run --overrides`, also by a scenario that has a [kt] table of its own,
     and --set still wins over it."""
-    from hexbridge.report.calibrate import Fit
+    from hexbridge.report.calibration.report import Fit
 
     fit = tmp_path / "kt-fit.toml"
     fit.write_text(Fit(3.5, 0.002, 4.0, 0.1, 9).toml("fitted\nwarning: a test"))

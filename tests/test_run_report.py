@@ -19,7 +19,7 @@ import pytest
 
 from hexbridge.errors import ReportError
 from hexbridge.model.config import load_scenario
-from hexbridge.report import run_report as rr
+from hexbridge.report.run import report as rr
 from hexbridge.sim.run import run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -359,7 +359,7 @@ def test_failing_configurations_are_recorded(tmp_path, sumo_home):
 
 @pytest.mark.sumo
 def test_tiny_calibration(tmp_path, sumo_home):
-    from hexbridge.report.calibrate import write_calibration
+    from hexbridge.report.calibration.report import write_calibration
 
     st = study_from_dict({
         "kind": "calibration", "name": "cal", "seeds": 1, "base": {"grid": {"rings": 1}},
@@ -452,7 +452,7 @@ def _measures_from_tables(rd: Path, period_end_s: float = 12_000.0) -> dict:
 def test_study_table_has_each_runs_measures(tiny_study):
     """The measures of every run in its row, equal to the ones computed from its own
     tables, and the report's per-run values (per-seed mean travel, final entropies)."""
-    from hexbridge.report.study_report import load_study_data, per_seed_means
+    from hexbridge.report.study.report import load_study_data, per_seed_means
 
     _path, out, _rc = tiny_study
     table = pd.read_parquet(out / "study.parquet")

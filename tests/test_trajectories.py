@@ -19,15 +19,15 @@ pytest.importorskip("pyproj")
 
 from hexbridge.cli import main  # noqa: E402
 from hexbridge.errors import ReportError  # noqa: E402
-from hexbridge.model.config import load_scenario  # noqa: E402
-from hexbridge.report import atmosphere  # noqa: E402
-from hexbridge.report.bluesky import scenario_text, stamp  # noqa: E402
-from hexbridge.report.trajectories import (  # noqa: E402
+from hexbridge.export import atmosphere  # noqa: E402
+from hexbridge.export.bluesky import scenario_text, stamp  # noqa: E402
+from hexbridge.export.trajectories import (  # noqa: E402
     callsign,
     icao24,
     load_run,
     trajectories,
 )
+from hexbridge.model.config import load_scenario  # noqa: E402
 from hexbridge.sim.run import run_scenario  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]

@@ -1,4 +1,4 @@
-"""The statistics of a verdict (hexbridge/report/verdicts.py) on constructed log ratios:
+"""The statistics of a verdict (hexbridge/stats/verdicts.py) on constructed log ratios:
 the decision rule, the levels, the seeds needed, failed runs, and equality with scipy."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from hexbridge.report import verdicts as V
+from hexbridge.stats import verdicts as V
 
 
 def _logs(mean: float, sd: float, n: int, seed: int = 0) -> np.ndarray:

@@ -54,7 +54,8 @@ def add_commands(sub) -> None:
 
 def _cmd_export(args: argparse.Namespace) -> int:
     from ..errors import ReportError
-    from ..report.geo import fig_pattern_lonlat, write_geojson
+    from ..export.geojson import write_geojson
+    from ..report.run.geo import fig_pattern_lonlat
 
     if not (args.geojson or args.pattern_figure or args.bluesky or args.trajectories):
         raise CliError("say what to export: --geojson, --pattern-figure, --bluesky and/or "
@@ -95,8 +96,8 @@ def _types(items: list[str]) -> dict[str, str]:
 
 def _export_atm(args: argparse.Namespace, run_dir: Path) -> None:
     """--bluesky and --trajectories (ReportError goes up to the caller)."""
-    from ..report.bluesky import write_scenario
-    from ..report.trajectories import load_run, parse_origin, trajectories, write_trajectories
+    from ..export.bluesky import write_scenario
+    from ..export.trajectories import load_run, parse_origin, trajectories, write_trajectories
 
     origin = parse_origin(args.origin_lonlat) if args.origin_lonlat is not None else None
     types = _types(args.aircraft_type)

@@ -21,7 +21,7 @@ def add_arguments(rp) -> None:
 def is_for_runs(args) -> bool:
     """Whether ``hexbridge report``'s arguments are a run folder's (raises CliError for a
     run folder given with others, and for --animate without one)."""
-    from ..report.run_report import is_run_dir
+    from ..report.run.report import is_run_dir
 
     runs = [is_run_dir(d) for d in args.study_dirs]
     if runs == [True]:
@@ -35,7 +35,7 @@ def is_for_runs(args) -> bool:
 
 
 def report_run(args) -> int:
-    from ..report.run_report import write_run_report
+    from ..report.run.report import write_run_report
 
     if args.reference is not None:
         raise CliError("--reference is for study folders; a run folder has no configurations")

@@ -188,7 +188,7 @@ def _cmd_study(args) -> int:
 
 def _until_decided(st, args) -> int:
     from ..api import run_until_decided
-    from ..report.claims_report import write_claims_report
+    from ..report.claims.report import write_claims_report
 
     if st.kind != "claims":
         raise CliError(f"--until-decided: for a claims file (kind = \"claims\"); "
@@ -214,14 +214,14 @@ def _until_decided(st, args) -> int:
 
 def _report(dirs, out, reference) -> None:
     from ..report import write_report
-    from ..report.audit_report import is_audit_dir
-    from ..report.claims_data import is_claims_dir
+    from ..report.audit.report import is_audit_dir
+    from ..report.claims.data import is_claims_dir
 
     if any(is_claims_dir(d) for d in dirs):
         return _claims_report(dirs, out, reference)
     if any(is_audit_dir(d) for d in dirs):
         return _audit_report(dirs, out, reference)
-    from ..report.capacity_report import is_capacity_dir
+    from ..report.capacity.report import is_capacity_dir
 
     if any(is_capacity_dir(d) for d in dirs):
         return _capacity_report(dirs, out, reference)
@@ -253,7 +253,7 @@ def _alone(dirs, out, reference, what: str, write):
 
 
 def _audit_report(dirs, out, reference) -> None:
-    from ..report.audit_report import write_audit_report
+    from ..report.audit.report import write_audit_report
 
     rep = _alone(dirs, out, reference, "an audit folder", write_audit_report)
     print(f"audit report: {rep.html}")
@@ -262,7 +262,7 @@ def _audit_report(dirs, out, reference) -> None:
 
 
 def _claims_report(dirs, out, reference) -> None:
-    from ..report.claims_report import write_claims_report
+    from ..report.claims.report import write_claims_report
 
     rep = _alone(dirs, out, reference, "a claims folder", write_claims_report)
     c = rep.verdicts["verdict"].value_counts()
@@ -276,7 +276,7 @@ def _claims_report(dirs, out, reference) -> None:
 
 
 def _capacity_report(dirs, out, reference) -> None:
-    from ..report.capacity_report import write_capacity_report
+    from ..report.capacity.report import write_capacity_report
 
     rep = _alone(dirs, out, reference, "a capacity study folder", write_capacity_report)
     print(f"capacity report: {rep.html}")

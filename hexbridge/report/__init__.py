@@ -1,15 +1,15 @@
 """Reports of finished studies: summary tables with 95% intervals, tests, figures, one
-HTML page (:mod:`.study_report`), the report of one run folder (:mod:`.run_report`),
-and the k_t calibration (:mod:`.calibrate`).
+HTML page (:mod:`.study.report`), the report of one run folder (:mod:`.run.report`),
+and the k_t calibration (:mod:`.calibration.report`).
 
 This layer reads tables and the study folder layout only (:mod:`hexbridge.outputs`,
 :mod:`hexbridge.study.spec`): no Dask, no SUMO, no simulation.
 """
 
 from ..errors import CalibrationError, ReportError
-from .calibrate import CalibrationResult, Fit, fit_sigmoid, sigmoid, write_calibration
-from .run_report import RunReport, is_run_dir, write_run_report
-from .study_report import (
+from .calibration.report import CalibrationResult, Fit, fit_sigmoid, sigmoid, write_calibration
+from .run.report import RunReport, is_run_dir, write_run_report
+from .study.report import (
     Interval,
     Report,
     StudyData,

@@ -137,7 +137,7 @@ def steady_point(ts: pd.DataFrame, start_s: float, end_s: float) -> tuple[float,
 
 
 def _interval(x: Any) -> tuple[float, float, float, float]:
-    from .stats import t_interval
+    from ..stats.inference import t_interval
 
     ci = t_interval(x)
     return ci.mean, ci.lo, ci.hi, ci.sd
@@ -284,7 +284,7 @@ def write_mfd(timeseries: Mapping[tuple[str, int], pd.DataFrame], outd: Path, fi
 def study_mfd(datas: Any, outd: Path, figd: Path, window_s: float = DEFAULT_WINDOW_S
               ) -> tuple[str, list[Path], list[Path]]:
     """The MFD section of a study report: for each study (a
-    :class:`~hexbridge.report.study_report.StudyData`), the MFD of its finished runs per
+    :class:`~hexbridge.report.study.report.StudyData`), the MFD of its finished runs per
     configuration (:func:`write_mfd`, files prefixed by the study's label when there are
     two). Returns (HTML, CSV files, figures)."""
     from ..model.config import scenario_from_dict

@@ -15,7 +15,7 @@ from ..model.config import ConfigError, load_toml, scenario_from_dict
 from ..model.geometry import HexGrid
 from ..outputs import RESOLVED_CONFIG
 from .figures import new_figure, save_figure
-from .study_data import StudyData
+from .study.data import StudyData
 
 
 def pattern_counts(traversals: pd.DataFrame) -> pd.DataFrame:

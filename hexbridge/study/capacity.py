@@ -41,7 +41,7 @@ traffic of that volume with both entry limits off, ending at ``duration_s``. The
 compiles into one :class:`~hexbridge.study.spec.Study` of kind ``capacity`` that the
 study executor runs, resumes and records like any study; its plan (which run is which
 cell) is ``Study.capacity``, written to ``STUDY_DIR/capacity.json`` for the report
-(:mod:`hexbridge.report.capacity_report`).
+(:mod:`hexbridge.report.capacity.report`).
 """
 
 from __future__ import annotations

@@ -17,7 +17,8 @@ A study file (TOML) names a base scenario, the seeds and the configurations::
     "routing.view" = "none"
 
 ``kind = "calibration"`` studies generate their configurations from a
-``[calibration]`` table (``volumes``, ``kt_values``; see :mod:`hexbridge.report.calibrate`).
+``[calibration]`` table (``volumes``, ``kt_values``; see
+:mod:`hexbridge.report.calibration.report`).
 Audits, claims files and capacity studies compile into a study of run configurations
 (:mod:`.audit`, :mod:`.claims`, :mod:`.capacity`).
 

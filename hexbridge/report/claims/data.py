@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..errors import ReportError
-from ..outputs import FINAL_STATUSES, STUDY_INFO, STUDY_TABLE, study_run_dir
-from ..study.measures import entropy_decreases, run_measures
+from ...errors import ReportError
+from ...outputs import FINAL_STATUSES, STUDY_INFO, STUDY_TABLE, study_run_dir
+from ...study.measures import entropy_decreases, run_measures
 
 CLAIMS_PLAN = "claims.json"  # = hexbridge.study.claims.CLAIMS_PLAN
 NOT_REACHED = ("pending", "not_run")  # a run not made yet: its look is not reached

@@ -19,8 +19,8 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
-from ..errors import ReportError
-from ..outputs import (
+from ...errors import ReportError
+from ...outputs import (
     FINAL_STATUSES,
     STUDY_INFO,
     STUDY_TABLE,

@@ -23,9 +23,9 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
-from ..errors import ReportError
-from ..model.config import ConfigError
-from ..outputs import (
+from ...errors import ReportError
+from ...model.config import ConfigError
+from ...outputs import (
     FINAL_STATUSES,
     STUDY_TABLE,
     damaged_files,
@@ -33,8 +33,8 @@ from ..outputs import (
     read_marker,
     study_run_dir,
 )
-from ..study.row_measures import table_measures
-from ..study.spec import Study, read_study_dir
+from ...study.row_measures import table_measures
+from ...study.spec import Study, read_study_dir
 
 # the per-run measures of study.parquet the report tabulates: the per-seed mean travel
 # time (per_seed_means) and the last entropy samples (the summary's *_final columns)
@@ -91,7 +91,7 @@ def load_study_data(study_dir: str | Path, label: str | None = None, *,
         runs = pd.read_parquet(d / STUDY_TABLE)
     except (OSError, ValueError) as exc:
         raise ReportError(f"{d / STUDY_TABLE}: cannot read ({exc})") from None
-    from ..outputs import is_locked
+    from ...outputs import is_locked
 
     runs = runs.copy()
     oks, notes, ac_parts = [], [], []

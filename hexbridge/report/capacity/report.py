@@ -53,10 +53,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .. import __version__
-from ..errors import ReportError
-from ..outputs import atomic_write_text
-from . import mfd
+from ... import __version__
+from ...errors import ReportError
+from ...outputs import atomic_write_text
+from .. import mfd
 
 CAPACITY_PLAN = "capacity.json"  # = hexbridge.study.capacity.CAPACITY_PLAN
 STATUSES = ("complete", "gridlock", "stalled", "max_time")
@@ -101,7 +101,7 @@ class CapacityData:
 
 def load_capacity(study_dir: str | Path) -> CapacityData:
     """The plan and the per-run measures of a capacity study folder."""
-    from .study_data import load_study_data
+    from ..study.data import load_study_data
 
     d = Path(study_dir)
     if not is_capacity_dir(d):
@@ -137,7 +137,7 @@ def load_capacity(study_dir: str | Path) -> CapacityData:
 
 
 def _ci(x: Any) -> tuple[float, float, float]:
-    from .stats import t_interval
+    from ...stats.inference import t_interval
 
     c = t_interval(x)
     return c.mean, c.lo, c.hi
@@ -252,7 +252,7 @@ def fig_sweep(cells: pd.DataFrame, col: str, ylabel: str, title: str, path: Path
     """``col`` against the limit value, one line per configuration, one panel per demand;
     the bars are 95% intervals over seeds, a red ring marks a cell with a gridlocked or
     stalled run, a star each configuration's best limit (``best``)."""
-    from .figures import config_colours, new_figure, save_figure
+    from ..figures import config_colours, new_figure, save_figure
 
     demands = list(dict.fromkeys(cells["demand"]))
     fig = new_figure(5.0 * max(1, len(demands)), 4.2)
@@ -316,7 +316,7 @@ def write_capacity_report(study_dir: str | Path, out: str | Path | None = None
                           ) -> CapacityReport:
     """Tables (CSV), figures (PNG) and ``report.html`` of a capacity study folder, by
     default in ``STUDY_DIR/report``."""
-    from .html import report_folders
+    from ..html import report_folders
 
     data = load_capacity(study_dir)
     outd = Path(out) if out is not None else data.dir / "report"
@@ -353,7 +353,7 @@ def write_capacity_report(study_dir: str | Path, out: str | Path | None = None
 
 def _page(data: CapacityData, cells: pd.DataFrame, best: pd.DataFrame, crit: pd.DataFrame,
           agree: pd.DataFrame, figs: Mapping[str, Path], paths: Mapping[str, Path]) -> str:
-    from .html import CSS, html_img, html_table
+    from ..html import CSS, html_img, html_table
 
     plan = data.plan
     st_runs = data.runs
@@ -371,7 +371,7 @@ def _page(data: CapacityData, cells: pd.DataFrame, best: pd.DataFrame, crit: pd.
              f"configurations {html.escape(', '.join(plan['configs']))}; demands "
              f"{html.escape(dem)}; seeds {html.escape(', '.join(map(str, seeds)))}; "
              f"{n_ok} of {len(st_runs)} runs finished. Definitions: "
-             f"hexbridge/report/capacity_report.py and docs/capacity.md.</p>",
+             f"hexbridge/report/capacity/report.py and docs/capacity.md.</p>",
              "<h2>The limit to enforce</h2>",
              "<p class='note'>Per configuration and demand: the limit value of largest mean "
              "throughput among those where no run gridlocked or stalled; best_ci: 95% "

@@ -6,7 +6,7 @@ true``): longitude/latitude as SUMO wrote them for a geo-referenced network, net
 metres converted through the grid's projection otherwise (``--origin-lonlat``). Only
 the samples in the airspace are kept (from ``entry_s`` to ``exit_s``, or to the run
 end), not the entry and exit stubs. Without ``fcd.xml`` the positions are rebuilt
-from the ``traversals`` and ``holds`` tables (:mod:`hexbridge.report.flightpath`) at a
+from the ``traversals`` and ``holds`` tables (:mod:`hexbridge.export.flightpath`) at a
 chosen interval. The columns are listed in docs/tables.md.
 """
 
@@ -28,7 +28,7 @@ from ..model.geometry import MILE_M, HexGrid
 from ..outputs import atomic_path, load_tables
 from . import flightpath
 from .atmosphere import MPH_KT
-from .geo import run_scenario_of
+from .geojson import run_scenario_of
 
 DEFAULT_T0 = "2025-01-01T00:00Z"
 DEFAULT_ALT_FT = 3000.0

@@ -1,11 +1,11 @@
 """The verdicts of a claims folder at one look: tidy tables (docs/claims.md).
 
-:func:`evaluate` takes a :class:`~hexbridge.report.claims_data.ClaimsData` and a seed
+:func:`evaluate` takes a :class:`~hexbridge.report.claims.data.ClaimsData` and a seed
 count (a look: the study's first N seeds) and returns two DataFrames, which are also
 the report's CSV files: ``comparisons`` (one row per comparison x form) and
 ``verdicts`` (one row per claim x form). :func:`evaluate_claims` does it for a folder,
 and :func:`reached_look` says which look every run has reached. The statistics are
-those of :mod:`hexbridge.report.verdicts`; effects are fractions (b/a - 1).
+those of :mod:`hexbridge.stats.verdicts`; effects are fractions (b/a - 1).
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import verdicts as V
-from .claims_data import NOT_REACHED, ClaimsData, load_claims
+from ...stats import verdicts as V
+from .data import NOT_REACHED, ClaimsData, load_claims
 
 MEASURE_UNITS = {"travel": "s", "congestion": "aircraft", "entropy": "bits"}
 

@@ -35,21 +35,21 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .. import __version__
-from ..errors import ReportError
-from ..model.geometry import HexGrid
-from ..outputs import (
+from ... import __version__
+from ...errors import ReportError
+from ...model.geometry import HexGrid
+from ...outputs import (
     RESOLVED_CONFIG,
     RUN_MARKER,
     atomic_write_text,
     load_tables,
     read_marker,
 )
-from .figures import _hours, new_figure, save_figure
-from .html import CSS, _fmt, html_img, report_folders
-from .parameters import scenario_parameters
-from .pattern import _run_grid, fig_pattern, hex_axes, pattern_counts
-from .study_figures import ENTROPY_VARIANTS
+from ..figures import _hours, new_figure, save_figure
+from ..html import CSS, _fmt, html_img, report_folders
+from ..parameters import scenario_parameters
+from ..pattern import _run_grid, fig_pattern, hex_axes, pattern_counts
+from ..study.figures import ENTROPY_VARIANTS
 
 SCREENSHOTS_DIR = "screenshots"
 ANIMATION_FILE = "animation.gif"
@@ -115,7 +115,7 @@ def _load(run_dir: Path) -> _Run:
     except (FileNotFoundError, OSError, ValueError) as exc:
         raise ReportError(f"{run_dir}: {exc}") from None
     grid, closed = _run_grid(run_dir)
-    from ..model.config import load_toml
+    from ...model.config import load_toml
 
     cfg = load_toml(run_dir / RESOLVED_CONFIG)
     flight = cfg.get("flight", {})
@@ -592,7 +592,7 @@ def write_run_report(run_dir: str | Path, out: str | Path | None = None, *,
     shots_dir = d / SCREENSHOTS_DIR
     shots = sorted(p for p in shots_dir.glob("*.png") if p.is_file()) if shots_dir.is_dir() \
         else []
-    from .mfd import default_bin_width, write_mfd  # the run's MFD: figure, CSV, section
+    from ..mfd import default_bin_width, write_mfd  # the run's MFD: figure, CSV, section
 
     key = (run.label, int(run.marker.get("seed", 0)))
     mfd = write_mfd({key: run.tables["timeseries"]}, outd, figd, f"{run.label}: MFD",

@@ -1,5 +1,5 @@
 """Forest plots of a claim's comparisons (one figure per claim), from the comparisons
-table of :mod:`hexbridge.report.claims_eval`: each comparison in each form, its effect
+table of :mod:`hexbridge.report.claims.evaluate`: each comparison in each form, its effect
 (b/a - 1, %) with its interval at the claim's level, 0, the publication's figure and the
 band of the rule (+-2% without a figure, +-X for "within X%")."""
 
@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import verdicts as V
-from .figures import new_figure, save_figure
+from ...stats import verdicts as V
+from ..figures import new_figure, save_figure
 
 VERDICT_COLOURS = {V.HOLDS: "#1a9850", V.FAILS: "#d73027", V.UNDECIDED: "#7f7f7f"}
 FORM_MARKERS = ("o", "s", "D", "^", "v", "P", "X")

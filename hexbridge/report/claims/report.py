@@ -1,8 +1,8 @@
 """The verdict page of a claims folder: ``CLAIMS_DIR/report/`` (docs/claims.md).
 
-Three steps, each usable alone: :mod:`.claims_eval` computes the verdicts and
+Three steps, each usable alone: :mod:`.evaluate` computes the verdicts and
 comparisons as tidy tables (written as ``verdicts.csv`` and ``comparisons.csv``),
-:mod:`.claims_figures` draws one forest plot per claim from them, and the HTML here
+:mod:`.figures` draws one forest plot per claim from them, and the HTML here
 only lays them out: one table, claims down and forms across, each cell a coloured
 verdict with its effect and interval, then the forest plots. The report is evaluated
 at the largest planned look that every run has reached. ``looks.csv`` (written by
@@ -21,14 +21,14 @@ from typing import Any
 
 import pandas as pd
 
-from .. import __version__
-from ..errors import ReportError
-from ..outputs import atomic_write_text
-from . import verdicts as V
-from .claims_data import ClaimsData, load_claims
-from .claims_eval import evaluate, reached_look
-from .claims_figures import fig_claim, short
-from .html import CSS, html_img, report_folders
+from ... import __version__
+from ...errors import ReportError
+from ...outputs import atomic_write_text
+from ...stats import verdicts as V
+from ..html import CSS, html_img, report_folders
+from .data import ClaimsData, load_claims
+from .evaluate import evaluate, reached_look
+from .figures import fig_claim, short
 
 LOOKS_TABLE = "looks.csv"
 VERDICTS_TABLE = "verdicts.csv"

@@ -258,7 +258,7 @@ def pooled_test(b_groups: Sequence[Sequence[float]], a_groups: Sequence[Sequence
     effective sample size ``N / design effect``. Keys: n_b, n_a (values), welch_t,
     welch_p, icc (mean of the ICC of b's and of a's runs), icc_b, icc_a, m (mean values
     per run), design_effect, n_effective."""
-    from .stats import welch_test
+    from .inference import welch_test
 
     gb = [np.asarray(g, float) for g in b_groups]
     ga = [np.asarray(g, float) for g in a_groups]

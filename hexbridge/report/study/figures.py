@@ -11,9 +11,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .figures import _hours, new_figure, save_figure
-from .study_data import StudyData
-from .study_tables import mean_series
+from ..figures import _hours, new_figure, save_figure
+from .data import StudyData
+from .tables import mean_series
 
 
 def fig_traffic(data: StudyData, colours: Mapping[str, Any], path: Path) -> Path:

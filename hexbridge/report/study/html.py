@@ -11,10 +11,10 @@ from typing import Any
 
 import pandas as pd
 
-from .. import __version__
-from .html import CSS, _ci, _fmt, html_img, html_table
-from .study_data import StudyData, code_versions
-from .study_tables import MIN_SEEDS
+from ... import __version__
+from ..html import CSS, _ci, _fmt, html_img, html_table
+from .data import StudyData, code_versions
+from .tables import MIN_SEEDS
 
 SUMMARY_LEGEND = [
     ("runs", "runs scheduled; runs_ok finished (complete, gridlock, stalled or max_time); "

@@ -5,11 +5,11 @@ deleted when it leaves the airspace (or at the run end).
 Lines are ``HH:MM:SS.hh>COMMAND`` (BlueSky's scenario format), in time order; within a
 time stamp BlueSky keeps the file's order. The file starts with ``CASMACHTHR 0`` so
 that no speed is read as a Mach number. Per aircraft (callsign :func:`~hexbridge.
-report.trajectories.callsign`, type from its fleet class, default A320):
+export.trajectories.callsign`, type from its fleet class, default A320):
 
 * ``CRE acid,type,lat,lon,hdg,alt,cas`` at ``entry_s``, at its origin-edge midpoint,
   heading for the first waypoint, at the export's altitude and the CAS of its speed
-  there (:mod:`hexbridge.report.atmosphere`);
+  there (:mod:`hexbridge.export.atmosphere`);
 * waypoints (the default): ``ADDWPT acid,lat,lon,alt,cas`` at every cell-edge midpoint
   it flew through, in order (with the edge it held at before a hold timeout and the
   turning point of a U-turn), then ``LNAV acid,ON`` and ``VNAV acid,ON``. A hold has no BlueSky

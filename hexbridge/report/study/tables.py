@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..errors import ReportError
-from .stats import _finite, holm, paired_tests, t_interval, welch_test
-from .study_data import StudyData, per_seed_means
+from ...errors import ReportError
+from ...stats.inference import _finite, holm, paired_tests, t_interval, welch_test
+from .data import StudyData, per_seed_means
 
 
 def summary_table(data: StudyData) -> pd.DataFrame:

@@ -1,6 +1,6 @@
 """The report of a sensitivity audit (:mod:`hexbridge.study.audit`): one HTML page.
 
-Reads the audit folder only (:mod:`.audit_data`): ``audit.json`` (the plan),
+Reads the audit folder only (:mod:`.data`): ``audit.json`` (the plan),
 ``study.parquet`` (each run's final entropy is its ``entropy_final``) and each finished
 run's ``aircraft`` table (its ``timeseries`` too when the study table predates the
 measures). For every variant and every comparison (configuration ``b`` of a study
@@ -32,14 +32,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .. import __version__
-from ..outputs import STUDY_TABLE, atomic_write_text
-
-# the folder's reading is audit_data's; its names stay importable from here
-from .audit_data import AUDIT_PLAN, AuditData, is_audit_dir, load_audit  # noqa: F401
-from .claims_report import GRIDLOCK_NOTE, VERDICT_CSS, verdict_tables
-from .claims_report import LEGEND as CLAIMS_LEGEND
-from .study_report import (
+from ... import __version__
+from ...outputs import STUDY_TABLE, atomic_write_text
+from ..claims.report import GRIDLOCK_NOTE, VERDICT_CSS, verdict_tables
+from ..claims.report import LEGEND as CLAIMS_LEGEND
+from ..study.report import (
     CSS,
     holm,
     html_img,
@@ -50,6 +47,9 @@ from .study_report import (
     t_interval,
     welch_test,
 )
+
+# the folder's reading is audit_data's; its names stay importable from here
+from .data import AUDIT_PLAN, AuditData, is_audit_dir, load_audit  # noqa: F401
 
 ALPHA = 0.05
 METRICS = {
@@ -215,8 +215,8 @@ def claims_verdicts(data: AuditData) -> tuple[pd.DataFrame, pd.DataFrame, int] |
     variant, over the most seeds every run has reached (one look), or None."""
     if not data.plan.get("claims"):
         return None
-    from .claims_data import from_plan
-    from .claims_eval import evaluate, reached_look
+    from ..claims.data import from_plan
+    from ..claims.evaluate import evaluate, reached_look
 
     table = pd.read_parquet(data.dir / STUDY_TABLE)
     plan = {**data.plan, "looks": []}

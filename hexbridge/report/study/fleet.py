@@ -1,6 +1,6 @@
 """The study report split by fleet class (docs/model.md, Extensions): travel time and holds of
 each class of each configuration, when a fleet has more than one class. Kept apart
-from :mod:`.study_report`, which calls :func:`class_table` and :func:`class_html`."""
+from :mod:`.report`, which calls :func:`class_table` and :func:`class_html`."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .stats import t_interval
+from ...stats.inference import t_interval
 
 CLASS_COLUMNS = ("config", "class", "behaviour", "runs", "aircraft", "arrived",
                  "mean_travel_s", "travel_ci_lo", "travel_ci_hi", "seed_travel_s",

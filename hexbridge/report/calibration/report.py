@@ -34,11 +34,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .. import __version__
-from ..errors import CalibrationError
-from ..model.config import KtConfig, load_toml, scenario_from_dict
-from ..model.kt import KtCurve
-from ..outputs import (
+from ... import __version__
+from ...errors import CalibrationError
+from ...model.config import KtConfig, load_toml, scenario_from_dict
+from ...model.kt import KtCurve
+from ...outputs import (
     RESOLVED_CONFIG,
     STUDY_TABLE,
     atomic_write_text,
@@ -46,7 +46,7 @@ from ..outputs import (
     read_marker,
     study_run_dir,
 )
-from ..study.spec import Study, read_study_dir
+from ...study.spec import Study, read_study_dir
 
 
 @dataclass(frozen=True)
@@ -150,7 +150,7 @@ def run_measures(st: Study, study_dir: Path) -> pd.DataFrame:
 
 def sweep_table(runs: pd.DataFrame) -> pd.DataFrame:
     """Per (volume, k_t): run counts and the means over seeds of the per-run measures."""
-    from .stats import t_interval
+    from ...stats.inference import t_interval
 
     rows = []
     for (vol, kt), g in runs.groupby(["volume", "kt"], sort=True):
@@ -292,7 +292,7 @@ def _figure(sweep: pd.DataFrame, best: pd.DataFrame, fit: Fit | None, area: floa
             path: Path) -> Path:
     from matplotlib import colormaps
 
-    from .figures import new_figure, save_figure
+    from ..figures import new_figure, save_figure
 
     fig = new_figure(11.0, 4.4)
     ax1, ax2 = fig.subplots(1, 2)
@@ -336,7 +336,7 @@ def _figure(sweep: pd.DataFrame, best: pd.DataFrame, fit: Fit | None, area: floa
 
 def write_calibration(study_dir: str | Path, out: str | Path | None = None) -> CalibrationResult:
     """Measure, choose, fit and write the calibration outputs of a calibration study folder."""
-    from .html import html_img, html_table
+    from ..html import html_img, html_table
 
     d = Path(study_dir)
     if not (d / STUDY_TABLE).is_file():

@@ -15,9 +15,9 @@ reaches into a simulation. Which aircraft a figure includes is said where it is 
 Runs that failed (error, interrupted, not run) are counted and left out of every
 statistic. Times in seconds, entropy in bits.
 
-The steps are modules of their own, each usable alone: :mod:`.study_data` reads the
-folder, :mod:`.stats` and :mod:`.study_tables` compute the tidy tables (the CSVs),
-:mod:`.study_figures` and :mod:`.pattern` draw from them, :mod:`.study_html` lays them
+The steps are modules of their own, each usable alone: :mod:`.data` reads the
+folder, :mod:`hexbridge.stats` and :mod:`.tables` compute the tidy tables (the CSVs),
+:mod:`.figures` and :mod:`..pattern` draw from them, :mod:`.html` lays them
 out. This module writes the report, and keeps the names other modules import from it.
 """
 
@@ -30,20 +30,28 @@ from typing import Any
 
 import pandas as pd
 
-from ..errors import ReportError
-from ..outputs import atomic_write_text, study_run_dir
-from .figures import _hours, config_colours, new_figure, save_figure
-from .html import CSS, _ci, _fmt, html_img, html_table, report_folders
-from .pattern import _curve, _run_grid, fig_pattern, hex_axes, pattern_counts, pattern_run
-from .stats import CI_LEVEL, Interval, _finite, holm, paired_tests, t_interval, welch_test
-from .study_data import (
+from ...errors import ReportError
+from ...outputs import atomic_write_text, study_run_dir
+from ...stats.inference import (
+    CI_LEVEL,
+    Interval,
+    _finite,
+    holm,
+    paired_tests,
+    t_interval,
+    welch_test,
+)
+from ..figures import _hours, config_colours, new_figure, save_figure
+from ..html import CSS, _ci, _fmt, html_img, html_table, report_folders
+from ..pattern import _curve, _run_grid, fig_pattern, hex_axes, pattern_counts, pattern_run
+from .data import (
     REPORT_AIRCRAFT_COLUMNS,
     StudyData,
     code_versions,
     load_study_data,
     per_seed_means,
 )
-from .study_figures import (
+from .figures import (
     ENTROPY_VARIANTS,
     RUN_OUTCOMES,
     fig_entropy,
@@ -52,8 +60,8 @@ from .study_figures import (
     fig_traffic,
     fig_travel,
 )
-from .study_html import SUMMARY_LEGEND, _html
-from .study_tables import (
+from .html import SUMMARY_LEGEND, _html
+from .tables import (
     TEST_COLUMNS,
     _arrived_travel,
     _mean,
@@ -178,7 +186,7 @@ def write_report(study_dirs: Sequence[str | Path], out: str | Path | None = None
         atomic_write_text(tables[-1], cross.to_csv(index=False))
     page = _html(datas, summary, tests_df, cross, runs, travel_png, per_study_figs)
     page = _with_classes(datas, outd, tables, page)
-    from .mfd import study_mfd  # the MFD per configuration: figure, CSVs, a section
+    from ..mfd import study_mfd  # the MFD per configuration: figure, CSVs, a section
 
     mfd_html, mfd_tables, mfd_figs = study_mfd(datas, outd, figd)
     tables += mfd_tables

@@ -1,0 +1,1 @@
+"""The audit report: read the folder (:mod:`.data`), the page (:mod:`.report`)."""

@@ -1,0 +1,1 @@
+"""The capacity report of a capacity study (:mod:`.report`)."""
