@@ -61,7 +61,8 @@ def _hits(layer: str, forbidden: tuple[str, ...]) -> list[str]:
     return hits
 
 
-LAYERS = ("model", "sumo", "sim", "verify", "study", "stats", "report", "export", "cli")
+LAYERS = ("model", "sumo", "sim", "verify", "results", "study", "stats", "report", "export",
+          "cli")
 
 
 def _layers(*names: str) -> tuple[str, ...]:
@@ -92,8 +93,15 @@ def test_only_the_sumo_package_imports_the_engine():
 
 
 def test_the_report_reads_tables_and_folders_only():
-    assert _hits("report", ("dask", "distributed", *_layers("sumo", "sim", "cli"),
-                            "hexbridge.study.execute", *ENGINE)) == []
+    """Reports read folders (hexbridge.results, hexbridge.outputs), not study code."""
+    assert _hits("report", ("dask", "distributed", *_layers("sumo", "sim", "study", "cli"),
+                            *ENGINE)) == []
+
+
+def test_the_results_layer_is_below_study_and_report():
+    assert _hits("results", ("dask", "distributed", *_layers(
+        "sumo", "sim", "verify", "study", "report", "export", "cli"), "hexbridge.api",
+        *ENGINE)) == []
 
 
 def test_the_exports_import_no_report():
@@ -137,7 +145,7 @@ def test_the_cli_does_not_hide_import_errors():
 
 @pytest.mark.parametrize("module,absent", [
     ("hexbridge.report", ("dask", "distributed", "libsumo", "traci", "hexbridge.sim",
-                          "hexbridge.sumo")),
+                          "hexbridge.sumo", "hexbridge.study")),
     ("hexbridge.verify", ("dask", "distributed", "libsumo", "traci", "hexbridge.sim",
                           "hexbridge.sumo")),
     ("hexbridge.model.config", ("scipy.sparse.csgraph", "hexbridge.model.router",

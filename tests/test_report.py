@@ -378,7 +378,7 @@ def test_report_from_study_table_equals_report_from_run_tables(two_studies, tmp_
     import shutil
 
     from hexbridge.report.study.data import RUN_MEASURES
-    from hexbridge.study.row_measures import MEASURE_COLUMNS
+    from hexbridge.results.row_measures import MEASURE_COLUMNS
 
     plain, _ = two_studies
     table = pd.read_parquet(plain / "study.parquet")

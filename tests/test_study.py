@@ -439,7 +439,7 @@ MEASURES_IN_TABLE = ["travel", "congestion", "entropy", "entropy_final", "entrop
 
 
 def _measures_from_tables(rd: Path, period_end_s: float = 12_000.0) -> dict:
-    from hexbridge.study.measures import entropy_decreases, run_measures
+    from hexbridge.results.measures import entropy_decreases, run_measures
 
     ac = pd.read_parquet(rd / "aircraft.parquet")
     ts = pd.read_parquet(rd / "timeseries.parquet")

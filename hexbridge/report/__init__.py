@@ -3,7 +3,7 @@ HTML page (:mod:`.study.report`), the report of one run folder (:mod:`.run.repor
 and the k_t calibration (:mod:`.calibration.report`).
 
 This layer reads tables and the study folder layout only (:mod:`hexbridge.outputs`,
-:mod:`hexbridge.study.spec`): no Dask, no SUMO, no simulation.
+:mod:`hexbridge.results`): no study code, no Dask, no SUMO, no simulation.
 """
 
 from ..errors import CalibrationError, ReportError

@@ -1,5 +1,7 @@
 """Comparison and calibration studies: a study file (:mod:`.spec`) and its runs on
-Dask (:mod:`.execute`), one task per (configuration, seed), resumable.
+Dask (:mod:`.execute`), one task per (configuration, seed), resumable. The study as
+its folder holds it and the per-run measures are in :mod:`hexbridge.results` (the
+reports read them from there); their names are importable from here too.
 
 Importing this package stays light: Dask and the simulation are imported when a
 study runs.
@@ -7,6 +9,8 @@ study runs.
 
 from ..errors import StudyError
 from ..outputs import FINAL_STATUSES, STUDY_INFO, STUDY_RESOLVED, STUDY_TABLE
+from ..results.measures import entropy_decreases, run_measures
+from ..results.row_measures import MEASURE_COLUMNS, table_measures
 from .execute import (
     STUDY_COLUMNS,
     RunTask,
@@ -36,11 +40,12 @@ from .spec import (
 )
 
 __all__ = [
-    "FINAL_STATUSES", "STUDY_COLUMNS", "STUDY_INFO", "STUDY_RESOLVED", "STUDY_TABLE",
+    "FINAL_STATUSES", "MEASURE_COLUMNS", "STUDY_COLUMNS", "STUDY_INFO", "STUDY_RESOLVED",
+    "STUDY_TABLE",
     "CalibrationSpec", "ConfigSpec", "RunTask", "Study", "StudyError", "StudyResult",
     "calibration_config_name", "calibration_configs", "check_scheduler_address",
     "code_fingerprint", "default_study_dir", "default_workers", "dump_study",
-    "flatten_overrides", "load_study",
-    "prepare_networks", "read_study_dir", "reusable_row", "run_dir_for", "run_study",
-    "run_task", "study_from_dict", "study_table",
+    "entropy_decreases", "flatten_overrides", "load_study",
+    "prepare_networks", "read_study_dir", "reusable_row", "run_dir_for", "run_measures",
+    "run_study", "run_task", "study_from_dict", "study_table", "table_measures",
 ]

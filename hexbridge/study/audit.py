@@ -31,7 +31,7 @@ or replaces is listed in the plan's ``notes`` (and in the report).
 
 Configurations whose resolved scenarios are equal (adaptive k_t, R_s = 50 mi, W = 500 s
 is in all three shipped studies) run once per variant. The audit compiles into one
-:class:`~hexbridge.study.spec.Study` of kind ``audit`` whose configurations are
+:class:`~hexbridge.results.spec.Study` of kind ``audit`` whose configurations are
 ``<variant>+<configuration>``: the study executor runs, resumes and records it like any
 study. The plan (variants, studies, comparisons, which run serves which study's
 configuration under which variant, the notes) is ``Study.audit``, written to

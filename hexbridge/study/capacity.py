@@ -38,7 +38,7 @@ A demand must be open traffic (not ``constant``) and must not set the swept limi
 ``<config>+<demand>+L<value>`` with ``holding.<limit> = value`` (the value 0 is the limit
 off); every (configuration, volume) of the MFD is ``<config>+mfd+n<volume>``, constant
 traffic of that volume with both entry limits off, ending at ``duration_s``. The file
-compiles into one :class:`~hexbridge.study.spec.Study` of kind ``capacity`` that the
+compiles into one :class:`~hexbridge.results.spec.Study` of kind ``capacity`` that the
 study executor runs, resumes and records like any study; its plan (which run is which
 cell) is ``Study.capacity``, written to ``STUDY_DIR/capacity.json`` for the report
 (:mod:`hexbridge.report.capacity.report`).

@@ -47,19 +47,19 @@ from ..outputs import (
     study_run_dir,
     write_marker,
 )
-from .cluster import WORKER_RETRIES, StudyDask, slots
-from .guard import check_main_guard
-from .measures import RELEASE_PERIOD_END_S
-from .row_measures import (
+from ..results.measures import RELEASE_PERIOD_END_S
+from ..results.row_measures import (
     MEASURE_COLUMNS,
     MEASURE_DTYPES,
     has_measures,
     no_measures,
     run_dir_measures,
 )
-from .spec import Study, dump_study
+from ..results.spec import Study, dump_study
+from .cluster import WORKER_RETRIES, StudyDask, slots
+from .guard import check_main_guard
 
-# the run's own columns, then its measures (hexbridge.study.row_measures)
+# the run's own columns, then its measures (hexbridge.results.row_measures)
 STUDY_COLUMNS = ["config", "seed", "status", "error", "wall_s", "aircraft", "arrived", "end_s",
                  "message", "reused", "code", "run_dir", *MEASURE_COLUMNS]
 

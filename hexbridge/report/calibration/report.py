@@ -46,7 +46,7 @@ from ...outputs import (
     read_marker,
     study_run_dir,
 )
-from ...study.spec import Study, read_study_dir
+from ...results.spec import Study, read_study_dir
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ Reads ``claims.json`` (the plan :mod:`hexbridge.study.claims` wrote), ``study.js
 ``study.parquet`` and, for each finished run, what the measures need: the study table's
 measure columns when its row has them for the plan's release period, else the run's
 ``aircraft`` and ``timeseries`` tables
-(:func:`hexbridge.study.measures.run_measures`). The arrived aircraft's travel times of
+(:func:`hexbridge.results.measures.run_measures`). The arrived aircraft's travel times of
 every finished run are kept for the publication's pooled test. Nothing is computed here
 but the measures; times in seconds, entropy in bits.
 """
@@ -23,7 +23,7 @@ import pandas as pd
 
 from ...errors import ReportError
 from ...outputs import FINAL_STATUSES, STUDY_INFO, STUDY_TABLE, study_run_dir
-from ...study.measures import entropy_decreases, run_measures
+from ...results.measures import entropy_decreases, run_measures
 
 CLAIMS_PLAN = "claims.json"  # = hexbridge.study.claims.CLAIMS_PLAN
 NOT_REACHED = ("pending", "not_run")  # a run not made yet: its look is not reached

@@ -7,7 +7,7 @@ The per-run measures the report tabulates (:data:`RUN_MEASURES`) are read from t
 row of ``study.parquet``, where the study wrote them when the run finished; a row
 without them (a table written before they existed, a run whose measures could not be
 made) gets them from the run's tables, by the same function the study uses
-(:func:`hexbridge.study.row_measures.table_measures`), so both give the same numbers.
+(:func:`hexbridge.results.row_measures.table_measures`), so both give the same numbers.
 The runs' own tables are then read for what is per aircraft (pooled travel times,
 delays, classes) and per time (the figures and the MFD)."""
 
@@ -33,8 +33,8 @@ from ...outputs import (
     read_marker,
     study_run_dir,
 )
-from ...study.row_measures import table_measures
-from ...study.spec import Study, read_study_dir
+from ...results.row_measures import table_measures
+from ...results.spec import Study, read_study_dir
 
 # the per-run measures of study.parquet the report tabulates: the per-seed mean travel
 # time (per_seed_means) and the last entropy samples (the summary's *_final columns)
