@@ -11,6 +11,7 @@ from ..errors import StudyError
 from ..outputs import FINAL_STATUSES, STUDY_INFO, STUDY_RESOLVED, STUDY_TABLE
 from ..results.measures import entropy_decreases, run_measures
 from ..results.row_measures import MEASURE_COLUMNS, table_measures
+from . import audit, capacity, claims  # noqa: F401 - each registers its kind (.kinds)
 from .execute import (
     STUDY_COLUMNS,
     RunTask,

@@ -52,7 +52,7 @@ from pathlib import Path
 from typing import Any
 
 from ..model.config import ConfigError, apply_overrides, scenario_from_dict
-from .spec import (
+from ..results.spec import (
     ConfigSpec,
     Study,
     _check_header,
@@ -61,6 +61,7 @@ from .spec import (
     flatten_overrides,
     resolved_base,
 )
+from .kinds import StudyKind, register
 
 CAPACITY_PLAN = "capacity.json"
 CAPACITY_KEYS = {"name", "kind", "description", "base", "base_overrides", "seeds", "configs",
@@ -237,3 +238,8 @@ def capacity_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
 def is_capacity_data(data: Mapping[str, Any]) -> bool:
     """A capacity file as written (with [capacity]), not its resolved form."""
     return data.get("kind") == "capacity" and "capacity" in data
+
+
+KIND = register(StudyKind("capacity",
+                          compiles=lambda data: "capacity" in data or "configs" not in data,
+                          from_dict=capacity_from_dict))

@@ -44,8 +44,9 @@ from pathlib import Path
 from typing import Any
 
 from ..model.config import ConfigError
-from .audit import RUN_SEP, load_comparison_studies, plan_variant_runs
-from .spec import Study, _check_header, _check_name, flatten_overrides
+from ..results.spec import Study, _check_header, _check_name, flatten_overrides
+from .kinds import StudyKind, register
+from .variants import RUN_SEP, load_comparison_studies, plan_variant_runs
 
 CLAIMS_PLAN = "claims.json"
 CLAIMS_KEYS = {"name", "kind", "description", "studies", "forms", "looks", "period_end_s",
@@ -297,3 +298,7 @@ def is_claims_data(data: Mapping[str, Any]) -> bool:
 def run_config(plan: Mapping[str, Any], form: str, config: str) -> str:
     """The run configuration that serves ``config`` (``study:config``) in ``form``."""
     return plan["runs"][form][config]
+
+
+KIND = register(StudyKind("claims", compiles=lambda data: "configs" not in data,
+                          from_dict=claims_from_dict))

@@ -58,6 +58,7 @@ from ..results.spec import (  # noqa: F401 - the study's names, importable from 
     read_study_dir,
     resolved_base,
 )
+from .kinds import study_kind
 
 SCHEDULER_SCHEMES = ("tcp", "tls", "inproc", "ws", "wss")
 
@@ -71,18 +72,10 @@ def study_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
     kind = data.get("kind", "comparison")
     if kind not in STUDY_KINDS:
         raise ConfigError(f"kind: must be one of {', '.join(STUDY_KINDS)}; got {kind!r}")
-    if kind == "audit" and "configs" not in data:
-        from .audit import audit_from_dict
-
-        return audit_from_dict(data, folder=folder, default_name=default_name, source=source)
-    if kind == "claims" and "configs" not in data:
-        from .claims import claims_from_dict
-
-        return claims_from_dict(data, folder=folder, default_name=default_name, source=source)
-    if kind == "capacity" and ("capacity" in data or "configs" not in data):
-        from .capacity import capacity_from_dict
-
-        return capacity_from_dict(data, folder=folder, default_name=default_name, source=source)
+    compiled = study_kind(kind)  # audit, claims, capacity: a compiler of their own
+    if compiled is not None and compiled.compiles(data):
+        return compiled.from_dict(data, folder=folder, default_name=default_name,
+                                  source=source)
     return parse_study(data, folder=folder, default_name=default_name, source=source)
 
 
