@@ -19,6 +19,7 @@ import pytest
 
 from hexbridge.errors import ReportError
 from hexbridge.model.config import load_scenario
+from hexbridge.report.run import figures as run_figures
 from hexbridge.report.run import report as rr
 from hexbridge.sim.run import run_scenario
 
@@ -169,7 +170,7 @@ def _drawn(monkeypatch, module):
 def test_the_kt_legend_is_beside_the_axes(gridlocked_run, monkeypatch, tmp_path):
     """Inside the axes, the legend covered the k_t of the first hour (the paper run's
     rise between 0.55 h and 0.9 h)."""
-    figs = _drawn(monkeypatch, rr)
+    figs = _drawn(monkeypatch, run_figures)  # where fig_kt draws
     rr.fig_kt(rr._load(gridlocked_run), tmp_path / "kt.png")
     fig = figs[0]
     fig.canvas.draw()
