@@ -1,22 +1,38 @@
-"""The layers of the package and the one-way arrows between them (issue 14).
+"""The layers of the package and the one-way arrows between them (issues 14 and 39).
 
-Every import of every module of ``hexbridge/`` is read from its source (relative
-imports resolved, lazy imports inside functions included) and checked against the
-rules below; a fresh interpreter then shows that importing the report or the
-checker pulls in no engine at run time either.
+The rules are import-linter contracts in pyproject.toml ([tool.importlinter]): the
+layers (cli > api > report > export > study > results > sim > verify > sumo > outputs >
+model | stats > errors), the forbidden arrows (only the sumo layer imports the engine;
+reports, exports and the study folder reader import no study code, simulation, SUMO or
+Dask; the checker no SUMO; the statistics no other layer and no pandas) and no circles in
+the analysis layers. :func:`test_the_contracts_hold` runs ``lint-imports`` on the
+package, and :func:`test_a_contract_catches_a_bad_import` shows that a forbidden import,
+even one inside a function, breaks them. import-linter reads every import of every
+module, lazy ones inside functions included.
+
+What the contracts cannot say stays a check here: which folders are the layers and which
+modules may sit flat in ``hexbridge/``; that the statistics import numpy, scipy and the
+standard library only (a contract forbids named modules, it cannot allow a list); that
+the CLI hides no ImportError; and, in a fresh interpreter, that importing the report or
+the checker loads no engine at run time either.
 """
 
 from __future__ import annotations
 
 import ast
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-PKG = Path(__file__).resolve().parents[1] / "hexbridge"
-ENGINE = ("libsumo", "traci", "sumolib")
+ROOT = Path(__file__).resolve().parents[1]
+PKG = ROOT / "hexbridge"
+LAYERS = ("model", "sumo", "sim", "verify", "results", "study", "stats", "report", "export",
+          "cli")
+STATS_ALLOWED = {"numpy", "scipy", "math", "dataclasses", "collections", "typing",
+                 "__future__"}
 
 
 def _module_name(path: Path) -> str:
@@ -27,8 +43,7 @@ def _module_name(path: Path) -> str:
 
 
 def _imports(path: Path) -> list[tuple[int, str]]:
-    """(line, absolute module) of every import in ``path``; ``from X import y`` gives
-    ``X.y`` too, so that ``from hexbridge import sim`` counts as importing the layer."""
+    """(line, absolute module) of every import in ``path``, relative ones resolved."""
     name = _module_name(path)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     out = []
@@ -43,30 +58,38 @@ def _imports(path: Path) -> list[tuple[int, str]]:
             else:
                 mod = node.module or ""
             out.append((node.lineno, mod))
-            out += [(node.lineno, f"{mod}.{a.name}") for a in node.names]
     return out
 
 
-def _sources(layer: str | None = None) -> list[Path]:
-    root = PKG / layer if layer else PKG
-    return sorted(root.rglob("*.py"))
+def _lint_imports(root: Path) -> subprocess.CompletedProcess:
+    """``lint-imports`` of the venv this test runs in, on the package under ``root``
+    (its pyproject.toml's contracts)."""
+    exe = Path(sys.executable).parent / "lint-imports"
+    assert exe.is_file(), f"{exe}: missing; pip install -e '.[test]' installs import-linter"
+    return subprocess.run([str(exe), "--no-cache", "--config", str(root / "pyproject.toml")],
+                          cwd=root, env={"PATH": str(exe.parent), "PYTHONPATH": str(root)},
+                          capture_output=True, text=True, timeout=300)
 
 
-def _hits(layer: str, forbidden: tuple[str, ...]) -> list[str]:
-    hits = []
-    for p in _sources(layer):
-        for line, mod in _imports(p):
-            if any(mod == f or mod.startswith(f + ".") for f in forbidden):
-                hits.append(f"{p.relative_to(PKG.parent)}:{line} imports {mod}")
-    return hits
+def test_the_contracts_hold():
+    proc = _lint_imports(ROOT)
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
+    assert "0 broken" in proc.stdout
 
 
-LAYERS = ("model", "sumo", "sim", "verify", "results", "study", "stats", "report", "export",
-          "cli")
-
-
-def _layers(*names: str) -> tuple[str, ...]:
-    return tuple(f"hexbridge.{n}" for n in names)
+def test_a_contract_catches_a_bad_import(tmp_path):
+    """A copy of the package with one report module that imports the run loop inside a
+    function: the reports' contract and the layers break, and lint-imports says where."""
+    shutil.copytree(PKG, tmp_path / "hexbridge",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.so", "*.pyc"))
+    shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+    (tmp_path / "hexbridge" / "report" / "_bad.py").write_text(
+        "def f():\n    from ..sim import run  # lazy, inside a function\n\n    return run\n")
+    proc = _lint_imports(tmp_path)
+    assert proc.returncode == 1, proc.stdout[-4000:] + proc.stderr[-2000:]
+    assert "hexbridge.report._bad -> hexbridge.sim.run (l.2)" in proc.stdout
+    assert "the reports read tables and folders: no study code, simulation, SUMO or Dask " \
+           "BROKEN" in proc.stdout
 
 
 def test_the_layers_are_packages():
@@ -76,66 +99,21 @@ def test_the_layers_are_packages():
     assert flat <= {"__init__.py", "api.py", "errors.py", "outputs.py"}, flat
 
 
-def test_the_model_imports_no_other_layer_and_no_engine():
-    others = _layers(*(n for n in LAYERS if n != "model"), "outputs", "api")
-    assert _hits("model", (*others, *ENGINE)) == []
-
-
-def test_only_the_sumo_package_imports_the_engine():
+def test_the_statistics_import_numpy_and_scipy_only():
+    """No other hexbridge layer, no pandas, no files: numpy, scipy and a few standard
+    modules (the contract forbids named modules; this allows a list)."""
     hits = []
-    for layer in LAYERS:
-        if layer != "sumo":
-            hits += _hits(layer, ENGINE)
-    for p in PKG.glob("*.py"):
+    for p in sorted((PKG / "stats").rglob("*.py")):
         hits += [f"{p.name}:{line} imports {mod}" for line, mod in _imports(p)
-                 if mod.split(".")[0] in ENGINE]
-    assert hits == []
-
-
-def test_the_report_reads_tables_and_folders_only():
-    """Reports read folders (hexbridge.results, hexbridge.outputs), not study code."""
-    assert _hits("report", ("dask", "distributed", *_layers("sumo", "sim", "study", "cli"),
-                            *ENGINE)) == []
-
-
-def test_the_results_layer_is_below_study_and_report():
-    assert _hits("results", ("dask", "distributed", *_layers(
-        "sumo", "sim", "verify", "study", "report", "export", "cli"), "hexbridge.api",
-        *ENGINE)) == []
-
-
-def test_the_exports_import_no_report():
-    assert _hits("export", ("dask", "distributed", *_layers("sumo", "sim", "study", "report",
-                                                            "cli"), *ENGINE)) == []
-
-
-def test_the_statistics_are_pure():
-    """numpy and scipy only: no other hexbridge layer, no pandas, no files."""
-    hits = []
-    for p in _sources("stats"):
-        hits += [f"{p.name}:{line} imports {mod}" for line, mod in _imports(p)
-                 if mod.split(".")[0] not in {"numpy", "scipy", "math", "dataclasses",
-                                               "collections", "typing", "__future__"}
+                 if mod.split(".")[0] not in STATS_ALLOWED
                  and not mod.startswith("hexbridge.stats")]
     assert hits == []
-
-
-def test_the_run_loop_imports_no_study_report_or_cli():
-    assert _hits("sim", _layers("study", "report", "cli")) == []
-
-
-def test_the_checker_needs_no_engine():
-    assert _hits("verify", (*_layers("sim", "sumo", "study", "report", "cli"), *ENGINE)) == []
-
-
-def test_the_sumo_layer_imports_no_run_loop_or_analysis():
-    assert _hits("sumo", _layers("sim", "verify", "study", "report", "cli")) == []
 
 
 def test_the_cli_does_not_hide_import_errors():
     """A broken command module must fail loudly, not remove its commands."""
     hits = []
-    for p in _sources("cli"):
+    for p in sorted((PKG / "cli").rglob("*.py")):
         for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
             if isinstance(node, ast.ExceptHandler) and node.type is not None and \
                     "ImportError" in ast.unparse(node.type):

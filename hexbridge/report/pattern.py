@@ -15,7 +15,6 @@ from ..model.config import ConfigError, load_toml, scenario_from_dict
 from ..model.geometry import HexGrid
 from ..outputs import RESOLVED_CONFIG
 from .figures import new_figure, save_figure
-from .study.data import StudyData
 
 
 def pattern_counts(traversals: pd.DataFrame) -> pd.DataFrame:
@@ -134,9 +133,3 @@ def _run_grid(run_dir: Path) -> tuple[HexGrid, tuple[tuple[int, int], ...]]:
     except ConfigError as exc:
         raise ReportError(f"{run_dir}: {exc}") from None
     return sc.make_grid(), sc.grid.closed
-
-
-def pattern_run(data: StudyData, config: str) -> int | None:
-    """The seed whose pattern map is drawn: the lowest seed with a finished run."""
-    seeds = sorted(int(s) for s in data.ok_runs(config)["seed"])
-    return seeds[0] if seeds else None

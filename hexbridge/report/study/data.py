@@ -198,3 +198,9 @@ def per_seed_means(data: StudyData, config: str, column: str = "travel_s") -> di
     for s in data.ok_runs(config)["seed"]:
         out.setdefault(int(s), math.nan)  # a finished run in which nobody arrived
     return out
+
+
+def pattern_run(data: StudyData, config: str) -> int | None:
+    """The seed whose pattern map is drawn: the lowest seed with a finished run."""
+    seeds = sorted(int(s) for s in data.ok_runs(config)["seed"])
+    return seeds[0] if seeds else None

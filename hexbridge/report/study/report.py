@@ -43,12 +43,13 @@ from ...stats.inference import (
 )
 from ..figures import _hours, config_colours, new_figure, save_figure
 from ..html import CSS, _ci, _fmt, html_img, html_table, report_folders
-from ..pattern import _curve, _run_grid, fig_pattern, hex_axes, pattern_counts, pattern_run
+from ..pattern import _curve, _run_grid, fig_pattern, hex_axes, pattern_counts
 from .data import (
     REPORT_AIRCRAFT_COLUMNS,
     StudyData,
     code_versions,
     load_study_data,
+    pattern_run,
     per_seed_means,
 )
 from .figures import (
