@@ -9,6 +9,10 @@ a folder holds it (:mod:`hexbridge.results.spec`) and never import :mod:`.spec`,
 every arrow goes one way: spec -> kinds <- kind modules -> results.spec. A comparison
 or calibration study, and the resolved form of every kind (its run configurations, in
 ``study.resolved.toml``), is read by :func:`hexbridge.results.spec.parse_study`.
+
+A new kind: its name in :data:`hexbridge.results.spec.STUDY_KINDS` (and the keys of its
+resolved form), a module that registers its :class:`StudyKind`, and that module
+imported by ``hexbridge/study/__init__.py``.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from ..results.spec import Study
+from ..results.spec import STUDY_KINDS, Study
 
 
 @dataclass(frozen=True)
@@ -37,6 +41,9 @@ _KINDS: dict[str, StudyKind] = {}
 
 def register(kind: StudyKind) -> StudyKind:
     """Add ``kind`` to the registry (a kind module calls this once, at import)."""
+    if kind.name not in STUDY_KINDS:  # a study folder of that kind could not be read back
+        raise ValueError(f"study kind {kind.name!r}: not in STUDY_KINDS "
+                         f"({', '.join(STUDY_KINDS)})")
     if kind.name in _KINDS and _KINDS[kind.name] != kind:
         raise ValueError(f"study kind {kind.name!r} is registered twice")
     _KINDS[kind.name] = kind
