@@ -171,12 +171,12 @@ def make_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
     """The report that ``hexbridge report`` writes for the folder(s) ``dirs``, chosen by
     what they hold (:func:`report_kind`; default folder ``DIR/report``).
 
-    A run folder gives a :class:`hexbridge.report.run_report.RunReport` (``.html``,
+    A run folder gives a :class:`hexbridge.report.run.report.RunReport` (``.html``,
     ``.figures``, ``.animation`` with ``animate``: ``frame_s`` simulated seconds between
     frames, by default a multiple of 10 s keeping it to 300 frames; ``.screenshots``: the
     PNGs of ``RUN_DIR/screenshots``); one or two study folders a
     :class:`hexbridge.report.Report` (``reference`` as ``--reference``); a claims folder
-    a :class:`hexbridge.report.claims_report.ClaimsReport` (``.verdicts``,
+    a :class:`hexbridge.report.claims.report.ClaimsReport` (``.verdicts``,
     ``.comparisons``, ``.html``); an audit folder an ``AuditReport``, a capacity study
     folder a ``CapacityReport``, a calibration study folder the fit's
     :class:`hexbridge.report.CalibrationResult` (default folder ``DIR/calibration``, as
@@ -213,10 +213,10 @@ def report_kind(dirs: PathLike | list[PathLike] | tuple[PathLike, ...]) -> str:
     ``run``, ``claims``, ``audit``, ``capacity``, ``calibration`` or ``study`` (one or
     two study folders). Raises ReportError for a run folder given with others."""
     from .errors import ReportError
-    from .report.audit_data import is_audit_dir
-    from .report.capacity_report import is_capacity_dir
-    from .report.claims_data import is_claims_dir
-    from .report.run_report import is_run_dir
+    from .report.audit.report import is_audit_dir
+    from .report.capacity.report import is_capacity_dir
+    from .report.claims.data import is_claims_dir
+    from .report.run.report import is_run_dir
 
     paths = _paths(dirs)
     runs = [is_run_dir(p) for p in paths]
@@ -246,7 +246,7 @@ def write_folder_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
     paths = _paths(dirs)
     kind = report_kind(paths)
     if kind == "run":
-        from .report.run_report import write_run_report
+        from .report.run.report import write_run_report
 
         if reference is not None:
             raise ReportError("reference: for study folders; a run folder has no "
@@ -264,13 +264,13 @@ def write_folder_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
     if len(paths) != 1 or reference is not None:
         raise ReportError(f"{paths[0]}: {what} is reported alone: one folder, no reference")
     if kind == "claims":
-        from .report.claims_report import write_claims_report as write
+        from .report.claims.report import write_claims_report as write
     elif kind == "audit":
-        from .report.audit_report import write_audit_report as write
+        from .report.audit.report import write_audit_report as write
     elif kind == "capacity":
-        from .report.capacity_report import write_capacity_report as write
+        from .report.capacity.report import write_capacity_report as write
     else:
-        from .report.calibrate import write_calibration as write
+        from .report.calibration.report import write_calibration as write
     try:
         return kind, write(paths[0], out)
     except CalibrationError as exc:
@@ -318,8 +318,8 @@ def run_until_decided(study_or_path: Any, out: PathLike | None = None, *,
     and returns its StudyResult. Returns (the last look's StudyResult, its seeds, its
     verdicts: one row per claim x form). Raises ConfigError for a study that is not a
     claims file."""
-    from .report.claims_eval import all_decided, evaluate_claims
-    from .report.claims_report import append_look
+    from .report.claims.evaluate import all_decided, evaluate_claims
+    from .report.claims.report import append_look
     from .study import Study, load_study
 
     st = study_or_path if isinstance(study_or_path, Study) else load_study(study_or_path)

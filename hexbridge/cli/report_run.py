@@ -21,7 +21,7 @@ def add_arguments(rp) -> None:
 def is_for_runs(args) -> bool:
     """Whether ``hexbridge report``'s arguments are a run folder's (raises CliError for a
     run folder given with others, and for --animate without one)."""
-    from ..report.run_report import is_run_dir
+    from ..report.run.report import is_run_dir
 
     runs = [is_run_dir(d) for d in args.study_dirs]
     if runs == [True]:

@@ -238,7 +238,7 @@ def _cmd_study(args) -> int:
 
 def _until_decided(st, args) -> int:
     from ..api import run_until_decided
-    from ..report.claims_report import write_claims_report
+    from ..report.claims.report import write_claims_report
 
     if st.kind != "claims":
         raise CliError(f"--until-decided: for a claims file (kind = \"claims\"); "
