@@ -104,6 +104,23 @@ def test_fcd_and_rebuilt_positions_agree(fcd_run):
     assert np.percentile(np.abs(dtrk[moving]), 95) < 0.1
 
 
+def test_fcd_first_sample_flies_into_the_airspace(fcd_run):
+    """At ``entry_s`` SUMO's fcd shows the aircraft at the end of its entry stub, with
+    the stub's angle: the first sample's track is the way it flies into the airspace
+    (as rebuilt from the tables, and as its second sample), not the stub's."""
+    rg = fcd_run
+    fcd = trajectories(rg, source="fcd")
+    reb = trajectories(rg, source="tables", sample_s=rg.scenario.flight.step_s)
+    first_f = fcd.groupby("aircraft_id").head(1).set_index("aircraft_id")
+    second_f = fcd.groupby("aircraft_id").nth(1).set_index("aircraft_id")
+    first_r = reb.groupby("aircraft_id").head(1).set_index("aircraft_id")
+    assert len(first_f) == len(first_r) == 20
+    assert (first_f["timestamp"] == first_r.loc[first_f.index, "timestamp"]).all()
+    for other in (first_r, second_f):
+        d = (first_f["track"] - other.loc[first_f.index, "track"] + 180.0) % 360.0 - 180.0
+        assert np.abs(d).max() < 0.01
+
+
 def test_trajectories_keep_the_traffic_column_contract(fcd_run, tmp_path):
     """traffic.core.Traffic: ``timestamp`` (UTC, timezone-aware), ``icao24`` (six hex
     digits), ``callsign``, ``flight_id``, ``latitude``/``longitude`` (WGS84 degrees),

@@ -31,6 +31,7 @@ from .atmosphere import MPH_KT
 from .geo import run_scenario_of
 
 DEFAULT_T0 = "2025-01-01T00:00Z"
+ENTRY_STUB_PREFIX = "in"  # SUMO lane ids of the entry stubs (hexbridge.sumo.edges)
 DEFAULT_ALT_FT = 3000.0
 EARTH_R_M = 6371008.8
 COLUMNS = ("timestamp", "icao24", "callsign", "flight_id", "latitude", "longitude",
@@ -214,6 +215,16 @@ def read_fcd(path: Path) -> pd.DataFrame:
     return pd.DataFrame(cols)
 
 
+def _airspace_angle(g: pd.DataFrame) -> np.ndarray:
+    """SUMO's angle (deg) of one aircraft's fcd rows, except on its entry stub: at
+    ``entry_s`` SUMO shows the aircraft at the end of the stub (the origin midpoint)
+    with the stub's own angle, which is not the way it flies into the airspace. The
+    stub rows take the angle of the aircraft's next row in the airspace."""
+    on_stub = g["lane"].astype(str).str.startswith(ENTRY_STUB_PREFIX).to_numpy()
+    angle = g["angle"].where(~on_stub)
+    return angle.bfill().fillna(g["angle"]).to_numpy(float)
+
+
 def _fcd_samples(rg: RunGeo, fcd: pd.DataFrame, geo: bool) -> list[pd.DataFrame]:
     """Per aircraft: the fcd rows in the airspace, with x, y (miles), vx, vy. A
     geo-referenced run's fcd holds longitude/latitude (``fcd-output.geo``), any other
@@ -238,7 +249,7 @@ def _fcd_samples(rg: RunGeo, fcd: pd.DataFrame, geo: bool) -> list[pd.DataFrame]
             x, y = rg.frame.miles(g["x"].to_numpy(), g["y"].to_numpy())
         else:
             x, y = g["x"].to_numpy() / MILE_M, g["y"].to_numpy() / MILE_M
-        a = np.radians(g["angle"].to_numpy())  # SUMO: degrees clockwise from grid north
+        a = np.radians(_airspace_angle(g))  # SUMO: degrees clockwise from grid north
         sp = g["speed"].to_numpy() / MILE_M
         out.append(pd.DataFrame({"aircraft_id": aid, "t_s": g["t_s"].to_numpy(), "x": x,
                                  "y": y, "vx": sp * np.sin(a), "vy": sp * np.cos(a)}))
