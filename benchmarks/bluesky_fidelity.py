@@ -34,11 +34,12 @@ import bluesky_harness as H  # noqa: E402
 import bluesky_lnav as L  # noqa: E402
 
 from hexbridge.report import flightpath  # noqa: E402
-from hexbridge.report.bluesky import route_points, write_scenario  # noqa: E402
+from hexbridge.report.bluesky import flown_route, route_points, write_scenario  # noqa: E402
 from hexbridge.report.trajectories import (  # noqa: E402
     DEFAULT_ALT_FT,
     _tv_by,
     aircraft_knots,
+    bearing_deg,
     load_run,
     parse_origin,
 )
@@ -56,7 +57,8 @@ def _pct(x) -> str:
 
 
 def _routes(rg):
-    """Per entered aircraft: (row, lat, lon, holds) of its waypoint route."""
+    """Per entered aircraft: (row, lat, lon, holds, flown) of its waypoint route, flown:
+    the points the file gives BlueSky for it (``bluesky_harness.compare``)."""
     tv_by, h_by = _tv_by(rg)
     tv0, h0 = rg.tables["traversals"].iloc[:0], rg.tables["holds"].iloc[:0]
     for a in rg.tables["aircraft"].to_dict("records"):
@@ -66,7 +68,10 @@ def _routes(rg):
                                   h_by.get(a["aircraft_id"], h0))
         xy = np.asarray(pts)
         lon, lat = rg.frame.lonlat(xy[:, 0], xy[:, 1])
-        yield a, np.asarray(lat), np.asarray(lon), holds
+        fxy, modes, idx = flown_route(xy)
+        flon, flat = rg.frame.lonlat(fxy[:, 0], fxy[:, 1])
+        yield a, np.asarray(lat), np.asarray(lon), holds, (np.asarray(flat),
+                                                          np.asarray(flon), modes, idx)
 
 
 def turn_savings(f, cs: str, lat, lon, t0: float, t_arr: float) -> np.ndarray:
@@ -94,22 +99,33 @@ def turn_savings(f, cs: str, lat, lon, t0: float, t_arr: float) -> np.ndarray:
     return np.diff(np.asarray(saved[:len(lat)]))
 
 
+def short_of_exit(f, cs: str, lat, lon) -> float:
+    """How far short of its exit (the route's last point) the aircraft was at its last
+    BlueSky sample, along its last leg (m; 0 when it had passed it)."""
+    t, blat, blon = f.track(cs)
+    d = float(H.metres(blat[-1], blon[-1], lat[-1], lon[-1]))
+    q_end = float(bearing_deg(lon[-2], lat[-2], lon[-1], lat[-1]))
+    q_ac = float(bearing_deg(blon[-1], blat[-1], lon[-1], lat[-1]))
+    return max(0.0, d * math.cos(math.radians(q_ac - q_end)))
+
+
 def waypoint_figures(rg, f, dt: float) -> dict[str, list]:
     """The waypoint flight against hexbridge and against the traced turns."""
     out: dict[str, list] = {k: [] for k in (
         "early", "hx", "lead", "speedup", "vs_traced", "cut_off", "untraced", "miss",
-        "miss_vs_traced", "turn_deg", "turn_saved", "turn_cut")}
-    for a, lat, lon, holds in _routes(rg):
+        "miss_vs_traced", "turn_deg", "turn_saved", "turn_cut", "short_m")}
+    for a, lat, lon, holds, flown in _routes(rg):
         cs = a["aircraft_id"].upper()
         v = a["speed_mph"] * 1609.344 / 3600.0
         exit_s = a["exit_s"] if math.isfinite(a["exit_s"]) else rg.end_s
-        c = H.compare(f, cs, lat, lon, holds, a["entry_s"], exit_s, v, ALT_M, dt)
+        c = H.compare(f, cs, lat, lon, holds, a["entry_s"], exit_s, v, ALT_M, dt, flown)
         out["miss"] += list(c.miss_bs)
         ok = np.isfinite(c.miss_traced)
         out["miss_vs_traced"] += list((c.miss_bs - c.miss_traced)[ok])
         out["untraced"] += [cs] * len(c.untraced)
         if not math.isfinite(a["exit_s"]):
             continue
+        out["short_m"].append(short_of_exit(f, cs, lat, lon))
         if c.cut_off:
             out["cut_off"].append(cs)
             continue
@@ -124,9 +140,11 @@ def waypoint_figures(rg, f, dt: float) -> dict[str, list]:
         out["speedup"].append(float(np.sum(tas[s] - v) * dt / v))
         if not c.traced.degenerate:
             out["vs_traced"].append(c.t_arr - c.t_traced)
-        if len(lat) - k0 >= 3:
-            dpsi = H.turns(lat[k0:], lon[k0:])[0]
-            sv = turn_savings(f, cs, lat[k0:], lon[k0:], t0, c.t_arr)[1:]
+        flat, flon, _modes, idx = flown  # BlueSky's active waypoint: of the file's route
+        i0 = int(idx[k0])
+        if len(flat) - i0 >= 3:
+            dpsi = H.turns(flat[i0:], flon[i0:])[0]
+            sv = turn_savings(f, cs, flat[i0:], flon[i0:], t0, c.t_arr)[1:]
             out["turn_deg"] += list(np.degrees(dpsi))
             out["turn_saved"] += list(sv)
             out["turn_cut"] += [L.isolated_cut_m(min(d, math.radians(179.0)), v)
@@ -134,7 +152,7 @@ def waypoint_figures(rg, f, dt: float) -> dict[str, list]:
     return out
 
 
-def print_waypoints(w: dict[str, list], v_ms: float) -> None:
+def print_waypoints(w: dict[str, list], v_ms: float, dt: float) -> None:
     print(f"  earlier than hexbridge (s):  {_pct(w['early'])}; mean {np.mean(w['early']):.2f}")
     print(f"    = hexbridge's own (s):     {_pct(w['hx'])}")
     print(f"    + BlueSky's lead (s):      {_pct(w['lead'])}")
@@ -142,8 +160,13 @@ def print_waypoints(w: dict[str, list], v_ms: float) -> None:
     print(f"  BlueSky - traced arrival (s): {_pct(w['vs_traced'])}")
     print(f"  deleted before the exit: {len(w['cut_off'])} {w['cut_off']}; untraced parts "
           f"(U-turn back): {len(w['untraced'])}")
+    short = np.asarray(w["short_m"])
+    print(f"  short of the exit at the DEL (m): {_pct(short)}; more than a step of flight "
+          f"({v_ms * dt:.0f} m): {int((short > v_ms * dt).sum())}")
     print(f"  waypoint miss (m):           {_pct(w['miss'])}")
-    print(f"  miss, BlueSky - traced (m):  {_pct(w['miss_vs_traced'])}")
+    off = np.abs(np.asarray(w["miss_vs_traced"]))
+    print(f"  miss, BlueSky - traced (m):  {_pct(w['miss_vs_traced'])}; more than 60 m "
+          f"apart: {int((off > 60).sum())}")
     deg, sv = np.asarray(w["turn_deg"]), np.asarray(w["turn_saved"])
     cut = np.asarray(w["turn_cut"])
     for a in (0, 30, 60, 90, 120, 180):
@@ -168,7 +191,7 @@ def exact_arrivals(rg, f) -> np.ndarray:
     """Per arrived aircraft, how much earlier than hexbridge the exact replay came
     nearest its exit midpoint (s)."""
     early = []
-    for a, lat, lon, holds in _routes(rg):
+    for a, lat, lon, holds, _flown in _routes(rg):
         if not math.isfinite(a["exit_s"]):
             continue
         t, blat, blon = f.track(a["aircraft_id"].upper())
@@ -199,7 +222,7 @@ def main() -> None:
         w = waypoint_figures(rg, f, a.dt)
         print(f"waypoints: {len(w['early'])} arrivals, BlueSky {c1 - c0:.1f} s CPU, "
               f"left {f.left}")
-        print_waypoints(w, v)
+        print_waypoints(w, v, a.dt)
     if a.only == "waypoints":
         return
     c0 = time.process_time()

@@ -175,21 +175,28 @@ class Compared:
 
 def compare(f: Flown, cs: str, lat: np.ndarray, lon: np.ndarray,
             holds: list[tuple[float, float, int]], entry_s: float, end_s: float,
-            v_ms: float, alt_m: float, dt: float) -> Compared:
+            v_ms: float, alt_m: float, dt: float, flown: tuple | None = None) -> Compared:
     """Aircraft ``cs`` of ``f``, flying the route (``lat``, ``lon``) from ``entry_s``,
     held at route point k from start to end for each of ``holds``, deleted at ``end_s``:
     each part between holds (a new route from the held point, heading for the next)
-    traced with :func:`bluesky_lnav.trace` and set beside BlueSky's."""
+    traced with :func:`bluesky_lnav.trace` and set beside BlueSky's. ``flown``: the
+    points the file gives BlueSky for the route, (lat, lon, modes, index of each route
+    point among them) (:func:`hexbridge.report.bluesky.flown_route`); default the
+    route's own, all fly-by."""
     from bluesky_lnav import trace
 
+    if flown is None:
+        flown = (lat, lon, ["FLYBY"] * len(lat), np.arange(len(lat)))
+    flat, flon, modes, idx = flown
     t, blat, blon = f.track(cs)
     starts = [(0, entry_s)] + [(k, h_end) for _s, h_end, k in holds]
     ends = [(k, h_start) for h_start, _e, k in holds] + [(len(lat) - 1, end_s)]
     miss_bs, miss_tr, untraced = [], [], []
     for n, ((k0, t0), (k1, t1)) in enumerate(zip(starts, ends, strict=True)):
         last = n == len(starts) - 1  # to the arrival; the others to their hold
-        tr = trace(lat[k0:], lon[k0:], v_ms, alt_m, dt, f.axmax(cs),
-                   until_s=math.inf if last else t1 - t0 + dt)
+        i0 = int(idx[k0])
+        tr = trace(flat[i0:], flon[i0:], v_ms, alt_m, dt, f.axmax(cs),
+                   until_s=math.inf if last else t1 - t0 + dt, modes=list(modes[i0:]))
         if tr.degenerate:
             untraced.append(k0)
         # up to the hold's start: a MOVE runs in the step after its time, so BlueSky's

@@ -89,7 +89,7 @@ class _Flight:
     geometry (``geo.qdrdist`` for bearings and distances, its position update)."""
 
     def __init__(self, lat: np.ndarray, lon: np.ndarray, v_ms: float, v_first_ms: float,
-                 bank_deg: float):
+                 bank_deg: float, modes: list[str] | None = None):
         from bluesky.tools import geo
 
         self.qdrdist = lambda la1, lo1, la2, lo2: (
@@ -97,6 +97,7 @@ class _Flight:
         self.wlat, self.wlon = np.asarray(lat, float), np.asarray(lon, float)
         self.v, self.v_first = v_ms, v_first_ms
         self.tanb = math.tan(math.radians(bank_deg))
+        self.modes = list(modes) if modes is not None else ["FLYBY"] * len(lat)
         legs = [self.qdrdist(self.wlat[i], self.wlon[i], self.wlat[i + 1], self.wlon[i + 1])[1]
                 for i in range(len(lat) - 1)]
         # polyline length from each point to the end
@@ -118,7 +119,8 @@ class _Flight:
         self.legdir = self.to_active()[0]
         nxt = (self.qdrdist(self.wlat[k], self.wlon[k], self.wlat[k + 1], self.wlon[k + 1])[0]
                if k + 1 < n else self.legdir)
-        r = self.tas**2 / (G0 * self.tanb)
+        # a fly-over waypoint anticipates nothing; a TURNBANK one (90 deg) by R = 0
+        r = self.tas**2 / (G0 * self.tanb) if self.modes[k] == "FLYBY" else 0.0
         self.turndist = abs(r * math.tan(math.radians(0.5 * abs(_off(self.legdir - nxt)))))
 
     def reached(self, qdr: float, dist: float) -> bool:
@@ -137,7 +139,9 @@ class _Flight:
         v_sel = self.v_first if self.first_turn else self.v
         dv = v_sel - self.tas
         self.tas = v_sel if abs(dv) <= ax * dt else self.tas + math.copysign(ax * dt, dv)
-        rate = math.degrees(G0 * self.tanb / self.tas)
+        # the turn towards a TURNBANK waypoint is flown at its bank, 90 deg: at once
+        rate = (math.inf if self.modes[self.k] == "TURNBANK" else
+                math.degrees(G0 * self.tanb / self.tas))
         dh = _off(qdr - self.hdg)
         self.hdg = (self.hdg + math.copysign(rate * dt, dh)) % 360 if abs(dh) > rate * dt else qdr
         h = math.radians(self.hdg)
@@ -149,17 +153,19 @@ class _Flight:
 
 
 def trace(lat: np.ndarray, lon: np.ndarray, v_ms: float, alt_m: float, dt: float,
-          ax_ms2: float, bank_deg: float = BANK_DEG, until_s: float = math.inf) -> Traced:
+          ax_ms2: float, bank_deg: float = BANK_DEG, until_s: float = math.inf,
+          modes: list[str] | None = None) -> Traced:
     """BlueSky's flight of the route (lat, lon) under LNAV from its first point, heading
     for the second at ``v_ms`` TAS at ``alt_m``, at time step ``dt``, its speed changes
     at ``ax_ms2`` (module docstring), to the arrival or ``until_s`` (then ``arrive_s``
-    and ``lead_s`` are NaN)."""
+    and ``lead_s`` are NaN). ``modes``: each point's waypoint mode
+    (:func:`hexbridge.report.bluesky.flown_route`; default all ``FLYBY``)."""
     from bluesky.tools.aero import vcas2tas
 
     if len(lat) < 2:
         return Traced(0.0, 0.0, np.zeros(0), np.zeros(1), np.asarray(lat[:1]),
                       np.asarray(lon[:1]))
-    f = _Flight(lat, lon, v_ms, float(vcas2tas(v_ms, alt_m)), bank_deg)
+    f = _Flight(lat, lon, v_ms, float(vcas2tas(v_ms, alt_m)), bank_deg, modes)
     n = len(lat)
     saved: list[float] = []
     path = [(0.0, f.lat, f.lon)]

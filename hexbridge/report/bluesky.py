@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ReportError
-from ..model.geometry import HexGrid
+from ..model.geometry import MILE_M, HexGrid
 from ..outputs import atomic_path
 from . import flightpath
 from .atmosphere import cas_kt_of_mph
@@ -41,6 +41,9 @@ from .trajectories import DEFAULT_ALT_FT, RunGeo, _tv_by, bearing_deg, callsign
 
 DEFAULT_TYPE = "A320"
 SCN_NAME = "run.scn"
+SHARP_TURN_DEG = 105.0  # turns on the grid are multiples of 30 deg: 120 and sharper
+AFTER_SHARP_M = 250.0  # the point added after a sharp turn, along the next leg
+MODE_LINES = {"FLYBY": "FLYBY", "FLYOVER": "FLYOVER", "TURNBANK": "TURNBANK,90"}
 
 
 def stamp(t: float) -> str:
@@ -101,31 +104,75 @@ def _ll(rg: RunGeo, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(lat), np.asarray(lon)
 
 
+def flown_route(pts: np.ndarray) -> tuple[np.ndarray, list[str], np.ndarray]:
+    """The points BlueSky is given for the route points ``pts`` (miles, (n, 2)), the
+    waypoint mode of each, and the index of every route point among them.
+
+    A turn of hexbridge is a point turn. BlueSky 1.1.1 flies a ``FLYBY`` waypoint's
+    turn on an arc that it starts R tan(dpsi/2) before the point (R = 2.73 km at 25
+    deg of bank and 217 kt): a fair copy of a turn up to 90 degrees, but 4.7 km for
+    120 degrees, longer than the 3.5 km leg to it, so it skips the waypoint, passes it
+    kilometres off and can loop until its ``DEL``. A turn sharper than
+    :data:`SHARP_TURN_DEG` (120, 150 degrees, a U-turn) is flown on the point: the point
+    is ``FLYOVER`` (switched once passed), and a point ``TURNBANK`` is added
+    :data:`AFTER_SHARP_M` along the next leg. BlueSky flies the turn towards a waypoint
+    at that waypoint's bank (``calcturn`` at its activation), 90 degrees there, so the
+    heading snaps to the new leg within a step, as hexbridge's does; the added point
+    lies on the leg, so the next waypoint's own turn is a ``FLYBY`` again."""
+    pts = np.asarray(pts, float).reshape(-1, 2)
+    seg = np.diff(pts, axis=0)
+    ang = np.degrees(np.arctan2(seg[:, 0], seg[:, 1]))
+    turn = np.zeros(len(pts))
+    if len(pts) > 2:
+        turn[1:-1] = np.abs((np.diff(ang) + 180.0) % 360.0 - 180.0)
+    out, modes, idx = [], [], []
+    for k, p in enumerate(pts):
+        idx.append(len(out))
+        out.append(p)
+        sharp = 0 < k < len(pts) - 1 and turn[k] > SHARP_TURN_DEG
+        modes.append("FLYOVER" if sharp else "FLYBY")
+        if sharp:
+            leg = float(np.hypot(*seg[k]))
+            out.append(p + seg[k] * min(AFTER_SHARP_M / MILE_M, 0.25 * leg) / leg)
+            modes.append("TURNBANK")
+    return np.asarray(out), modes, np.asarray(idx)
+
+
 def _route_lines(w: _Writer, t: float, cs: str, lat: np.ndarray, lon: np.ndarray,
-                 alt: float, cas: float) -> None:
-    for la, lo in zip(lat, lon, strict=True):
+                 alt: float, cas: float, modes: list[str]) -> None:
+    mode = "FLYBY"  # a new route's (BlueSky: Route() and DELRTE)
+    for la, lo, m in zip(lat, lon, modes, strict=True):
+        if m != mode:
+            if m == "TURNBANK":  # a turn speed too, or BlueSky takes the TAS for one
+                w.add(t, f"ADDWPT {cs},TURNSPD,{cas:.2f}")
+            w.add(t, f"ADDWPT {cs},{MODE_LINES[m]}")
+            mode = m
         w.add(t, f"ADDWPT {cs},{la:.7f},{lo:.7f},{alt:.0f},{cas:.2f}")
+    if mode != "FLYBY":
+        w.add(t, f"ADDWPT {cs},FLYBY")
     w.add(t, f"LNAV {cs},ON")
     w.add(t, f"VNAV {cs},ON")
 
 
 def _waypoint_aircraft(w: _Writer, rg: RunGeo, a: dict[str, Any], cs: str, actype: str,
                        tv: pd.DataFrame, holds: pd.DataFrame, alt: float, cas: float) -> None:
-    pts, hold_at = route_points(rg.grid, a, tv, holds)
-    lat, lon = _ll(rg, np.asarray(pts))
+    route, hold_at = route_points(rg.grid, a, tv, holds)
+    pts, modes, idx = flown_route(np.asarray(route))
+    lat, lon = _ll(rg, pts)
     hdg = bearing_deg(lon[:-1], lat[:-1], lon[1:], lat[1:]) if len(pts) > 1 else np.zeros(1)
     t0 = float(a["entry_s"])
     w.add(t0, f"CRE {cs},{actype},{lat[0]:.7f},{lon[0]:.7f},{hdg[0]:.2f},{alt:.0f},{cas:.2f}")
     if len(pts) > 1:
-        _route_lines(w, t0, cs, lat[1:], lon[1:], alt, cas)
-    for start, end, k in hold_at:
+        _route_lines(w, t0, cs, lat[1:], lon[1:], alt, cas, modes[1:])
+    for start, end, k_route in hold_at:
+        k = int(idx[k_route])
         h_in = hdg[k - 1] if k >= 1 else hdg[0]
         w.add(start, f"MOVE {cs},{lat[k]:.7f},{lon[k]:.7f},{alt:.0f},{h_in:.2f},{cas:.2f}")
         if k + 1 < len(pts):
             w.add(end, f"MOVE {cs},{lat[k]:.7f},{lon[k]:.7f},{alt:.0f},{hdg[k]:.2f},"
                        f"{cas:.2f}")
             w.add(end, f"DELRTE {cs}")
-            _route_lines(w, end, cs, lat[k + 1:], lon[k + 1:], alt, cas)
+            _route_lines(w, end, cs, lat[k + 1:], lon[k + 1:], alt, cas, modes[k + 1:])
 
 
 def _exact_times(samples: np.ndarray, kt: np.ndarray) -> np.ndarray:
