@@ -181,7 +181,7 @@ def compare(f: Flown, cs: str, lat: np.ndarray, lon: np.ndarray,
     each part between holds (a new route from the held point, heading for the next)
     traced with :func:`bluesky_lnav.trace` and set beside BlueSky's. ``flown``: the
     points the file gives BlueSky for the route, (lat, lon, modes, index of each route
-    point among them) (:func:`hexbridge.report.bluesky.flown_route`); default the
+    point among them) (:func:`hexbridge.export.bluesky.flown_route`); default the
     route's own, all fly-by."""
     from bluesky_lnav import trace
 

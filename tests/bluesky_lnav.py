@@ -159,7 +159,7 @@ def trace(lat: np.ndarray, lon: np.ndarray, v_ms: float, alt_m: float, dt: float
     for the second at ``v_ms`` TAS at ``alt_m``, at time step ``dt``, its speed changes
     at ``ax_ms2`` (module docstring), to the arrival or ``until_s`` (then ``arrive_s``
     and ``lead_s`` are NaN). ``modes``: each point's waypoint mode
-    (:func:`hexbridge.report.bluesky.flown_route`; default all ``FLYBY``)."""
+    (:func:`hexbridge.export.bluesky.flown_route`; default all ``FLYBY``)."""
     from bluesky.tools.aero import vcas2tas
 
     if len(lat) < 2:

@@ -7,7 +7,7 @@ The per-run measures the report tabulates (:data:`RUN_MEASURES`) are read from t
 row of ``study.parquet``, where the study wrote them when the run finished; a row
 without them (a table written before they existed, a run whose measures could not be
 made) gets them from the run's tables, by the same function the study uses
-(:func:`hexbridge.study.row_measures.table_measures`), so both give the same numbers.
+(:func:`hexbridge.results.row_measures.table_measures`), so both give the same numbers.
 The runs' own tables are then read for what is per aircraft (pooled travel times,
 delays, classes) and per time (the figures and the MFD)."""
 
@@ -23,9 +23,9 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
-from ..errors import ReportError
-from ..model.config import ConfigError
-from ..outputs import (
+from ...errors import ReportError
+from ...model.config import ConfigError
+from ...outputs import (
     FINAL_STATUSES,
     STUDY_TABLE,
     damaged_files,
@@ -33,8 +33,8 @@ from ..outputs import (
     read_marker,
     study_run_dir,
 )
-from ..study.row_measures import table_measures
-from ..study.spec import Study, read_study_dir
+from ...results.row_measures import table_measures
+from ...results.spec import Study, read_study_dir
 
 # the per-run measures of study.parquet the report tabulates: the per-seed mean travel
 # time (per_seed_means) and the last entropy samples (the summary's *_final columns)
@@ -91,7 +91,7 @@ def load_study_data(study_dir: str | Path, label: str | None = None, *,
         runs = pd.read_parquet(d / STUDY_TABLE)
     except (OSError, ValueError) as exc:
         raise ReportError(f"{d / STUDY_TABLE}: cannot read ({exc})") from None
-    from ..outputs import is_locked
+    from ...outputs import is_locked
 
     runs = runs.copy()
     oks, notes, ac_parts = [], [], []
@@ -198,3 +198,9 @@ def per_seed_means(data: StudyData, config: str, column: str = "travel_s") -> di
     for s in data.ok_runs(config)["seed"]:
         out.setdefault(int(s), math.nan)  # a finished run in which nobody arrived
     return out
+
+
+def pattern_run(data: StudyData, config: str) -> int | None:
+    """The seed whose pattern map is drawn: the lowest seed with a finished run."""
+    seeds = sorted(int(s) for s in data.ok_runs(config)["seed"])
+    return seeds[0] if seeds else None
