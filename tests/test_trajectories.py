@@ -210,6 +210,30 @@ def test_exact_moves_point_along_the_leg_they_start(fcd_run):
     assert turns > 0  # the run turns, so knots were checked
 
 
+def test_export_writes_into_out_and_exact_beside_waypoints(fcd_run, tmp_path):
+    """``--out DIR`` takes every export (the scenario, the trajectories), nothing lands
+    in the run folder; ``--exact`` writes ``exact.scn`` and leaves the waypoint
+    scenario ``run.scn`` as it was."""
+    d = fcd_run.run_dir
+    place = [] if fcd_run.scenario.grid.origin_lonlat else ["--origin-lonlat", "8.57,50.03"]
+    files = {p: p.stat().st_mtime_ns for p in d.rglob("*") if p.is_file()}
+    out = tmp_path / "atm"
+    assert main(["export", str(d), "--bluesky", "--trajectories", "--csv", "--out",
+                 str(out)] + place) == 0
+    assert main(["export", str(d), "--bluesky", "--exact", "--out", str(out)] + place) == 0
+    assert sorted(p.name for p in out.iterdir()) == [
+        "exact.scn", "run.scn", "trajectories.csv", "trajectories.parquet"]
+    assert {p: p.stat().st_mtime_ns for p in d.rglob("*") if p.is_file()} == files
+    assert "ADDWPT" in (out / "run.scn").read_text() and \
+        "ADDWPT" not in (out / "exact.scn").read_text()
+    assert len(pd.read_parquet(out / "trajectories.parquet")) > 0
+    # without --out: RUN_DIR/bluesky/run.scn and exact.scn side by side
+    assert main(["export", str(d), "--bluesky"] + place) == 0
+    assert main(["export", str(d), "--bluesky", "--exact"] + place) == 0
+    assert (d / "bluesky" / "run.scn").read_text() == (out / "run.scn").read_text()
+    assert (d / "bluesky" / "exact.scn").read_text() == (out / "exact.scn").read_text()
+
+
 def test_bad_options_get_one_line(fcd_run, capsys):
     d = str(fcd_run.run_dir)
     geo = bool(fcd_run.scenario.grid.origin_lonlat)

@@ -23,10 +23,11 @@ def add_commands(sub) -> None:
                     help="write pattern-lonlat.png: the pattern map on longitude/latitude "
                          "axes")
     ex.add_argument("--bluesky", action="store_true",
-                    help="write RUN_DIR/bluesky/run.scn: a BlueSky scenario that flies the run")
+                    help="write run.scn (exact.scn with --exact) in RUN_DIR/bluesky or --out: "
+                         "a BlueSky scenario that flies the run")
     ex.add_argument("--trajectories", action="store_true",
-                    help="write RUN_DIR/trajectories.parquet: one row per aircraft per "
-                         "sample on the columns traffic.core.Traffic reads")
+                    help="write trajectories.parquet in RUN_DIR or --out: one row per "
+                         "aircraft per sample on the columns traffic.core.Traffic reads")
     ex.add_argument("--origin-lonlat", default=None, metavar="LON,LAT",
                     help="place a run that is not geo-referenced: the centre of cell (0, 0) "
                          "at LON,LAT, as grid.origin_lonlat would")
@@ -48,7 +49,10 @@ def add_commands(sub) -> None:
                          "then rebuilt from the tables (default: SUMO's fcd.xml if the run has "
                          "it, else every flight.step_s); with --exact the MOVE interval "
                          "(default flight.step_s)")
-    ex.add_argument("--out", default=None, help="output folder (default RUN_DIR/geojson)")
+    ex.add_argument("--out", default=None,
+                    help="output folder of every file written (default: RUN_DIR/geojson for "
+                         "--geojson and --pattern-figure, RUN_DIR/bluesky for --bluesky, "
+                         "RUN_DIR for --trajectories)")
     ex.set_defaults(func=_cmd_export)
 
 
@@ -72,7 +76,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out is not None else run_dir / "geojson"
     try:
         if args.bluesky or args.trajectories:
-            _export_atm(args, run_dir)
+            _export_atm(args, run_dir, None if args.out is None else Path(args.out))
         if args.geojson:
             for p in write_geojson(run_dir, out):
                 print(f"wrote {p}")
@@ -94,19 +98,21 @@ def _types(items: list[str]) -> dict[str, str]:
     return out
 
 
-def _export_atm(args: argparse.Namespace, run_dir: Path) -> None:
-    """--bluesky and --trajectories (ReportError goes up to the caller)."""
-    from ..export.bluesky import write_scenario
+def _export_atm(args: argparse.Namespace, run_dir: Path, out: Path | None) -> None:
+    """--bluesky and --trajectories into ``out`` (None: their defaults; ReportError goes
+    up to the caller)."""
+    from ..export.bluesky import scenario_name, write_scenario
     from ..export.trajectories import load_run, parse_origin, trajectories, write_trajectories
 
     origin = parse_origin(args.origin_lonlat) if args.origin_lonlat is not None else None
     types = _types(args.aircraft_type)
     rg = load_run(run_dir, origin)
     if args.bluesky:
-        path = write_scenario(rg, alt_ft=args.altitude_ft, types=types, exact=args.exact,
+        scn = None if out is None else out / scenario_name(args.exact)
+        path = write_scenario(rg, scn, alt_ft=args.altitude_ft, types=types, exact=args.exact,
                               sample_s=args.sample_s)
         print(f"wrote {path}")
     if args.trajectories:
         df = trajectories(rg, t0=args.t0, sample_s=args.sample_s, alt_ft=args.altitude_ft)
-        for p in write_trajectories(rg, df, csv=args.csv):
+        for p in write_trajectories(rg, df, csv=args.csv, out_dir=out):
             print(f"wrote {p} ({len(df)} rows)")

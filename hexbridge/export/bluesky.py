@@ -41,6 +41,7 @@ from .trajectories import DEFAULT_ALT_FT, RunGeo, _tv_by, bearing_deg, callsign
 
 DEFAULT_TYPE = "A320"
 SCN_NAME = "run.scn"
+EXACT_SCN_NAME = "exact.scn"  # --exact: its own file, beside the waypoint one
 SHARP_TURN_DEG = 105.0  # turns on the grid are multiples of 30 deg: 120 and sharper
 AFTER_SHARP_M = 250.0  # the point added after a sharp turn, along the next leg
 MODE_LINES = {"FLYBY": "FLYBY", "FLYOVER": "FLYOVER", "TURNBANK": "TURNBANK,90"}
@@ -266,9 +267,16 @@ def scenario_text(rg: RunGeo, *, alt_ft: float = DEFAULT_ALT_FT,
     return w.text(header)
 
 
+def scenario_name(exact: bool = False) -> str:
+    """The file name of a waypoint (``run.scn``) or exact (``exact.scn``) scenario."""
+    return EXACT_SCN_NAME if exact else SCN_NAME
+
+
 def write_scenario(rg: RunGeo, out: Path | None = None, **kw: Any) -> Path:
-    """:func:`scenario_text` into ``out`` (default ``RUN_DIR/bluesky/run.scn``)."""
-    path = Path(out) if out is not None else rg.run_dir / "bluesky" / SCN_NAME
+    """:func:`scenario_text` into the file ``out`` (default ``RUN_DIR/bluesky/run.scn``,
+    ``RUN_DIR/bluesky/exact.scn`` with ``exact=True``)."""
+    path = (Path(out) if out is not None else
+            rg.run_dir / "bluesky" / scenario_name(bool(kw.get("exact"))))
     text = scenario_text(rg, **kw)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -352,17 +352,20 @@ def trajectories(rg: RunGeo, *, t0: str = DEFAULT_T0, sample_s: float | None = N
     return _finish(rg, parts, parse_t0(t0), alt_ft)
 
 
-def write_trajectories(rg: RunGeo, df: pd.DataFrame, csv: bool = False) -> list[Path]:
-    """``trajectories.parquet`` (and ``trajectories.csv``) in the run folder."""
-    paths = [rg.run_dir / "trajectories.parquet"]
+def write_trajectories(rg: RunGeo, df: pd.DataFrame, csv: bool = False,
+                       out_dir: str | Path | None = None) -> list[Path]:
+    """``trajectories.parquet`` (and ``trajectories.csv``) in ``out_dir`` (default the
+    run folder; made if missing)."""
+    d = Path(out_dir) if out_dir is not None else rg.run_dir
+    paths = [d / "trajectories.parquet"]
     try:
+        d.mkdir(parents=True, exist_ok=True)
         with atomic_path(paths[0]) as tmp:
             df.to_parquet(tmp, index=False)
         if csv:
-            paths.append(rg.run_dir / "trajectories.csv")
+            paths.append(d / "trajectories.csv")
             with atomic_path(paths[1]) as tmp:
                 df.to_csv(tmp, index=False, date_format="%Y-%m-%dT%H:%M:%S.%fZ")
     except OSError as exc:
-        raise ReportError(f"{rg.run_dir}: cannot write the trajectories ({exc.strerror})") \
-            from None
+        raise ReportError(f"{d}: cannot write the trajectories ({exc.strerror})") from None
     return paths
