@@ -243,6 +243,22 @@ def damaged_files(run_dir: str | os.PathLike[str], marker: dict[str, Any] | None
     return out
 
 
+def refused_run(run_dir: str | os.PathLike[str], marker: dict[str, Any] | None,
+                name: str) -> str | None:
+    """The check every report makes of a finished run before it reads its tables: None
+    if its files match its ``run.json`` record, else the one line naming the run and
+    what is wrong (``fixed0-s1: aircraft.parquet: 512 bytes, run.json recorded 20,480
+    (truncated?)``; ``name`` is the run's name in its study). A report leaves such a run
+    out, says so on its page and prints ``refused STUDY_DIR: run <line>``."""
+    bad = damaged_files(run_dir, marker)
+    return f"{name}: " + "; ".join(bad) if bad else None
+
+
+def run_name(config: str, seed: int) -> str:
+    """A study run's name in a report's lines: ``<config>-s<seed>``."""
+    return f"{config}-s{int(seed)}"
+
+
 # -- write failures -----------------------------------------------------------------
 
 def errno_text(exc: OSError) -> str:

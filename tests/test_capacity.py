@@ -141,3 +141,50 @@ def test_a_small_capacity_study_end_to_end(tmp_path, sumo_home, capsys):
     for key in ("throughput", "time", "mfd"):
         assert rep.figures[key].is_file()
     assert rep.html.is_file()
+
+
+def _cell_runs(rows):
+    """Sweep runs of one configuration and demand: (limit, seed, status, never arrived,
+    throughput per hour)."""
+    return pd.DataFrame([{"run": f"a+d+L{lim}", "config": "a", "demand": "d", "limit": lim,
+                          "volume": None, "seed": s, "status": st, "ok": True,
+                          "never_arrived": na, "throughput_per_h": tp,
+                          "time_in_system_s": 100.0, "time_in_system_all_s": 100.0}
+                         for lim, s, st, na, tp in rows])
+
+
+def test_a_limit_where_aircraft_never_arrived_is_not_admissible():
+    """A run that ends at the time limit with aircraft still out (max_time) makes its
+    limit inadmissible, as a gridlocked or stalled one does: admissible means every
+    aircraft of every run got through."""
+    from hexbridge.report.capacity.report import admissible, best_limits, cell_table
+
+    runs = _cell_runs([(4, 1, "complete", 0, 10.0), (4, 2, "complete", 0, 11.0),
+                       (12, 1, "max_time", 114, 20.0), (12, 2, "complete", 0, 21.0),
+                       (20, 1, "complete", 0, 15.0), (20, 2, "complete", 0, 15.5)])
+    cells = cell_table(runs)
+    assert admissible(cells).tolist() == [True, False, True]
+    best = best_limits(runs, cells).iloc[0]
+    assert best["best_limit"] == 20.0 and best["admissible"] == 2
+
+
+def test_the_capacity_page_spells_out_the_mfd_and_summarises_long_lists():
+    from hexbridge.report.capacity.report import CapacityData, _page, setting_text
+
+    releases = [24.0 * k for k in range(150)]
+    assert setting_text("traffic.releases_s", releases) == \
+        "traffic.releases_s: 150 releases, one every 24 s from 0 to 3,576 s"
+    assert setting_text("traffic.batch_sizes", [4, 5, 4, 5, 40, 20, 10]) == \
+        "traffic.batch_sizes: 7 batches, from 4 to 40 (total 88)"
+    assert setting_text("traffic.batch_times_s", [0, 10, 30]) == \
+        "traffic.batch_times_s = [0, 10, 30]"
+    plan = {"limit": "max_in_airspace", "values": [4], "configs": ["a"],
+            "demands": [{"name": "stream", "overrides": {"traffic.kind": "releases",
+                                                         "traffic.releases_s": releases}}]}
+    runs = pd.DataFrame({"seed": [1], "ok": [True]})
+    empty = pd.DataFrame()
+    page = _page(CapacityData(Path("cap"), plan, runs, {}), empty, empty, empty, empty, {}, {})
+    assert page.count("macroscopic fundamental diagram (MFD)") == 1
+    assert page.index("macroscopic fundamental diagram (MFD)") < page.index("MFD:")
+    assert "150 releases, one every 24 s from 0 to 3,576 s" in page
+    assert "3576.0" not in page and "24.0, 48.0" not in page

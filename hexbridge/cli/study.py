@@ -207,6 +207,7 @@ def _until_decided(st, args) -> int:
     except (ReportError, ConfigError) as exc:
         raise CliError(str(exc)) from None
     print(f"claims report: {rep.html}")
+    _print_refused(res.study_dir, rep.damaged)
     print(f"  {rep.look_note}")
     print(f"  looks   {rep.out / 'looks.csv'}")
     return 1 if (res.table["status"] == "error").any() else 0
@@ -231,14 +232,19 @@ def _report(dirs, out, reference) -> None:
         raise CliError(str(exc)) from None
     print(f"report: {rep.html}")
     for d in rep.studies:
-        for line in d.damaged:
-            print(f"  refused {d.dir}: run {line}")
+        _print_refused(d.dir, d.damaged)
         if d.study_running and d.pending:
             print(f"  still running: {d.dir}: {d.pending} runs not finished yet "
                   f"({d.running} running now), left out of this report")
     for p in rep.tables:
         print(f"  table   {p}")
     print(f"  figures {len(rep.figures)} in {rep.out / 'figures'}")
+
+
+def _print_refused(folder, damaged) -> None:
+    """One line per finished run a report refused (hexbridge.outputs.refused_run)."""
+    for line in damaged:
+        print(f"  refused {folder}: run {line}")
 
 
 def _alone(dirs, out, reference, what: str, write):
@@ -257,6 +263,7 @@ def _audit_report(dirs, out, reference) -> None:
 
     rep = _alone(dirs, out, reference, "an audit folder", write_audit_report)
     print(f"audit report: {rep.html}")
+    _print_refused(dirs[0], rep.damaged)
     print(f"  tables  {len(rep.tables)} CSV files in {rep.out}")
     print(f"  figures {len(rep.figures)} forest plots in {rep.out / 'figures'}")
 
@@ -267,6 +274,7 @@ def _claims_report(dirs, out, reference) -> None:
     rep = _alone(dirs, out, reference, "a claims folder", write_claims_report)
     c = rep.verdicts["verdict"].value_counts()
     print(f"claims report: {rep.html}")
+    _print_refused(dirs[0], rep.damaged)
     print(f"  {rep.look_note}")
     print("  verdicts: " + ", ".join(f"{int(c.get(k, 0))} {k}" for k in
                                      ("holds", "fails", "undecided")))
@@ -280,6 +288,7 @@ def _capacity_report(dirs, out, reference) -> None:
 
     rep = _alone(dirs, out, reference, "a capacity study folder", write_capacity_report)
     print(f"capacity report: {rep.html}")
+    _print_refused(dirs[0], rep.damaged)
     for b in rep.agreement.itertuples(index=False):
         print(f"  {b.config} / {b.demand}: best limit {b.best_limit:g}, MFD critical "
               f"accumulation {b.critical_accumulation:.1f}: agrees {b.agrees}")
@@ -310,6 +319,7 @@ def _fit(study_dir: Path) -> None:
               f"{f.intercept:.4g})))  (rho in aircraft per sq mi)")
     else:
         print(f"calibration fit: none ({cal.fit_message})")
+    _print_refused(study_dir, cal.damaged)
     for w in cal.warnings:
         print(f"  warning: {w}")
     print(f"  best k_t per volume  {cal.files['best']}")

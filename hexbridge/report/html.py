@@ -93,3 +93,13 @@ figure{margin:0}figcaption{font-size:.8em;color:#555}
 .note{font-size:.85em;color:#444}dt{font-weight:600;font-size:.85em}dd{font-size:.85em}
 table.wrap th,table.wrap td{white-space:normal;text-align:left}
 """
+
+
+def refused_note(damaged: Sequence[str]) -> str:
+    """The page's note on the finished runs a report refused
+    (:func:`hexbridge.outputs.refused_run`, one line each); empty if none."""
+    if not damaged:
+        return ""
+    return (f"<p class='note'><b>Refused:</b> {len(damaged)} finished runs whose files no "
+            f"longer match their run.json (left out; the next <code>hexbridge study</code> "
+            f"runs them again): " + "; ".join(html.escape(x) for x in damaged) + "</p>")

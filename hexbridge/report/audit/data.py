@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +26,8 @@ from ...outputs import (
     STUDY_TABLE,
     is_finished,
     read_marker,
+    refused_run,
+    run_name,
     study_run_dir,
 )
 
@@ -47,6 +49,8 @@ class AuditData:
     runs: pd.DataFrame  # one row per run: config, seed, status, ok, variant, values
     travel: dict[tuple[str, int], np.ndarray]  # arrived aircraft's travel times
     airspace: dict[tuple[str, int], np.ndarray]  # entered aircraft's time in the airspace
+    # finished runs refused (files no longer match their run.json), one line each
+    damaged: list[str] = field(default_factory=list)
 
     @property
     def variants(self) -> list[str]:
@@ -74,11 +78,16 @@ def load_audit(audit_dir: str | Path) -> AuditData:
     runs = runs[runs["config"].isin(variant_of)].copy()
     travel: dict[tuple[str, int], np.ndarray] = {}
     airspace: dict[tuple[str, int], np.ndarray] = {}
-    rows = []
+    rows, damaged = [], []
     for r in runs.itertuples(index=False):
         rd = study_run_dir(d, r.config, r.seed)
         m = read_marker(rd) or {}
         ok = is_finished(m) and r.status in FINAL_STATUSES
+        error = str(r.error)
+        line = refused_run(rd, m, run_name(r.config, r.seed)) if ok else None
+        if line:  # refused as the study report refuses it
+            ok, error = False, "damaged: " + line.split(": ", 1)[1]
+            damaged.append(line)
         vals = {"n_aircraft": 0, "n_arrived": 0, "travel_s": math.nan,
                 "airspace_s": math.nan, "entropy": math.nan}
         got = _read_run(rd, r, float(m.get("end_s", r.end_s))) if ok else None
@@ -89,11 +98,11 @@ def load_audit(audit_dir: str | Path) -> AuditData:
             travel[key], airspace[key] = got[1], got[2]
         rows.append({"variant": variant_of[r.config], "config": str(r.config),
                      "seed": int(r.seed), "status": str(r.status), "ok": ok, **vals,
-                     "wall_s": float(r.wall_s), "error": str(r.error)})
+                     "wall_s": float(r.wall_s), "error": error})
     table = pd.DataFrame(rows, columns=["variant", "config", "seed", "status", "ok",
                                         "n_aircraft", "n_arrived", "travel_s", "airspace_s",
                                         "entropy", "wall_s", "error"])
-    return AuditData(d, plan, info, table, travel, airspace)
+    return AuditData(d, plan, info, table, travel, airspace, damaged)
 
 
 def _read_run(rd: Path, r: Any, end_s: float

@@ -25,7 +25,7 @@ import html
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +36,7 @@ from ... import __version__
 from ...outputs import STUDY_TABLE, atomic_write_text
 from ..claims.report import GRIDLOCK_NOTE, VERDICT_CSS, verdict_tables
 from ..claims.report import LEGEND as CLAIMS_LEGEND
+from ..html import refused_note
 from ..study.report import (
     CSS,
     holm,
@@ -240,6 +241,7 @@ class AuditReport:
     effects: dict[str, pd.DataFrame]
     outcomes: pd.DataFrame
     robustness: pd.DataFrame
+    damaged: list[str] = field(default_factory=list)  # refused runs, one line each
 
 
 def write_audit_report(audit_dir: str | Path, out: str | Path | None = None) -> AuditReport:
@@ -285,7 +287,8 @@ def write_audit_report(audit_dir: str | Path, out: str | Path | None = None) -> 
     page = _html(data, effects, outcomes, robust, figs, claims)
     html_path = outd / "report.html"
     atomic_write_text(html_path, page)
-    return AuditReport(outd, html_path, tables, figs, effects, outcomes, robust["travel"])
+    return AuditReport(outd, html_path, tables, figs, effects, outcomes, robust["travel"],
+                       list(data.damaged))
 
 
 # -- HTML -------------------------------------------------------------------------
@@ -382,7 +385,7 @@ def _html(data: AuditData, effects: Mapping[str, pd.DataFrame], outcomes: pd.Dat
           claims: tuple[pd.DataFrame, pd.DataFrame, int] | None = None) -> str:
     """The page: what was run, the claims' verdicts (if the audit names a claims file),
     the effect tables, the forest plots, the notes, the outcomes and the failed runs."""
-    parts = [*_html_head(data), *_html_claims(data, claims)]
+    parts = [*_html_head(data), refused_note(data.damaged), *_html_claims(data, claims)]
     titles = {"travel": "Mean travel time (arrived aircraft)",
               "airspace": "Time in the airspace (every aircraft that entered)",
               "entropy": "Final airspace entropy"}

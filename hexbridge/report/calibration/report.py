@@ -44,6 +44,8 @@ from ...outputs import (
     atomic_write_text,
     is_finished,
     read_marker,
+    refused_run,
+    run_name,
     study_run_dir,
 )
 from ...results.spec import Study, read_study_dir
@@ -79,6 +81,7 @@ class CalibrationResult:
     fit_message: str
     files: dict[str, Path] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()  # what the fit cannot tell (fit_warnings)
+    damaged: list[str] = field(default_factory=list)  # refused runs, one line each
 
 
 def fit_warnings(fit: Fit | None, kt_values: Any, k_upper: float) -> tuple[str, ...]:
@@ -113,9 +116,13 @@ def _config_values(st: Study, name: str) -> tuple[int, float]:
     return int(ov["traffic.volume"]), float(ov["kt.value"])
 
 
-def run_measures(st: Study, study_dir: Path) -> pd.DataFrame:
+def run_measures(st: Study, study_dir: Path, damaged: list[str] | None = None
+                 ) -> pd.DataFrame:
     """One row per run of the study table: volume, k_t, seed, status and the measures of
-    the aircraft that entered in [warmup_s, duration_s]."""
+    the aircraft that entered in [warmup_s, duration_s]. A finished run whose files no
+    longer match its ``run.json`` is refused as the study report refuses it
+    (:func:`hexbridge.outputs.refused_run`): not ok, status ``damaged: ...``, its line
+    appended to ``damaged``."""
     try:
         table = pd.read_parquet(study_dir / STUDY_TABLE)
     except (OSError, ValueError) as exc:
@@ -124,11 +131,17 @@ def run_measures(st: Study, study_dir: Path) -> pd.DataFrame:
     for r in table.itertuples(index=False):
         vol, kt = _config_values(st, r.config)
         rd = study_run_dir(study_dir, r.config, r.seed)
-        ok = is_finished(read_marker(rd))
+        m = read_marker(rd)
+        ok = is_finished(m)
         row: dict[str, Any] = {"config": r.config, "volume": vol, "kt": kt, "seed": int(r.seed),
                                "status": r.status, "ok": ok, "aircraft": 0, "arrived": 0,
                                "travel_mean_s": math.nan, "time_mean_s": math.nan}
-        if ok:
+        line = refused_run(rd, m, run_name(r.config, r.seed)) if ok else None
+        if line:
+            row.update(ok=False, status="damaged: " + line.split(": ", 1)[1])
+            if damaged is not None:
+                damaged.append(line)
+        elif ok:
             try:
                 ac = pd.read_parquet(rd / "aircraft.parquet")
                 cfg = load_toml(rd / RESOLVED_CONFIG)
@@ -336,7 +349,7 @@ def _figure(sweep: pd.DataFrame, best: pd.DataFrame, fit: Fit | None, area: floa
 
 def write_calibration(study_dir: str | Path, out: str | Path | None = None) -> CalibrationResult:
     """Measure, choose, fit and write the calibration outputs of a calibration study folder."""
-    from ..html import html_img, html_table
+    from ..html import html_img, html_table, refused_note
 
     d = Path(study_dir)
     if not (d / STUDY_TABLE).is_file():
@@ -346,7 +359,8 @@ def write_calibration(study_dir: str | Path, out: str | Path | None = None) -> C
     if st.kind != "calibration" or st.calibration is None:
         raise CalibrationError(f"{d}: not a calibration study (kind = {st.kind!r})")
     area = scenario_from_dict({**st.base, "seed": 1}).make_grid().reference_area
-    runs = run_measures(st, d)
+    damaged: list[str] = []
+    runs = run_measures(st, d, damaged)
     sweep = sweep_table(runs)
     best = best_kt(sweep, area)
     if len(best):
@@ -381,9 +395,9 @@ def write_calibration(study_dir: str | Path, out: str | Path | None = None) -> C
         f"{len(st.seeds)} seeds; {int(runs['ok'].sum())} of {len(runs)} runs finished. Counted "
         f"aircraft: those that entered between traffic.warmup_s and traffic.duration_s; k_t is "
         f"chosen by their mean time in the airspace (non-arrived ones up to the run end).</p>",
-        "<h2>Fit</h2>", fit_html, html_img(files["figure"], "calibration"),
+        refused_note(damaged), "<h2>Fit</h2>", fit_html, html_img(files["figure"], "calibration"),
         "<h2>Best k_t per volume</h2>", html_table(best),
         "<h2>Sweep</h2>", html_table(sweep), "</body></html>"])
     files["html"] = outd / "report.html"
     atomic_write_text(files["html"], page)
-    return CalibrationResult(runs, sweep, best, fit, msg, files, warn)
+    return CalibrationResult(runs, sweep, best, fit, msg, files, warn, damaged)

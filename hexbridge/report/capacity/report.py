@@ -19,7 +19,9 @@ stalled runs, the aircraft that never arrived (sum and mean per run), the throug
 the time in the system as means over seeds with 95% t-intervals.
 
 The **best limit** per (configuration, demand) is the value with the largest mean
-throughput among the values where no run gridlocked or stalled; its interval is the 95%
+throughput among the **admissible** values, those at which every aircraft of every run
+got through (no run gridlocked or stalled, none ended at the time limit with aircraft
+that never arrived); its interval is the 95%
 t-interval over seeds of each seed's own best value (among the same admissible values),
 and ``plateau_lo``/``plateau_hi`` are the smallest and largest admissible values whose
 mean throughput lies inside the best value's throughput interval (values the seeds run
@@ -97,6 +99,8 @@ class CapacityData:
     plan: dict[str, Any]
     runs: pd.DataFrame  # one row per run of the sweep and of the MFD
     timeseries: dict[tuple[str, int], pd.DataFrame]
+    # finished runs refused (files no longer match their run.json), one line each
+    damaged: list[str] = field(default_factory=list)
 
 
 def load_capacity(study_dir: str | Path) -> CapacityData:
@@ -133,7 +137,7 @@ def load_capacity(study_dir: str | Path) -> CapacityData:
                                    & (data.aircraft["seed"] == r.seed)]
                 row.update(run_measures(ac, ts, float(r.end_s)))
         rows.append(row)
-    return CapacityData(d, plan, pd.DataFrame(rows), data.timeseries)
+    return CapacityData(d, plan, pd.DataFrame(rows), data.timeseries, list(data.damaged))
 
 
 def _ci(x: Any) -> tuple[float, float, float]:
@@ -166,13 +170,20 @@ def cell_table(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def admissible(cells: pd.DataFrame) -> pd.Series:
+    """Per cell of :func:`cell_table`: whether every aircraft of every one of its runs
+    got through (at least one run finished, none gridlocked or stalled, none ended at the
+    time limit with aircraft that never arrived)."""
+    return ((cells["runs_ok"] > 0) & (cells["gridlock"] == 0) & (cells["stalled"] == 0)
+            & (cells["never_arrived"] == 0))
+
+
 def best_limits(runs: pd.DataFrame, cells: pd.DataFrame) -> pd.DataFrame:
     """Per (configuration, demand): the limit value of largest mean throughput with no
     gridlocked or stalled run, its per-seed interval and the plateau (module docstring)."""
     rows = []
     for (cfg, dem), g in cells.groupby(["config", "demand"], sort=False):
-        adm = g[(g["gridlock"] == 0) & (g["stalled"] == 0) & (g["runs_ok"] > 0)
-                & np.isfinite(g["throughput_per_h"])].sort_values("limit")
+        adm = g[admissible(g) & np.isfinite(g["throughput_per_h"])].sort_values("limit")
         row: dict[str, Any] = {"config": cfg, "demand": dem, "admissible": len(adm),
                                "best_limit": math.nan, "best_ci_lo": math.nan,
                                "best_ci_hi": math.nan, "seeds": 0,
@@ -250,8 +261,9 @@ def agreement(best: pd.DataFrame, crit: pd.DataFrame, limit: str, step: float
 def fig_sweep(cells: pd.DataFrame, col: str, ylabel: str, title: str, path: Path,
               best: pd.DataFrame | None = None) -> Path:
     """``col`` against the limit value, one line per configuration, one panel per demand;
-    the bars are 95% intervals over seeds, a red ring marks a cell with a gridlocked or
-    stalled run, a star each configuration's best limit (``best``)."""
+    the bars are 95% intervals over seeds, a red ring marks a cell that is not admissible
+    (a run in which aircraft never arrived), a star each configuration's best limit
+    (``best``)."""
     from ..figures import config_colours, new_figure, save_figure
 
     demands = list(dict.fromkeys(cells["demand"]))
@@ -267,7 +279,7 @@ def fig_sweep(cells: pd.DataFrame, col: str, ylabel: str, title: str, path: Path
                              g[f"{col}_ci_hi"].to_numpy(float) - y])
             ax.errorbar(g["limit"], y, yerr=np.where(np.isfinite(err), err, 0), fmt="-o",
                         ms=3, lw=1.2, capsize=2, color=colours[cfg], label=cfg)
-            bad = g[(g["gridlock"] > 0) | (g["stalled"] > 0)]
+            bad = g[~admissible(g)]
             ax.plot(bad["limit"], bad[col], "o", ms=9, mfc="none", mec="red", mew=1.2)
             if best is not None:
                 b = best[(best["config"] == cfg) & (best["demand"] == dem)]
@@ -287,7 +299,8 @@ CAPTIONS = {
     "throughput": "Throughput (arrivals per hour of the busy period: the time during which a "
                   "released aircraft had not arrived yet) against the entry limit, one line "
                   "per configuration, 95% intervals over seeds; a red ring marks a limit at "
-                  "which a run gridlocked or stalled, a star the best limit.",
+                  "which aircraft of a run never arrived (it gridlocked, stalled or ended at "
+                  "the time limit), a star the best limit.",
     "time": "Mean time in the system of the arrived aircraft (entry delay plus travel) "
             "against the entry limit; 95% intervals over seeds; red rings as above.",
     "mfd": "The MFD of each configuration from its constant-volume runs: the steady "
@@ -310,6 +323,7 @@ class CapacityReport:
     critical: pd.DataFrame
     agreement: pd.DataFrame
     extra: dict[str, Any] = field(default_factory=dict)
+    damaged: list[str] = field(default_factory=list)  # refused runs, one line each
 
 
 def write_capacity_report(study_dir: str | Path, out: str | Path | None = None
@@ -348,23 +362,52 @@ def write_capacity_report(study_dir: str | Path, out: str | Path | None = None
                                   "MFD from constant-volume runs", points=per_run)
     page = outd / "report.html"
     atomic_write_text(page, _page(data, cells, best, crit, agree, figs, paths))
-    return CapacityReport(outd, page, paths, figs, cells, best, crit, agree)
+    return CapacityReport(outd, page, paths, figs, cells, best, crit, agree,
+                          damaged=list(data.damaged))
+
+
+LIST_SHOWN = 6  # a longer list of a setting is summarised on the page
+LIST_NOUNS = {"releases_s": ("release", "releases"), "batch_times_s": ("batch", "batches"),
+              "batch_sizes": ("batch", "batches")}
+
+
+def setting_text(key: str, value: Any) -> str:
+    """``key = value`` of a demand's override, a list longer than :data:`LIST_SHOWN`
+    summarised: ``traffic.releases_s: 150 releases, one every 24 s from 0 to 3,576 s``."""
+    if not isinstance(value, (list, tuple)) or len(value) <= LIST_SHOWN:
+        return f"{key} = {value}"
+    one, many = LIST_NOUNS.get(key.rsplit(".", 1)[-1], ("value", "values"))
+    unit = " s" if key.endswith("_s") else ""
+    try:
+        x = np.asarray(value, float)
+    except (TypeError, ValueError):
+        return f"{key}: {len(value)} {many}, from {value[0]} to {value[-1]}"
+    step = np.diff(x)
+    if len(step) and np.allclose(step, step[0]) and step[0] > 0:
+        return (f"{key}: {len(x)} {many}, one every {step[0]:,g}{unit} from {x[0]:,g} to "
+                f"{x[-1]:,g}{unit}")
+    if np.allclose(x, x[0]):
+        return f"{key}: {len(x)} {many}, each {x[0]:,g}{unit}"
+    return (f"{key}: {len(x)} {many}, from {x.min():,g} to {x.max():,g}{unit} (total "
+            f"{x.sum():,g}{unit})" if not unit else
+            f"{key}: {len(x)} {many}, from {x[0]:,g} to {x[-1]:,g}{unit}")
 
 
 def _page(data: CapacityData, cells: pd.DataFrame, best: pd.DataFrame, crit: pd.DataFrame,
           agree: pd.DataFrame, figs: Mapping[str, Path], paths: Mapping[str, Path]) -> str:
-    from ..html import CSS, html_img, html_table
+    from ..html import CSS, html_img, html_table, refused_note
 
     plan = data.plan
     st_runs = data.runs
     n_ok = int(st_runs["ok"].sum()) if len(st_runs) else 0
     seeds = sorted(set(st_runs["seed"])) if len(st_runs) else []
     title = f"hexbridge capacity report: {data.dir.name}"
-    dem = "; ".join(f"{d['name']}: " + (", ".join(f"{k} = {v}" for k, v in
+    dem = "; ".join(f"{d['name']}: " + (", ".join(setting_text(k, v) for k, v in
                                                   d["overrides"].items()) or "the base's "
                                          "traffic") for d in plan["demands"])
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
              f"</title><style>{CSS}</style></head><body>", f"<h1>{html.escape(title)}</h1>",
+             refused_note(data.damaged),
              f"<p class='note'>hexbridge {__version__}, written "
              f"{time.strftime('%Y-%m-%d %H:%M:%S')}. Limit holding.{html.escape(plan['limit'])}"
              f" in {html.escape(', '.join(f'{v:g}' for v in plan['values']))}; "
@@ -374,10 +417,13 @@ def _page(data: CapacityData, cells: pd.DataFrame, best: pd.DataFrame, crit: pd.
              f"hexbridge/report/capacity/report.py and docs/capacity.md.</p>",
              "<h2>The limit to enforce</h2>",
              "<p class='note'>Per configuration and demand: the limit value of largest mean "
-             "throughput among those where no run gridlocked or stalled; best_ci: 95% "
+             "throughput among the admissible ones, those at which every aircraft of every "
+             "run got through (no run gridlocked, stalled or ended at the time limit with "
+             "aircraft that never arrived); best_ci: 95% "
              "interval over seeds of each seed's best value; plateau: the admissible values "
              "whose mean throughput lies in the best one's interval.</p>",
-             html_table(best), "<h2>Does it agree with the MFD?</h2>", html_table(agree)]
+             html_table(best), "<h2>Does it agree with the macroscopic fundamental diagram "
+             "(MFD)?</h2>", html_table(agree)]
     for key in ("throughput", "time", "mfd"):
         if key in figs:
             parts.append(f"<figure>{html_img(figs[key], key)}<figcaption>"

@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +22,15 @@ import numpy as np
 import pandas as pd
 
 from ...errors import ReportError
-from ...outputs import FINAL_STATUSES, STUDY_INFO, STUDY_TABLE, study_run_dir
+from ...outputs import (
+    FINAL_STATUSES,
+    STUDY_INFO,
+    STUDY_TABLE,
+    read_marker,
+    refused_run,
+    run_name,
+    study_run_dir,
+)
 from ...results.measures import entropy_decreases, run_measures
 
 CLAIMS_PLAN = "claims.json"  # = hexbridge.study.claims.CLAIMS_PLAN
@@ -50,6 +58,9 @@ class ClaimsData:
     travel: dict[tuple[str, int], np.ndarray]
     seeds: list[int]
     forms: list[str]
+    # finished runs refused (files no longer match their run.json), one line each:
+    # "fixed0-s1: aircraft.parquet: missing" (hexbridge.outputs.refused_run)
+    damaged: list[str] = field(default_factory=list)
 
     @property
     def looks(self) -> list[int]:
@@ -105,20 +116,29 @@ def _same_period(row: Mapping[str, Any], period_end_s: float) -> bool:
 
 
 def load_runs(d: Path, table: pd.DataFrame, form_of: Mapping[str, str],
-              period_end_s: float, read: bool = True
+              period_end_s: float, read: bool = True, damaged: list[str] | None = None
               ) -> tuple[pd.DataFrame, dict[tuple[str, int], np.ndarray]]:
     """One row per run of ``table`` (a study table) whose configuration is in
     ``form_of``: its status, whether it finished or failed, and its measures (NaN when it
     did not finish, or when ``read`` is False: the statuses alone, no file is read); and
-    the arrived travel times of the finished runs."""
+    the arrived travel times of the finished runs. A finished run whose files no longer
+    match its ``run.json`` is refused as the study report refuses it
+    (:func:`hexbridge.outputs.refused_run`): status ``damaged``, counted as failed, its
+    line appended to ``damaged``."""
     has = all(c in table.columns for c in MEASURE_COLUMNS)
     rows, travel = [], {}
     for r in table[table["config"].isin(list(form_of))].to_dict("records"):
         cfg, seed, status = str(r["config"]), int(r["seed"]), str(r["status"])
         finished = status in FINAL_STATUSES
         vals = {c: math.nan for c in MEASURE_COLUMNS}
+        rd = study_run_dir(d, cfg, seed)
+        line = refused_run(rd, read_marker(rd), run_name(cfg, seed)) \
+            if finished and read else None
+        if line:
+            finished, status = False, "damaged"
+            if damaged is not None:
+                damaged.append(line)
         if finished and read:
-            rd = study_run_dir(d, cfg, seed)
             if has and _same_period(r, period_end_s):
                 vals = {c: float(r[c]) for c in MEASURE_COLUMNS}
                 tt = _travel_times(rd)
@@ -164,6 +184,7 @@ def from_plan(d: Path, plan: dict[str, Any], info: dict[str, Any], table: pd.Dat
     seeds = [int(s) for s in info.get("seeds", [])] or sorted({int(s) for s in table["seed"]})
     if n_seeds is not None:
         table = table[table["seed"].isin(seeds[:n_seeds])]
+    damaged: list[str] = []
     runs, travel = load_runs(d, table, form_of, float(plan.get("period_end_s", 12_000.0)),
-                             read)
-    return ClaimsData(d, plan, info, runs, travel, seeds, forms)
+                             read, damaged)
+    return ClaimsData(d, plan, info, runs, travel, seeds, forms, damaged)

@@ -15,7 +15,7 @@ import html
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +25,7 @@ from ... import __version__
 from ...errors import ReportError
 from ...outputs import atomic_write_text
 from ...stats import verdicts as V
-from ..html import CSS, html_img, report_folders
+from ..html import CSS, html_img, refused_note, report_folders
 from .data import ClaimsData, load_claims
 from .evaluate import evaluate, reached_look
 from .figures import fig_claim, short
@@ -45,6 +45,7 @@ class ClaimsReport:
     comparisons: pd.DataFrame
     seeds: int
     look_note: str
+    damaged: list[str] = field(default_factory=list)  # refused runs, one line each
 
 
 def look_note(data: ClaimsData, seeds: int, planned: bool, stopped: bool = False) -> str:
@@ -106,7 +107,8 @@ def write_pages(data: ClaimsData, verdicts: pd.DataFrame, comps: pd.DataFrame, o
                        pd.read_csv(looks) if looks.is_file() else None)
     html_path = outd / "report.html"
     atomic_write_text(html_path, page)
-    return ClaimsReport(outd, html_path, tables, figs, verdicts, comps, seeds, note)
+    return ClaimsReport(outd, html_path, tables, figs, verdicts, comps, seeds, note,
+                        list(data.damaged))
 
 
 def append_look(outd: Path, seeds: int, verdicts: pd.DataFrame) -> Path:
@@ -271,7 +273,7 @@ def claims_page(data: ClaimsData, verdicts: pd.DataFrame, comps: pd.DataFrame,
              f"<p class='note'>hexbridge {__version__}, written "
              f"{time.strftime('%Y-%m-%d %H:%M:%S')} from <code>{html.escape(str(data.dir))}"
              f"</code>. {len(data.plan['claims'])} claims in {len(data.forms)} forms: "
-             f"{tally}.</p>", f"<p><b>{html.escape(note)}</b></p>",
+             f"{tally}.</p>", f"<p><b>{html.escape(note)}</b></p>", refused_note(data.damaged),
              verdict_table(verdicts, comps, data.forms, data.plan["claims"]),
              f"<p class='note'>{html.escape(LEGEND)}</p>",
              f"<p class='note'>{html.escape(GRIDLOCK_NOTE)} {gridlock_shares(data)}</p>",

@@ -28,9 +28,10 @@ from ...model.config import ConfigError
 from ...outputs import (
     FINAL_STATUSES,
     STUDY_TABLE,
-    damaged_files,
     is_finished,
     read_marker,
+    refused_run,
+    run_name,
     study_run_dir,
 )
 from ...results.row_measures import table_measures
@@ -112,10 +113,10 @@ def load_study_data(study_dir: str | Path, label: str | None = None, *,
             n_running += bool(is_locked(rd))
             note = "still running" if study_running else "not finished"
         if ok:
-            bad = damaged_files(rd, m)
-            if bad:  # refused: its files are not what the run wrote
-                ok, note = False, "damaged: " + "; ".join(bad)
-                damaged.append(f"{row['config']}-s{row['seed']}: " + "; ".join(bad))
+            line = refused_run(rd, m, run_name(row["config"], row["seed"]))
+            if line:  # refused: its files are not what the run wrote
+                ok, note = False, "damaged: " + line.split(": ", 1)[1]
+                damaged.append(line)
         if ok:
             try:
                 ac, tsr, meas = _read_run(rd, row, float(m.get("end_s", row["end_s"])),

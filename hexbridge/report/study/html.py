@@ -12,7 +12,7 @@ from typing import Any
 import pandas as pd
 
 from ... import __version__
-from ..html import CSS, _ci, _fmt, html_img, html_table
+from ..html import CSS, _ci, _fmt, html_img, html_table, refused_note
 from .data import StudyData, code_versions
 from .tables import MIN_SEEDS
 
@@ -108,10 +108,7 @@ def _html_head(datas: Sequence[StudyData]) -> list[str]:
                          f"this report was written; {d.pending} runs were not finished yet "
                          f"({d.running} of them running) and are left out.</p>")
         if d.damaged:
-            parts.append(f"<p class='note'><b>Refused:</b> {len(d.damaged)} finished runs whose "
-                         f"files no longer match their run.json (left out; the next "
-                         f"<code>hexbridge study</code> runs them again): "
-                         + "; ".join(html.escape(x) for x in d.damaged) + "</p>")
+            parts.append(refused_note(d.damaged))
         codes = code_versions(d)
         if len(codes) > 1:
             parts.append(f"<p class='note'><b>Warning:</b> the runs of {html.escape(d.label)} "
