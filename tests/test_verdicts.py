@@ -163,3 +163,50 @@ def test_entropy_never_decreases():
     r = V.never_decreases([0, 3, 1], [0.0, 0.2, 0.05])
     assert r["verdict"] == V.FAILS and r["runs_decreasing"] == 2
     assert r["decreasing_samples"] == 4 and r["largest_drop_bits"] == pytest.approx(0.2)
+
+
+def test_a_negative_icc_gives_a_design_effect_of_1():
+    """Runs less alike within than between (ICC(1) < 0): the ICC is reported as it is,
+    but floored at 0 for the design effect, so the effective sample never exceeds the
+    aircraft counted."""
+    b = [[100.0, 200.0], [101.0, 199.0], [99.0, 201.0]]
+    a = [[150.0, 250.0], [151.0, 249.0], [149.0, 251.0]]
+    res = V.pooled_test(b, a)
+    assert res["icc"] < 0
+    assert res["design_effect"] == 1.0 and res["n_effective"] == res["n_b"] + res["n_a"]
+    assert V.design_effect(0.1, 11.0) == pytest.approx(2.0)
+    assert V.design_effect(-0.2, 11.0) == 1.0
+
+
+def test_an_interval_that_says_nothing_reads_as_such():
+    """At 2 seeds an interval can run from -100% to +1e60%: the page says "wider than
+    +-100%" (and a bound above +1,000% reads "> +1,000%"); the CSVs keep the numbers."""
+    from hexbridge.report.claims.report import _interval
+
+    wide = _interval({"effect": 0.52, "lo": -1.0, "hi": 3.985803571557224e61})
+    assert wide == "+52.0% [wider than &plusmn;100%]"
+    assert _interval({"effect": 2.0, "lo": 0.5, "hi": 40.0}) == \
+        "+200.0% [+50.0%, &gt; +1,000%]"
+    assert _interval({"effect": -0.1, "lo": -0.18, "hi": -0.02}) == "-10.0% [-18.0%, -2.0%]"
+
+
+def test_no_seeds_needed_figure_below_3_seeds_and_the_page_says_why():
+    from hexbridge.report.claims.evaluate import _seeds_text
+    from hexbridge.report.claims.report import few_seeds_note, verdict_cell
+
+    two = V.log_interval([-0.1, 0.05], 0.0125)
+    three = V.log_interval([-0.1, 0.05, -0.02], 0.0125)
+    assert _seeds_text(4, [two]) == "unknown (fewer than 3 seeds)"
+    assert _seeds_text(None, [three, two]) == "unknown (fewer than 3 seeds)"
+    assert _seeds_text(9, [three]) == "9" and _seeds_text(None, [three]) == "more than 10000"
+    import pandas as pd
+
+    v = {"verdict": V.UNDECIDED, "magnitude": "", "expected": "<0", "runs": 4,
+         "gridlocked": 0, "seeds_needed": _seeds_text(4, [two])}
+    cell = verdict_cell(v, pd.DataFrame())
+    assert "needs" not in cell and "seeds needed: unknown (fewer than 3 seeds)" in cell
+    verdicts = pd.DataFrame({"comparisons": [1, 2, 0], "seeds_used": [2, 2, 2]})
+    note = few_seeds_note(verdicts)
+    assert note.startswith("<p class='note'><b>Fewer than 3 seeds:</b> 2 of 2 claim cells "
+                           "rest on 2 seeds")
+    assert few_seeds_note(verdicts.assign(seeds_used=3)) == ""

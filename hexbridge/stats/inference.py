@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+MIN_SEEDS = 3  # the per-seed tests (and a projection from their spread) need this many seeds
+
 CI_LEVEL = 0.95
 
 

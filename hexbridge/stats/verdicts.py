@@ -245,17 +245,22 @@ def icc1(groups: Sequence[Sequence[float]]) -> float:
 
 
 def design_effect(icc: float, m: float) -> float:
-    """``1 + (m - 1) ICC``: how much the variance of a mean of clustered values exceeds
-    that of ``m``-per-cluster independent ones (m: values per cluster)."""
-    return 1.0 + (m - 1.0) * icc
+    """``1 + (m - 1) max(ICC, 0)``: how much the variance of a mean of clustered values
+    exceeds that of ``m``-per-cluster independent ones (m: values per cluster). A
+    negative ICC (values of one cluster less alike than values of different ones, within
+    the sampling error of ICC(1) around 0) is floored at 0: clustering is not taken to
+    make the pooled values worth more than independent ones, so the design effect is
+    at least 1 and the effective sample at most the values counted."""
+    return 1.0 + (m - 1.0) * max(float(icc), 0.0)
 
 
 def pooled_test(b_groups: Sequence[Sequence[float]], a_groups: Sequence[Sequence[float]]
                 ) -> dict[str, Any]:
     """The publication's test of ``b`` against ``a``: Welch's t-test of every value of
     every run pooled (for a per-aircraft measure; for a per-run measure each group is one
-    value), with the ICC within a run, the design effect at the mean group size and the
-    effective sample size ``N / design effect``. Keys: n_b, n_a (values), welch_t,
+    value), with the ICC within a run, the design effect at the mean group size (the ICC
+    floored at 0: :func:`design_effect`) and the effective sample size ``N / design
+    effect``. Keys: n_b, n_a (values), welch_t,
     welch_p, icc (mean of the ICC of b's and of a's runs), icc_b, icc_a, m (mean values
     per run), design_effect, n_effective."""
     from .inference import welch_test

@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from ...stats import verdicts as V
+from ...stats.inference import MIN_SEEDS
 from .data import NOT_REACHED, ClaimsData, load_claims
 
 MEASURE_UNITS = {"travel": "s", "congestion": "aircraft", "entropy": "bits"}
@@ -105,10 +106,12 @@ def _deciding(rows: list[dict[str, Any]], verdict: str) -> dict[str, Any]:
 
 
 def _seeds_text(n: int | None, intervals: list[V.LogInterval]) -> str:
+    """The seeds an undecided claim would need; none projected from the spread of fewer
+    than :data:`~hexbridge.stats.inference.MIN_SEEDS` per-seed values."""
+    if any(iv.n < MIN_SEEDS for iv in intervals):
+        return f"unknown (fewer than {MIN_SEEDS} seeds)"
     if n is not None:
         return str(n)
-    if any(iv.n < 2 for iv in intervals):
-        return "unknown (fewer than 2 seeds)"
     return f"more than {V.SEEDS_CAP}"
 
 

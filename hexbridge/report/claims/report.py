@@ -25,6 +25,7 @@ from ... import __version__
 from ...errors import ReportError
 from ...outputs import atomic_write_text
 from ...stats import verdicts as V
+from ...stats.inference import MIN_SEEDS
 from ..html import CSS, html_img, refused_note, report_folders
 from .data import ClaimsData, load_claims
 from .evaluate import evaluate, reached_look
@@ -152,8 +153,23 @@ def _p(x: Any) -> str:
     return f"{x:.2g}" if x >= 1e-4 else f"{x:.1e}"
 
 
+SHOWN_PCT = 10.0  # a bound above +1,000% is shown as "> +1,000%" (the CSVs keep it)
+
+
+def _bound(x: Any) -> str:
+    x = float(x)
+    return f"&gt; +{100 * SHOWN_PCT:,.0f}%" if math.isfinite(x) and x > SHOWN_PCT else _pct(x)
+
+
 def _interval(r: Mapping[str, Any]) -> str:
-    return f"{_pct(r['effect'])} [{_pct(r['lo'])}, {_pct(r['hi'])}]"
+    """The effect and its interval as a reader can take them in: an interval from
+    (almost) -100% (a ratio near 0) to above +100% (more than double) says nothing and
+    reads "wider than +-100%"; a bound above +1,000% reads "> +1,000%". The numbers
+    themselves are in verdicts.csv and comparisons.csv."""
+    lo, hi = float(r["lo"]), float(r["hi"])
+    if math.isfinite(lo) and math.isfinite(hi) and lo <= -0.995 and hi >= 1.0:
+        return f"{_bound(r['effect'])} [wider than &plusmn;100%]"
+    return f"{_bound(r['effect'])} [{_bound(lo)}, {_bound(hi)}]"
 
 
 def verdict_cell(v: Mapping[str, Any], comps: pd.DataFrame) -> str:
@@ -177,7 +193,9 @@ def verdict_cell(v: Mapping[str, Any], comps: pd.DataFrame) -> str:
         lines.append(f"pooled Welch p {_p(r['pooled_welch_p'])}, design effect "
                      f"{float(r['pooled_design_effect']):.3g}{pub}")
     if v["verdict"] == V.UNDECIDED and v["seeds_needed"]:
-        lines.append(f"needs {html.escape(str(v['seeds_needed']))} seeds")
+        need = str(v["seeds_needed"])
+        lines.append(f"needs {html.escape(need)} seeds" if need[:1].isdigit()
+                     or need.startswith("more than") else f"seeds needed: {html.escape(need)}")
     lines.append(f"{int(v['gridlocked'])} of {int(v['runs'])} runs gridlocked")
     return (f"<td class='v {html.escape(v['verdict'])}'>{lines[0]}<br><span class='small'>"
             + "<br>".join(lines[1:]) + "</span></td>")
@@ -216,11 +234,13 @@ LEGEND = (
     "Each cell: the verdict (green holds, red fails, grey undecided), then the effect of "
     "each comparison b/a - 1 (the geometric mean over seeds of the per-seed ratio of the "
     "measure, minus 1) with its interval at the claim's level (familywise 95%: alpha 0.05 "
-    "split over the claim's comparisons and the planned looks), the seeds an undecided "
-    "claim would need at the observed mean and spread, and how many of the runs involved "
-    "gridlocked; for a claim of one comparison, the publication's own test beside it "
-    "(Welch on the aircraft of all runs pooled, which treats aircraft of one run as "
-    "independent) with its design effect 1 + (m - 1) ICC. A comparison holds when its "
+    "split over the claim's comparisons and the planned looks; an interval from -100% to "
+    "above +100% reads 'wider than +-100%'), the seeds an undecided "
+    "claim would need at the observed mean and spread (from 3 seeds on), and how many of "
+    "the runs involved gridlocked; for a claim of one comparison, the publication's own "
+    "test beside it (Welch on the aircraft of all runs pooled, which treats aircraft of "
+    "one run as independent) with its design effect 1 + (m - 1) max(ICC, 0). A comparison "
+    "holds when its "
     "interval lies on the expected side of 0; it fails when it lies on the other side, "
     "or when it contains 0 and excludes the "
     "publication's figure, or (without a figure) lies inside +-2%. The rule and its "
@@ -261,6 +281,25 @@ def gridlock_shares(data: ClaimsData) -> str:
     return "Here, " + "; ".join(parts) + "."
 
 
+def few_seeds_note(verdicts: pd.DataFrame) -> str:
+    """At the top of the page, as the study report's: the claims decided on fewer than
+    :data:`~hexbridge.stats.inference.MIN_SEEDS` seeds, and what their numbers are worth."""
+    if not len(verdicts) or "comparisons" not in verdicts:
+        return ""
+    few = verdicts[(verdicts["comparisons"] > 0) & (verdicts["seeds_used"] < MIN_SEEDS)]
+    if not len(few):
+        return ""
+    seeds = sorted({int(s) for s in few["seeds_used"]})
+    n_all = int((verdicts["comparisons"] > 0).sum())
+    return (f"<p class='note'><b>Fewer than {MIN_SEEDS} seeds:</b> {len(few)} of {n_all} "
+            f"claim cells rest on {' or '.join(map(str, seeds))} "
+            f"{'seed' if seeds == [1] else 'seeds'}. Their intervals come from the spread of "
+            f"so few per-seed ratios that they are very wide (undefined at one seed), no "
+            f"seeds-needed figure is projected from them, and the publication's pooled "
+            f"Welch p treats the aircraft of so few runs as independent samples, so it is "
+            f"far too small. Run at least {MIN_SEEDS} seeds to read them.</p>")
+
+
 def claims_page(data: ClaimsData, verdicts: pd.DataFrame, comps: pd.DataFrame,
                 figs: Sequence[Path], note: str, looks: pd.DataFrame | None = None) -> str:
     name = data.info.get("name", data.dir.name)
@@ -273,7 +312,8 @@ def claims_page(data: ClaimsData, verdicts: pd.DataFrame, comps: pd.DataFrame,
              f"<p class='note'>hexbridge {__version__}, written "
              f"{time.strftime('%Y-%m-%d %H:%M:%S')} from <code>{html.escape(str(data.dir))}"
              f"</code>. {len(data.plan['claims'])} claims in {len(data.forms)} forms: "
-             f"{tally}.</p>", f"<p><b>{html.escape(note)}</b></p>", refused_note(data.damaged),
+             f"{tally}.</p>", f"<p><b>{html.escape(note)}</b></p>", few_seeds_note(verdicts),
+             refused_note(data.damaged),
              verdict_table(verdicts, comps, data.forms, data.plan["claims"]),
              f"<p class='note'>{html.escape(LEGEND)}</p>",
              f"<p class='note'>{html.escape(GRIDLOCK_NOTE)} {gridlock_shares(data)}</p>",

@@ -13,7 +13,14 @@ import numpy as np
 import pandas as pd
 
 from ...errors import ReportError
-from ...stats.inference import _finite, holm, paired_tests, t_interval, welch_test
+from ...stats.inference import (
+    MIN_SEEDS,
+    _finite,
+    holm,
+    paired_tests,
+    t_interval,
+    welch_test,
+)
 from .data import StudyData, per_seed_means
 
 
@@ -61,7 +68,8 @@ def _mean(x: Any) -> float:
     return float(a.mean()) if len(a) else math.nan
 
 
-MIN_SEEDS = 3  # the per-seed tests need this many seeds finished by both configurations
+# MIN_SEEDS (hexbridge.stats.inference): the per-seed tests need this many seeds finished
+# by both configurations
 
 
 def _test_row(a_name: str, b_name: str, a_tt: Any, b_tt: Any, a_seed: Mapping[int, float],
