@@ -21,7 +21,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bluesky_harness as H  # noqa: E402
 
 from hexbridge.export import flightpath  # noqa: E402
-from hexbridge.export.bluesky import route_points, write_scenario  # noqa: E402
+from hexbridge.export.bluesky import (  # noqa: E402
+    SHARP_TURN_DEG,
+    flown_route,
+    route_points,
+    write_scenario,
+)
 from hexbridge.export.trajectories import (  # noqa: E402
     DEFAULT_ALT_FT,
     _tv_by,
@@ -68,31 +73,38 @@ def test_every_aircraft_is_created_and_deleted(flown):
 
 
 def _route(rg, a):
+    """(lat, lon, holds, flown) of aircraft ``a``'s route; flown: the points the file
+    gives BlueSky for it, with their modes (``bluesky_harness.compare``)."""
     tv_by, h_by = _tv_by(rg)
     pts, holds = route_points(rg.grid, a, tv_by.get(a["aircraft_id"], rg.tables[
         "traversals"].iloc[:0]), h_by.get(a["aircraft_id"], rg.tables["holds"].iloc[:0]))
-    lon, lat = rg.frame.lonlat(np.asarray(pts)[:, 0], np.asarray(pts)[:, 1])
-    return np.asarray(lat), np.asarray(lon), holds
+    xy = np.asarray(pts)
+    lon, lat = rg.frame.lonlat(xy[:, 0], xy[:, 1])
+    fxy, modes, idx = flown_route(xy)
+    flon, flat = rg.frame.lonlat(fxy[:, 0], fxy[:, 1])
+    return (np.asarray(lat), np.asarray(lon), holds,
+            (np.asarray(flat), np.asarray(flon), modes, idx))
 
 
 def test_waypoints_and_arrivals_are_those_of_the_fly_by_turns(flown):
     """BlueSky's fly-by turns cut corners (25 deg of bank, anticipation from the
     bearing at the last switch, the first turn after each route at a higher speed:
-    tests/bluesky_lnav.py). Traced as its code flies them, part by part between holds,
-    they say how close it passes each waypoint and when it reaches the exit: BlueSky
-    is within a step of flight and a time step of that, and reaches the exit before
-    hexbridge by the flight its turns saved (later by hexbridge's whole-step crossings
-    and hold edges). A part that turns on a waypoint the aircraft stands on cannot be
-    traced (``Traced.degenerate``): that is only a U-turn back to where the part
-    started, and it is skipped."""
+    tests/bluesky_lnav.py); a turn sharper than 105 degrees is flown on the point
+    (fly-over, then a 90-degree bank). Traced as its code flies them, part by part
+    between holds, they say how close it passes each waypoint and when it reaches the
+    exit: BlueSky is within a step of flight and a time step of that, and reaches the
+    exit before hexbridge by the flight its turns saved (later by hexbridge's whole-step
+    crossings and hold edges). A part that turns on a waypoint the aircraft stands on
+    cannot be traced (``Traced.degenerate``): that is only a U-turn back to where the
+    part started, and it is skipped."""
     rg, wp, _ex = flown
     early = []
     for a in _entered(rg):
         cs = a["aircraft_id"].upper()
         v = a["speed_mph"] * 1609.344 / 3600.0
-        rlat, rlon, holds = _route(rg, a)
+        rlat, rlon, holds, fl = _route(rg, a)
         exit_s = a["exit_s"] if math.isfinite(a["exit_s"]) else rg.end_s
-        c = H.compare(wp, cs, rlat, rlon, holds, a["entry_s"], exit_s, v, ALT_M, DT)
+        c = H.compare(wp, cs, rlat, rlon, holds, a["entry_s"], exit_s, v, ALT_M, DT, fl)
         traced = np.isfinite(c.miss_traced)
         worst = np.abs(c.miss_bs - c.miss_traced)[traced]
         assert (worst <= v * DT).all(), (cs, c.miss_bs, c.miss_traced)
@@ -101,12 +113,37 @@ def test_waypoints_and_arrivals_are_those_of_the_fly_by_turns(flown):
             assert (back < 1.0).any(), (cs, k0)
         if not math.isfinite(a["exit_s"]) or c.traced.degenerate:
             continue
-        if c.cut_off:  # its turns take it past its exit time: deleted on the way
-            assert c.t_arr >= wp.track(cs)[0][-1] - DT, (cs, c.t_arr)
-            continue
+        assert not c.cut_off, (cs, c.t_traced, exit_s)  # it reaches its exit
         assert abs(c.t_arr - c.t_traced) <= DT, (cs, c.t_arr, c.t_traced)
         early.append(a["exit_s"] - c.t_arr)
     assert early and max(early) > 0  # some turns were cut
+
+
+def test_sharp_turns_are_flown_on_the_point(flown):
+    """A turn sharper than 105 degrees (120, 150, a U-turn), which BlueSky's fly-by
+    would start before the waypoint it leaves from and fly kilometres wide, is flown as
+    hexbridge flies it: BlueSky passes within a step of flight of its waypoint."""
+    rg, wp, _ex = flown
+    n = 0
+    for a in _entered(rg):
+        cs = a["aircraft_id"].upper()
+        v = a["speed_mph"] * 1609.344 / 3600.0
+        rlat, rlon, holds, _fl = _route(rg, a)
+        if len(rlat) < 3:
+            continue
+        sharp = np.degrees(H.turns(rlat, rlon)[0]) > SHARP_TURN_DEG
+        t, blat, blon = wp.track(cs)
+        exit_s = a["exit_s"] if math.isfinite(a["exit_s"]) else rg.end_s
+        starts = [(0, a["entry_s"])] + [(k, e) for _s, e, k in holds]
+        ends = [(k, s) for s, _e, k in holds] + [(len(rlat) - 1, exit_s)]
+        for (k0, t0), (k1, t1) in zip(starts, ends, strict=True):
+            sel = (t >= t0 - 1e-6) & (t <= t1 + 1e-6)
+            for j in range(k0 + 1, k1):  # a part's own interior points
+                if sharp[j - 1]:
+                    n += 1
+                    d = H.closest_pass(t[sel], blat[sel], blon[sel], rlat[j], rlon[j])[0]
+                    assert d <= v * DT, (cs, j, d)
+    assert n > 0  # the demo run has such turns
 
 
 def test_exact_replay_is_within_100_m(flown):
