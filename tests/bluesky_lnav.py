@@ -20,6 +20,11 @@ What BlueSky does with ``ADDWPT``... ``LNAV ON`` (no wind, level flight):
   legs and saves 2 R tan(dpsi/2) - R dpsi of flight (:func:`isolated_cut_m`); where a
   turn's anticipation is longer than the leg before it (120 deg on a 3.5 km leg) the
   waypoint is switched at once, skipped, and a loop can follow.
+* **Turns on the point.** A ``FLYOVER`` waypoint anticipates nothing: it is switched
+  once passed. A ``TURNBANK 90`` waypoint (with its ``TURNSPD``, the aircraft's CAS)
+  anticipates R = 0, and the turn towards it is flown at its bank, so the heading
+  snaps to the bearing at once (``hexbridge.export.bluesky.flown_route`` writes both
+  for a turn sharper than 105 degrees).
 * **First turn after LNAV ON.** ``Route.direct`` leaves the active waypoint's turn
   speed at the TAS in m/s, which the first waypoint switch hands to
   ``oldturnspd``; until the track is within 2 deg of the bearing to the active

@@ -12,11 +12,15 @@ export.trajectories.callsign`, type from its fleet class, default A320):
   there (:mod:`hexbridge.export.atmosphere`);
 * waypoints (the default): ``ADDWPT acid,lat,lon,alt,cas`` at every cell-edge midpoint
   it flew through, in order (with the edge it held at before a hold timeout and the
-  turning point of a U-turn), then ``LNAV acid,ON`` and ``VNAV acid,ON``. A hold has no BlueSky
-  command: at its start a ``MOVE`` puts the aircraft on the held midpoint, after which
-  BlueSky flies on along the route for the hold's duration; at its end a ``MOVE``
-  puts it back on the held midpoint, heading for the next waypoint, and the rest of
-  the route is given again (``DELRTE``, ``ADDWPT``..., ``LNAV ON``, ``VNAV ON``);
+  turning point of a U-turn), then ``LNAV acid,ON`` and ``VNAV acid,ON``. A turn
+  sharper than 105 degrees is flown on the point (:func:`flown_route`): ``ADDWPT
+  acid,FLYOVER`` before its waypoint, then ``ADDWPT acid,TURNSPD,cas``, ``ADDWPT
+  acid,TURNBANK,90`` and a waypoint 250 m along the next leg, then ``ADDWPT acid,FLYBY``
+  again. A hold has no BlueSky command: at its start a ``MOVE`` puts the aircraft on
+  the held midpoint, after which BlueSky flies on along the route for the hold's
+  duration; at its end a ``MOVE`` puts it back on the held midpoint, heading for the
+  next waypoint, and the rest of the route is given again (``DELRTE``, ``ADDWPT``...,
+  ``LNAV ON``, ``VNAV ON``);
 * ``exact``: a ``MOVE acid,lat,lon,alt,hdg,cas`` at every sample of its track (the
   track rebuilt from the tables every ``sample_s``) and at every turn, hold start and
   hold end (speed 0 while holding): a position-exact replay, without a route;
