@@ -104,6 +104,23 @@ def test_fcd_and_rebuilt_positions_agree(fcd_run):
     assert np.percentile(np.abs(dtrk[moving]), 95) < 0.1
 
 
+def test_fcd_first_sample_flies_into_the_airspace(fcd_run):
+    """At ``entry_s`` SUMO's fcd shows the aircraft at the end of its entry stub, with
+    the stub's angle: the first sample's track is the way it flies into the airspace
+    (as rebuilt from the tables, and as its second sample), not the stub's."""
+    rg = fcd_run
+    fcd = trajectories(rg, source="fcd")
+    reb = trajectories(rg, source="tables", sample_s=rg.scenario.flight.step_s)
+    first_f = fcd.groupby("aircraft_id").head(1).set_index("aircraft_id")
+    second_f = fcd.groupby("aircraft_id").nth(1).set_index("aircraft_id")
+    first_r = reb.groupby("aircraft_id").head(1).set_index("aircraft_id")
+    assert len(first_f) == len(first_r) == 20
+    assert (first_f["timestamp"] == first_r.loc[first_f.index, "timestamp"]).all()
+    for other in (first_r, second_f):
+        d = (first_f["track"] - other.loc[first_f.index, "track"] + 180.0) % 360.0 - 180.0
+        assert np.abs(d).max() < 0.01
+
+
 def test_trajectories_keep_the_traffic_column_contract(fcd_run, tmp_path):
     """traffic.core.Traffic: ``timestamp`` (UTC, timezone-aware), ``icao24`` (six hex
     digits), ``callsign``, ``flight_id``, ``latitude``/``longitude`` (WGS84 degrees),
@@ -191,6 +208,30 @@ def test_exact_moves_point_along_the_leg_they_start(fcd_run):
         assert off.max(initial=0.0) < 0.5, (cs, float(off.max()))
         turns += int((np.abs((np.diff(a[:, 3]) + 180.0) % 360.0 - 180.0) > 30).sum())
     assert turns > 0  # the run turns, so knots were checked
+
+
+def test_export_writes_into_out_and_exact_beside_waypoints(fcd_run, tmp_path):
+    """``--out DIR`` takes every export (the scenario, the trajectories), nothing lands
+    in the run folder; ``--exact`` writes ``exact.scn`` and leaves the waypoint
+    scenario ``run.scn`` as it was."""
+    d = fcd_run.run_dir
+    place = [] if fcd_run.scenario.grid.origin_lonlat else ["--origin-lonlat", "8.57,50.03"]
+    files = {p: p.stat().st_mtime_ns for p in d.rglob("*") if p.is_file()}
+    out = tmp_path / "atm"
+    assert main(["export", str(d), "--bluesky", "--trajectories", "--csv", "--out",
+                 str(out)] + place) == 0
+    assert main(["export", str(d), "--bluesky", "--exact", "--out", str(out)] + place) == 0
+    assert sorted(p.name for p in out.iterdir()) == [
+        "exact.scn", "run.scn", "trajectories.csv", "trajectories.parquet"]
+    assert {p: p.stat().st_mtime_ns for p in d.rglob("*") if p.is_file()} == files
+    assert "ADDWPT" in (out / "run.scn").read_text() and \
+        "ADDWPT" not in (out / "exact.scn").read_text()
+    assert len(pd.read_parquet(out / "trajectories.parquet")) > 0
+    # without --out: RUN_DIR/bluesky/run.scn and exact.scn side by side
+    assert main(["export", str(d), "--bluesky"] + place) == 0
+    assert main(["export", str(d), "--bluesky", "--exact"] + place) == 0
+    assert (d / "bluesky" / "run.scn").read_text() == (out / "run.scn").read_text()
+    assert (d / "bluesky" / "exact.scn").read_text() == (out / "exact.scn").read_text()
 
 
 def test_bad_options_get_one_line(fcd_run, capsys):

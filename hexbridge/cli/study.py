@@ -257,6 +257,7 @@ def _until_decided(st, args) -> int:
     except (ReportError, ConfigError) as exc:
         raise CliError(str(exc)) from None
     print(f"claims report: {rep.html}")
+    _print_refused(res.study_dir, rep.damaged)
     print(f"  {rep.look_note}")
     print(f"  looks   {rep.out / 'looks.csv'}")
     return 1 if (res.table["status"] == "error").any() else 0
@@ -272,14 +273,13 @@ def _report(dirs, out, reference) -> None:
     except (ReportError, ConfigError) as exc:
         raise CliError(str(exc).replace("no reference", "no --reference")) from None
     {"study": _print_study, "audit": _print_audit, "claims": _print_claims,
-     "capacity": _print_capacity, "calibration": _print_fit}[kind](rep)
+     "capacity": _print_capacity, "calibration": _print_fit}[kind](rep, dirs[0])
 
 
-def _print_study(rep) -> None:
+def _print_study(rep, _folder) -> None:
     print(f"report: {rep.html}")
     for d in rep.studies:
-        for line in d.damaged:
-            print(f"  refused {d.dir}: run {line}")
+        _print_refused(d.dir, d.damaged)
         if d.study_running and d.pending:
             print(f"  still running: {d.dir}: {d.pending} runs not finished yet "
                   f"({d.running} running now), left out of this report")
@@ -288,15 +288,23 @@ def _print_study(rep) -> None:
     print(f"  figures {len(rep.figures)} in {rep.out / 'figures'}")
 
 
-def _print_audit(rep) -> None:
+def _print_refused(folder, damaged) -> None:
+    """One line per finished run a report refused (hexbridge.outputs.refused_run)."""
+    for line in damaged:
+        print(f"  refused {folder}: run {line}")
+
+
+def _print_audit(rep, folder) -> None:
     print(f"audit report: {rep.html}")
+    _print_refused(folder, rep.damaged)
     print(f"  tables  {len(rep.tables)} CSV files in {rep.out}")
     print(f"  figures {len(rep.figures)} forest plots in {rep.out / 'figures'}")
 
 
-def _print_claims(rep) -> None:
+def _print_claims(rep, folder) -> None:
     c = rep.verdicts["verdict"].value_counts()
     print(f"claims report: {rep.html}")
+    _print_refused(folder, rep.damaged)
     print(f"  {rep.look_note}")
     print("  verdicts: " + ", ".join(f"{int(c.get(k, 0))} {k}" for k in
                                      ("holds", "fails", "undecided")))
@@ -305,8 +313,9 @@ def _print_claims(rep) -> None:
     print(f"  figures {len(rep.figures)} forest plots in {rep.out / 'figures'}")
 
 
-def _print_capacity(rep) -> None:
+def _print_capacity(rep, folder) -> None:
     print(f"capacity report: {rep.html}")
+    _print_refused(folder, rep.damaged)
     for b in rep.agreement.itertuples(index=False):
         print(f"  {b.config} / {b.demand}: best limit {b.best_limit:g}, MFD critical "
               f"accumulation {b.critical_accumulation:.1f}: agrees {b.agrees}")
@@ -331,16 +340,17 @@ def _fit(study_dir: Path) -> None:
         cal = write_calibration(study_dir)
     except (CalibrationError, ConfigError) as exc:
         raise CliError(str(exc)) from None
-    _print_fit(cal)
+    _print_fit(cal, study_dir)
 
 
-def _print_fit(cal) -> None:
+def _print_fit(cal, folder) -> None:
     if cal.fit is not None:
         f = cal.fit
         print(f"calibration fit: k_t = {f.k_max:.4g} / (1 + exp(-(rho / {f.slope:.4g} - "
               f"{f.intercept:.4g})))  (rho in aircraft per sq mi)")
     else:
         print(f"calibration fit: none ({cal.fit_message})")
+    _print_refused(folder, cal.damaged)
     for w in cal.warnings:
         print(f"  warning: {w}")
     print(f"  best k_t per volume  {cal.files['best']}")
