@@ -232,32 +232,41 @@ def run_until_decided(study_or_path: Any, out: PathLike | None = None, *,
                       run_look: Callable[[Any], Any] | None = None,
                       on_look: Callable[[int, pd.DataFrame], None] | None = None
                       ) -> tuple[Any, int, pd.DataFrame]:
-    """Run a claims file look by look until every claim is decided in every form, or the
-    last planned look is done (``hexbridge study CLAIMS --until-decided``).
+    """Run a claims file or a regime map look by look until every claim is decided in
+    every form (every cell of the map is decided), or the last planned look is done
+    (``hexbridge study FILE --until-decided``).
 
     Each look runs the study's first N seeds (finished runs are kept, as on any resume),
     evaluates the verdicts, adds them to ``STUDY_DIR/report/looks.csv`` and calls
     ``on_look(seeds, verdicts)``. ``run_look(study)`` runs one look (default
     :func:`run_study` with ``out``, ``workers``, ``scheduler``, ``progress``, ``notify``)
     and returns its StudyResult. Returns (the last look's StudyResult, its seeds, its
-    verdicts: one row per claim x form). Raises ConfigError for a study that is not a
-    claims file."""
-    from .report.claims_eval import all_decided, evaluate_claims
-    from .report.claims_report import append_look
+    verdicts: one row per claim x form, or per cell of the map). Raises ConfigError for
+    a study of another kind."""
     from .study import Study, load_study
 
     st = study_or_path if isinstance(study_or_path, Study) else load_study(study_or_path)
-    if st.kind != "claims" or not st.audit:
-        raise ConfigError(f"--until-decided: for a claims file (kind = \"claims\"); "
-                          f"{st.name} is a {st.kind} study")
+    if st.kind == "regimes" and st.regimes:
+        from .report.regimes import all_decided, append_look, evaluate_regimes
+
+        looks, evaluate = st.regimes["looks"], evaluate_regimes
+    elif st.kind == "claims" and st.audit:
+        from .report.claims_eval import all_decided, evaluate_claims
+        from .report.claims_report import append_look
+
+        looks, evaluate = st.audit["looks"], evaluate_claims
+    else:
+        raise ConfigError(f"--until-decided: for a claims file (kind = \"claims\") or a "
+                          f"regime map (kind = \"regimes\"); {st.name} is a {st.kind} "
+                          f"study")
     if run_look is None:
         def run_look(s: Any) -> Any:
             return run_study(s, out, workers=workers, scheduler=scheduler,
                              progress=progress, notify=notify)
     res, n, verdicts = None, 0, pd.DataFrame()
-    for n in st.audit["looks"]:
+    for n in looks:
         res = run_look(st.with_seeds(int(n)))
-        verdicts = evaluate_claims(res.study_dir, int(n))
+        verdicts = evaluate(res.study_dir, int(n))
         append_look(res.study_dir / "report", int(n), verdicts)
         if on_look is not None:
             on_look(int(n), verdicts)

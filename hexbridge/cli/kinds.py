@@ -11,18 +11,18 @@ from .common import CliError
 
 # the top-level keys only study files have (a scenario's are its sections, name, seed)
 _STUDY_KEYS = ("kind", "base", "base_overrides", "configs", "comparisons", "variants",
-               "studies", "claims", "calibration", "seeds")
+               "studies", "claims", "calibration", "seeds", "rows", "volumes")
 # the command that takes each kind of TOML file
 COMMAND_OF = {"scenario": "hexbridge run", "comparison": "hexbridge study",
               "audit": "hexbridge study", "claims": "hexbridge study",
-              "calibration": "hexbridge calibrate"}
+              "calibration": "hexbridge calibrate", "regimes": "hexbridge study"}
 NETWORK_META = "netgen.json"  # = hexbridge.sumo.netgen.META_FILE (no import of sumolib)
 AUDIT_PLAN = "audit.json"  # = hexbridge.study.audit.AUDIT_PLAN
 
 
 def toml_kind(path: str | Path) -> str | None:
     """``scenario``, or the study kind (``comparison``, ``calibration``, ``audit``,
-    ``claims``) of a TOML file; None when it cannot be read (its loader says why)."""
+    ``claims``, ``regimes``) of a TOML file; None when it cannot be read (its loader says why)."""
     import tomllib
 
     try:
@@ -39,7 +39,8 @@ def _what(kind: str) -> str:
     return {"scenario": "a scenario file", "comparison": "a study file",
             "audit": "an audit file (kind = \"audit\")",
             "claims": "a claims file (kind = \"claims\")",
-            "calibration": "a calibration study file (kind = \"calibration\")"}[kind]
+            "calibration": "a calibration study file (kind = \"calibration\")",
+            "regimes": "a regime map (kind = \"regimes\")"}[kind]
 
 
 def check_file_for(path: str | Path, command: str, *kinds: str) -> None:

@@ -26,9 +26,10 @@ def add_commands(sub) -> None:
     st.add_argument("--report", action="store_true",
                     help="write the report (STUDY_DIR/report) when the runs are done")
     st.add_argument("--until-decided", action="store_true",
-                    help="a claims file: run its planned looks (seeds) one after another "
-                         "until every claim is decided or the last look is done; the "
-                         "verdicts of each look go in STUDY_DIR/report/looks.csv")
+                    help="a claims file or a regime map: run its planned looks (seeds) one "
+                         "after another until every claim (every cell of the map) is "
+                         "decided or the last look is done; the verdicts of each look go "
+                         "in STUDY_DIR/report/looks.csv")
     st.set_defaults(func=_cmd_study)
 
     rp = sub.add_parser("report", help="tables, tests, figures and an HTML report of one study "
@@ -84,7 +85,8 @@ def _load(args):
             check_scheduler_address(args.scheduler)
         except ValueError as exc:
             raise CliError(str(exc)) from None
-    check_file_for(args.study, args.command, "comparison", "audit", "claims", "calibration")
+    check_file_for(args.study, args.command, "comparison", "audit", "claims", "calibration",
+                   "regimes")
     try:
         st = load_study(args.study)
         if args.seeds is not None:
@@ -117,6 +119,11 @@ def _run(st, args):
         print(f"{st.kind} {st.name}: {len(st.audit['variants'])} {what} x {detail}; "
               f"{n_cfg} configurations of {len(st.audit['studies'])} studies, shared ones "
               f"run once per {what[:-1]}", file=sys.stderr)
+    if st.regimes is not None:
+        g = st.regimes
+        print(f"regimes {st.name}: {len(g['rows'])} rows and the baseline x "
+              f"{len(g['volumes'])} volumes; planned looks "
+              f"{', '.join(map(str, g['looks']))} seeds", file=sys.stderr)
     if st.capacity is not None:
         c = st.capacity
         print(f"capacity {st.name}: holding.{c['limit']} at {len(c['values'])} values x "
@@ -171,7 +178,7 @@ def _run(st, args):
 
 def _cmd_study(args) -> int:
     if args.until_decided and args.seeds is not None:
-        raise CliError("--until-decided: the seeds are the claims file's looks; give no "
+        raise CliError("--until-decided: the seeds are the file's planned looks; give no "
                        "--seeds")
     st = _load(args)
     if args.until_decided:
@@ -190,9 +197,12 @@ def _until_decided(st, args) -> int:
     from ..api import run_until_decided
     from ..report.claims_report import write_claims_report
 
+    if st.kind == "regimes":
+        return _regimes_until_decided(st, args)
     if st.kind != "claims":
-        raise CliError(f"--until-decided: for a claims file (kind = \"claims\"); "
-                       f"{args.study} is a {st.kind} study")
+        raise CliError(f"--until-decided: for a claims file (kind = \"claims\") or a "
+                       f"regime map (kind = \"regimes\"); {args.study} is a {st.kind} "
+                       f"study")
 
     def on_look(n: int, verdicts) -> None:
         c = verdicts["verdict"].value_counts()
@@ -212,11 +222,53 @@ def _until_decided(st, args) -> int:
     return 1 if (res.table["status"] == "error").any() else 0
 
 
+def _regimes_until_decided(st, args) -> int:
+    from ..api import run_until_decided
+    from ..report.regimes import write_regimes_report
+
+    def on_look(n: int, cells) -> None:
+        c = cells["verdict"].value_counts()
+        print(f"look {n} seeds: " + ", ".join(f"{int(c.get(k, 0))} {k}" for k in
+                                               ("pays", "costs", "no difference",
+                                                "undecided"))
+              + f" (of {len(cells)} cells)")
+
+    try:
+        res, n, _cells = run_until_decided(st, run_look=lambda s: _run(s, args),
+                                           on_look=on_look)
+        rep = write_regimes_report(res.study_dir, seeds=n)
+    except (ReportError, ConfigError) as exc:
+        raise CliError(str(exc)) from None
+    _print_regimes(rep)
+    return 1 if (res.table["status"] == "error").any() else 0
+
+
+def _print_regimes(rep) -> None:
+    print(f"regime map: {rep.html}")
+    print(f"  {rep.look_note}")
+    for a in rep.answers["answer"]:
+        print(f"  {a}")
+    for p in rep.tables:
+        print(f"  table   {p}")
+    looks = rep.out / "looks.csv"
+    if looks.is_file():
+        print(f"  looks   {looks}")
+
+
+def _regimes_report(dirs, out, reference) -> None:
+    from ..report.regimes import write_regimes_report
+
+    _print_regimes(_alone(dirs, out, reference, "a regime folder", write_regimes_report))
+
+
 def _report(dirs, out, reference) -> None:
     from ..report import write_report
     from ..report.audit_report import is_audit_dir
     from ..report.claims_data import is_claims_dir
+    from ..report.regimes import is_regimes_dir
 
+    if any(is_regimes_dir(d) for d in dirs):
+        return _regimes_report(dirs, out, reference)
     if any(is_claims_dir(d) for d in dirs):
         return _claims_report(dirs, out, reference)
     if any(is_audit_dir(d) for d in dirs):
@@ -242,8 +294,8 @@ def _report(dirs, out, reference) -> None:
 
 
 def _alone(dirs, out, reference, what: str, write):
-    """``write(folder, out)`` for a folder whose report stands alone (an audit, claims or
-    capacity folder): one folder, no --reference; its errors as one line."""
+    """``write(folder, out)`` for a folder whose report stands alone (an audit, claims,
+    capacity or regime folder): one folder, no --reference; its errors as one line."""
     if len(dirs) != 1 or reference is not None:
         raise CliError(f"{dirs[0]}: {what} is reported alone, without --reference")
     try:

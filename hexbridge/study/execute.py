@@ -480,6 +480,10 @@ def _prepare_folder(st: Study, sdir: Path) -> Path:
         from .capacity import CAPACITY_PLAN
 
         atomic_write_text(sdir / CAPACITY_PLAN, json.dumps(st.capacity, indent=1) + "\n")
+    if st.regimes is not None:  # a regime map's plan, for its report
+        from .regimes import REGIMES_PLAN
+
+        atomic_write_text(sdir / REGIMES_PLAN, json.dumps(st.regimes, indent=1) + "\n")
     return sdir
 
 

@@ -18,8 +18,8 @@ A study file (TOML) names a base scenario, the seeds and the configurations::
 
 ``kind = "calibration"`` studies generate their configurations from a
 ``[calibration]`` table (``volumes``, ``kt_values``; see :mod:`hexbridge.report.calibrate`).
-Audits, claims files and capacity studies compile into a study of run configurations
-(:mod:`.audit`, :mod:`.claims`, :mod:`.capacity`).
+Audits, claims files, capacity studies and regime maps compile into a study of run
+configurations (:mod:`.audit`, :mod:`.claims`, :mod:`.capacity`, :mod:`.regimes`).
 
 Every (configuration, seed) is one task: it builds and validates its scenario and
 calls :func:`hexbridge.sim.run.run_scenario` into ``STUDY_DIR/runs/<config>-s<seed>``
@@ -53,7 +53,7 @@ from ..model.config import (
 )
 from ..outputs import STUDY_RESOLVED
 
-STUDY_KINDS = ("comparison", "calibration", "audit", "claims", "capacity")
+STUDY_KINDS = ("comparison", "calibration", "audit", "claims", "capacity", "regimes")
 SCHEDULER_SCHEMES = ("tcp", "tls", "inproc", "ws", "wss")
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}$")
 _TOP_KEYS = {
@@ -67,6 +67,8 @@ _TOP_KEYS = {
     "claims": {"name", "kind", "description", "base", "seeds", "configs"},
     # a capacity file's resolved form: the same (its plan is capacity.json)
     "capacity": {"name", "kind", "description", "base", "seeds", "configs"},
+    # a regime file's resolved form: the same (its plan is regimes.json)
+    "regimes": {"name", "kind", "description", "base", "seeds", "configs"},
 }
 
 
@@ -109,6 +111,8 @@ class Study:
     audit: dict[str, Any] | None = field(default=None, hash=False, compare=False)
     # a capacity study's plan (hexbridge.study.capacity): limit, values, demands, mfd, runs
     capacity: dict[str, Any] | None = field(default=None, hash=False, compare=False)
+    # a regime map's plan (hexbridge.study.regimes): volumes, rows, looks, runs
+    regimes: dict[str, Any] | None = field(default=None, hash=False, compare=False)
 
     @property
     def config_names(self) -> list[str]:
@@ -158,8 +162,10 @@ def flatten_overrides(table: Mapping[str, Any], key: str) -> dict[str, Any]:
     def walk(tbl: Mapping[str, Any], prefix: str) -> None:
         for k, v in tbl.items():
             dotted = f"{prefix}{k}"
-            if isinstance(v, Mapping):
+            if isinstance(v, Mapping) and "." not in dotted:
                 walk(v, dotted + ".")
+            elif isinstance(v, Mapping):  # section.name = {table}: one value (kt.params)
+                out[dotted] = dict(v)
             else:
                 out[dotted] = v
 
@@ -325,6 +331,10 @@ def study_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
         from .capacity import capacity_from_dict
 
         return capacity_from_dict(data, folder=folder, default_name=default_name, source=source)
+    if kind == "regimes" and "configs" not in data:
+        from .regimes import regimes_from_dict
+
+        return regimes_from_dict(data, folder=folder, default_name=default_name, source=source)
     name, desc = _check_header(data, _TOP_KEYS[kind], f"a {kind} study", default_name)
     base = resolved_base(data, Path(folder))
     seeds = _seeds(data.get("seeds", 1))
