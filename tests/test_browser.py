@@ -98,3 +98,14 @@ def test_the_audit_report_in_a_browser(tmp_path, sumo_home):
     assert main(["study", str(write_audit(tmp_path)), "--seeds", "2", "--workers", "2",
                  "--out", str(out), "--no-progress"]) == 0
     assert check_report_page(write_audit_report(out).html) == []
+
+
+@pytest.mark.sumo
+def test_the_regime_map_in_a_browser(tmp_path, sumo_home):
+    from hexbridge.report.regimes import write_regimes_report
+    from hexbridge.study import load_study
+    from tests.test_regimes import _write_map
+
+    st = load_study(_write_map(tmp_path / "map.toml"))
+    run_study(st, tmp_path / "out", workers=2)
+    assert check_report_page(write_regimes_report(tmp_path / "out").html) == []

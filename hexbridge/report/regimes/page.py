@@ -132,7 +132,7 @@ table.looks td.pays{background:#d1e5f0}table.looks td.costs{background:#fddbc7}
 table.looks td.no.difference{background:#eeeeee}
 .scale{display:inline-block;width:12em;height:.8em;vertical-align:middle;
 background:linear-gradient(to right,#2166ac,#f7f7f7,#b2182b);border:1px solid #ccc}
-table.wrap{max-width:100%}
+table.wrap{max-width:100%}table.wrap td{overflow-wrap:anywhere}
 """
 
 
