@@ -375,3 +375,34 @@ def test_a_failed_run_drops_its_seed_from_the_claims_that_need_it(tmp_path):
     # per-seed ratios are 1 and the entropy claim holds (inside +-5%)
     assert v.loc[("same-order", "limited"), "verdict"] == "holds"
     assert v.loc[("never", "published"), "verdict"] == "holds"
+
+
+def test_the_page_names_an_earlier_look_whose_verdict_differs():
+    from hexbridge.report.claims_report import earlier_verdicts, verdict_cell
+
+    looks = pd.DataFrame({"look": [2, 2, 3, 3], "claim": ["a", "b", "a", "b"],
+                          "form": ["published"] * 4,
+                          "verdict": ["undecided", "holds", "holds", "holds"]})
+    assert earlier_verdicts(looks, "a", "published", 3, "holds") == [(2, "undecided")]
+    assert earlier_verdicts(looks, "b", "published", 3, "holds") == []
+    assert earlier_verdicts(None, "a", "published", 3, "holds") == []
+    v = {"verdict": "holds", "magnitude": "", "expected": "never-decreases",
+         "runs_decreasing": 0, "runs": 4, "decreasing_samples": 0, "largest_drop_bits": 0.0,
+         "weighted_decreasing_samples": 0, "weighted_runs_decreasing": 0,
+         "seeds_needed": "", "gridlocked": 0}
+    cell = verdict_cell(v, pd.DataFrame(), [(2, "undecided")])
+    assert "earlier looks differ</b>: undecided at 2 seeds" in cell
+    assert "count-weighted entropy (a check of the recorder, not a verdict): 0 decreasing " \
+           "samples in 0 runs" in cell
+    assert "earlier looks differ" not in verdict_cell(v, pd.DataFrame())
+
+
+@pytest.mark.sumo
+def test_never_decreases_shows_the_count_weighted_check(decided):
+    out, _rc = decided
+    v = pd.read_csv(out / "report" / "verdicts.csv").set_index(["claim", "form"])
+    r = v.loc[("never", "published")]
+    assert r["weighted_decreasing_samples"] == 0 and r["weighted_runs_decreasing"] == 0
+    table = pd.read_parquet(out / "study.parquet")
+    assert (table["entropy_weighted_drops"] == 0).all()
+    assert "count-weighted entropy" in (out / "report" / "report.html").read_text()

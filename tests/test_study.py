@@ -435,7 +435,8 @@ def test_the_code_fingerprint_covers_the_c_kernels(tmp_path, monkeypatch):
 
 MEASURES_IN_TABLE = ["travel", "congestion", "entropy", "entropy_final", "entropy_drops",
                      "entropy_max_drop", "period_end_s", "travel_seed_mean_s", "entered",
-                     "entropy_weighted_final", "entropy_windowed_final"]
+                     "entropy_weighted_final", "entropy_windowed_final",
+                     "entropy_weighted_drops"]
 
 
 def _measures_from_tables(rd: Path, period_end_s: float = 12_000.0) -> dict:
@@ -445,6 +446,7 @@ def _measures_from_tables(rd: Path, period_end_s: float = 12_000.0) -> dict:
     ts = pd.read_parquet(rd / "timeseries.parquet")
     out = run_measures(ac, ts, period_end_s)
     out["entropy_drops"], out["entropy_max_drop"] = entropy_decreases(ts)
+    out["entropy_weighted_drops"] = entropy_decreases(ts, column="entropy_weighted")[0]
     return out
 
 

@@ -28,7 +28,10 @@ from ..study.measures import entropy_decreases, run_measures
 CLAIMS_PLAN = "claims.json"  # = hexbridge.study.claims.CLAIMS_PLAN
 NOT_REACHED = ("pending", "not_run")  # a run not made yet: its look is not reached
 MEASURE_COLUMNS = ("travel", "congestion", "entropy", "entropy_final", "entropy_drops",
-                   "entropy_max_drop")
+                   "entropy_max_drop", "entropy_weighted_drops")
+# a study table written before this column has the others: its measures stand, and the
+# check it serves says "not recorded"
+OPTIONAL_COLUMNS = ("entropy_weighted_drops",)
 RUN_COLUMNS = ["form", "config", "seed", "status", "finished", "failed", *MEASURE_COLUMNS]
 
 
@@ -72,13 +75,15 @@ def _from_files(run_dir: Path, period_end_s: float
     """The measures of one finished run from its tables, and its arrived travel times."""
     try:
         ac = pd.read_parquet(run_dir / "aircraft.parquet", columns=["status", "travel_s"])
-        ts = pd.read_parquet(run_dir / "timeseries.parquet",
-                             columns=["t_s", "in_airspace", "entropy"])
+        ts = pd.read_parquet(run_dir / "timeseries.parquet")
+        ts = ts[[c for c in ("t_s", "in_airspace", "entropy", "entropy_weighted") if c in ts]]
     except (OSError, ValueError):
         return None
     vals = run_measures(ac, ts, period_end_s)
     drops, big = entropy_decreases(ts)
-    vals.update({"entropy_drops": float(drops), "entropy_max_drop": big})
+    w_drops, _w = entropy_decreases(ts, column="entropy_weighted")
+    vals.update({"entropy_drops": float(drops), "entropy_max_drop": big,
+                 "entropy_weighted_drops": float(w_drops)})
     return vals, _arrived(ac)
 
 
@@ -93,6 +98,13 @@ def _travel_times(run_dir: Path) -> np.ndarray | None:
                                         columns=["status", "travel_s"]))
     except (OSError, ValueError):
         return None
+
+
+def _number(v: Any) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):  # missing (None, pandas' NA)
+        return math.nan
 
 
 def _same_period(row: Mapping[str, Any], period_end_s: float) -> bool:
@@ -111,7 +123,7 @@ def load_runs(d: Path, table: pd.DataFrame, form_of: Mapping[str, str],
     ``form_of``: its status, whether it finished or failed, and its measures (NaN when it
     did not finish, or when ``read`` is False: the statuses alone, no file is read); and
     the arrived travel times of the finished runs."""
-    has = all(c in table.columns for c in MEASURE_COLUMNS)
+    has = all(c in table.columns for c in MEASURE_COLUMNS if c not in OPTIONAL_COLUMNS)
     rows, travel = [], {}
     for r in table[table["config"].isin(list(form_of))].to_dict("records"):
         cfg, seed, status = str(r["config"]), int(r["seed"]), str(r["status"])
@@ -120,7 +132,7 @@ def load_runs(d: Path, table: pd.DataFrame, form_of: Mapping[str, str],
         if finished and read:
             rd = study_run_dir(d, cfg, seed)
             if has and _same_period(r, period_end_s):
-                vals = {c: float(r[c]) for c in MEASURE_COLUMNS}
+                vals = {c: _number(r.get(c)) for c in MEASURE_COLUMNS}
                 tt = _travel_times(rd)
             else:
                 got = _from_files(rd, period_end_s)

@@ -132,7 +132,8 @@ def claim_rows(data: ClaimsData, runs: pd.DataFrame, form: str, claim: Mapping[s
                 "stalled": int((ok["status"] == "stalled").sum()),
                 "runs_decreasing": nd["runs_decreasing"],
                 "decreasing_samples": nd["decreasing_samples"],
-                "largest_drop_bits": nd["largest_drop_bits"]}, []
+                "largest_drop_bits": nd["largest_drop_bits"],
+                **V.weighted_check(ok["entropy_weighted_drops"])}, []
     alpha = V.claim_level(len(claim["comparisons"]), n_looks)
     got = [comparison_row(data, form_runs, form, claim, c, alpha)
            for c in claim["comparisons"]]
@@ -158,7 +159,8 @@ def claim_rows(data: ClaimsData, runs: pd.DataFrame, form: str, claim: Mapping[s
             "gridlocked": int((used["status"] == "gridlock").sum()),
             "stalled": int((used["status"] == "stalled").sum()),
             "runs_decreasing": math.nan, "decreasing_samples": math.nan,
-            "largest_drop_bits": math.nan}, rows
+            "largest_drop_bits": math.nan, "weighted_runs_decreasing": math.nan,
+            "weighted_decreasing_samples": math.nan}, rows
 
 
 def evaluate(data: ClaimsData, seeds: int, n_looks: int | None = None

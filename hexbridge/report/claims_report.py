@@ -103,7 +103,7 @@ def write_pages(data: ClaimsData, verdicts: pd.DataFrame, comps: pd.DataFrame, o
                               figd / f"claim-{claim['id']}.png"))
     looks = outd / LOOKS_TABLE
     page = claims_page(data, verdicts, comps, figs, note,
-                       pd.read_csv(looks) if looks.is_file() else None)
+                       pd.read_csv(looks) if looks.is_file() else None, seeds)
     html_path = outd / "report.html"
     atomic_write_text(html_path, page)
     return ClaimsReport(outd, html_path, tables, figs, verdicts, comps, seeds, note)
@@ -154,9 +154,23 @@ def _interval(r: Mapping[str, Any]) -> str:
     return f"{_pct(r['effect'])} [{_pct(r['lo'])}, {_pct(r['hi'])}]"
 
 
-def verdict_cell(v: Mapping[str, Any], comps: pd.DataFrame) -> str:
+def earlier_verdicts(looks: pd.DataFrame | None, claim: str, form: str, seeds: int,
+                     verdict: str) -> list[tuple[int, str]]:
+    """(look, verdict) of every look before ``seeds`` in ``looks`` (looks.csv) at which
+    the claim's verdict in ``form`` differs from ``verdict`` (the last look's, which
+    stands)."""
+    if looks is None or not len(looks):
+        return []
+    r = looks[(looks["claim"] == claim) & (looks["form"] == form) & (looks["look"] < seeds)]
+    return [(int(k), str(x)) for k, x in zip(r["look"], r["verdict"], strict=True)
+            if str(x) != verdict]
+
+
+def verdict_cell(v: Mapping[str, Any], comps: pd.DataFrame,
+                 earlier: Sequence[tuple[int, str]] = ()) -> str:
     """One cell: the verdict, its magnitude or the seeds it needs, each comparison's
-    effect and interval, and the runs that gridlocked."""
+    effect and interval, the runs that gridlocked, and the earlier looks whose verdict
+    differs (``earlier``: (seeds, verdict))."""
     lines = [f"<span class='verdict'>{html.escape(v['verdict'])}</span>"]
     if v["magnitude"]:
         lines[0] += f" ({html.escape(v['magnitude'])})"
@@ -164,6 +178,11 @@ def verdict_cell(v: Mapping[str, Any], comps: pd.DataFrame) -> str:
         lines.append(f"{int(v['runs_decreasing'])} of {int(v['runs'])} runs decrease, "
                      f"{int(v['decreasing_samples'])} samples, largest drop "
                      f"{float(v['largest_drop_bits']):.3g} bits")
+        w = float(v.get("weighted_decreasing_samples", math.nan))
+        lines.append("count-weighted entropy (a check of the recorder, not a verdict): "
+                     + (f"{int(w)} decreasing samples in "
+                        f"{int(v['weighted_runs_decreasing'])} runs" if math.isfinite(w)
+                        else "not recorded"))
     for r in comps.to_dict("records"):
         label = (f"{html.escape(short(r['b']))}/{html.escape(short(r['a']))}: "
                  if len(comps) > 1 else "")
@@ -177,6 +196,9 @@ def verdict_cell(v: Mapping[str, Any], comps: pd.DataFrame) -> str:
     if v["verdict"] == V.UNDECIDED and v["seeds_needed"]:
         lines.append(f"needs {html.escape(str(v['seeds_needed']))} seeds")
     lines.append(f"{int(v['gridlocked'])} of {int(v['runs'])} runs gridlocked")
+    if earlier:
+        lines.append("<b>earlier looks differ</b>: " + "; ".join(
+            f"{html.escape(x)} at {k} seeds" for k, x in earlier))
     return (f"<td class='v {html.escape(v['verdict'])}'>{lines[0]}<br><span class='small'>"
             + "<br>".join(lines[1:]) + "</span></td>")
 
@@ -193,8 +215,11 @@ def verdict_tables(verdicts: pd.DataFrame, comps: pd.DataFrame, forms: Sequence[
 
 
 def verdict_table(verdicts: pd.DataFrame, comps: pd.DataFrame, forms: Sequence[str],
-                  claims: Sequence[Mapping[str, Any]]) -> str:
-    """The one table: claims down, forms (or an audit's variants) across."""
+                  claims: Sequence[Mapping[str, Any]], looks: pd.DataFrame | None = None,
+                  seeds: int = 0) -> str:
+    """The one table: claims down, forms (or an audit's variants) across; with
+    ``looks`` (looks.csv) and the look evaluated (``seeds``), each cell names the
+    earlier looks whose verdict differs."""
     head = "<th>claim</th>" + "".join(f"<th>{html.escape(f)}</th>" for f in forms)
     vi = verdicts.set_index(["claim", "form"])
     body = []
@@ -204,7 +229,9 @@ def verdict_table(verdicts: pd.DataFrame, comps: pd.DataFrame, forms: Sequence[s
         for f in forms:
             cc = comps[(comps["claim"] == c["id"]) & (comps["form"] == f)] if len(comps) \
                 else comps
-            cells.append(verdict_cell({**vi.loc[(c["id"], f)].to_dict()}, cc))
+            v = {**vi.loc[(c["id"], f)].to_dict()}
+            cells.append(verdict_cell(v, cc, earlier_verdicts(looks, c["id"], f, seeds,
+                                                              v["verdict"])))
         body.append("<tr>" + "".join(cells) + "</tr>")
     return (f"<table class='verdicts'><thead><tr>{head}</tr></thead><tbody>"
             f"{''.join(body)}</tbody></table>")
@@ -243,7 +270,11 @@ def _looks_html(looks: pd.DataFrame | None) -> list[str]:
         for (c, f), r in t.iterrows())
     head = "".join(f"<th>{int(k)} seeds</th>" for k in t.columns)
     return ["<h2>Verdicts at each look</h2><p class='note'>From looks.csv: the verdict "
-            "of every claim and form at each look the study reached.</p>",
+            "of every claim and form at each look the study reached. The level is split "
+            "over every planned look, so the intervals of all looks hold together at the "
+            "familywise level; a claim's verdict is that of the last look reached (the "
+            "most precise), and its cell above names any earlier look whose verdict "
+            "differs.</p>",
             f"<table class='verdicts'><thead><tr><th>claim (form)</th>{head}</tr></thead>"
             f"<tbody>{rows}</tbody></table>"]
 
@@ -260,7 +291,8 @@ def gridlock_shares(data: ClaimsData) -> str:
 
 
 def claims_page(data: ClaimsData, verdicts: pd.DataFrame, comps: pd.DataFrame,
-                figs: Sequence[Path], note: str, looks: pd.DataFrame | None = None) -> str:
+                figs: Sequence[Path], note: str, looks: pd.DataFrame | None = None,
+                seeds: int = 0) -> str:
     name = data.info.get("name", data.dir.name)
     counts = verdicts["verdict"].value_counts()
     tally = ", ".join(f"{int(counts.get(k, 0))} {k}" for k in (V.HOLDS, V.FAILS, V.UNDECIDED))
@@ -272,7 +304,7 @@ def claims_page(data: ClaimsData, verdicts: pd.DataFrame, comps: pd.DataFrame,
              f"{time.strftime('%Y-%m-%d %H:%M:%S')} from <code>{html.escape(str(data.dir))}"
              f"</code>. {len(data.plan['claims'])} claims in {len(data.forms)} forms: "
              f"{tally}.</p>", f"<p><b>{html.escape(note)}</b></p>",
-             verdict_table(verdicts, comps, data.forms, data.plan["claims"]),
+             verdict_table(verdicts, comps, data.forms, data.plan["claims"], looks, seeds),
              f"<p class='note'>{html.escape(LEGEND)}</p>",
              f"<p class='note'>{html.escape(GRIDLOCK_NOTE)} {gridlock_shares(data)}</p>",
              *_looks_html(looks),

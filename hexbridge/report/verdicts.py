@@ -296,3 +296,27 @@ def never_decreases(drops: Sequence[int], largest: Sequence[float]) -> dict[str,
             "runs": int(len(d)), "runs_decreasing": n_bad,
             "decreasing_samples": int(d.sum()),
             "largest_drop_bits": float(np.nanmax(big)) if len(big) and n_bad else 0.0}
+
+
+def weighted_check(drops: Sequence[float]) -> dict[str, Any]:
+    """The count-weighted entropy's decreases over runs, shown beside "never decreases"
+    as a check of the recorder (it cannot decrease: each traversal adds to it), not as a
+    second verdict. Keys: weighted_runs_decreasing, weighted_decreasing_samples (over the
+    runs with a count; nan when none has one)."""
+    d = np.asarray(pd_float(drops), float)
+    d = d[np.isfinite(d)]
+    if not len(d):
+        return {"weighted_runs_decreasing": math.nan, "weighted_decreasing_samples": math.nan}
+    return {"weighted_runs_decreasing": int((d > 0).sum()),
+            "weighted_decreasing_samples": int(d.sum())}
+
+
+def pd_float(x: Any) -> list[float]:
+    """Values as floats, a missing one (None, pandas' NA) as nan."""
+    out = []
+    for v in x:
+        try:
+            out.append(float(v))
+        except (TypeError, ValueError):
+            out.append(math.nan)
+    return out

@@ -78,12 +78,14 @@ def run_measures(aircraft: pd.DataFrame, timeseries: pd.DataFrame,
     }
 
 
-def entropy_decreases(timeseries: pd.DataFrame, tol_bits: float = 1e-9) -> tuple[int, float]:
-    """(samples at which the cumulative entropy fell by more than ``tol_bits`` since the
-    previous sample, the largest fall in bits; 0.0 when it never fell)."""
-    if "entropy" not in timeseries or len(timeseries) < 2:
+def entropy_decreases(timeseries: pd.DataFrame, tol_bits: float = 1e-9,
+                      column: str = "entropy") -> tuple[int, float]:
+    """(samples at which the entropy ``column`` (default the cumulative map's) fell by
+    more than ``tol_bits`` since the previous sample, the largest fall; 0.0 when it never
+    fell)."""
+    if column not in timeseries or len(timeseries) < 2:
         return 0, 0.0
-    v = timeseries.sort_values("t_s", kind="stable")["entropy"].to_numpy(float)
+    v = timeseries.sort_values("t_s", kind="stable")[column].to_numpy(float)
     drops = -np.diff(v)
     bad = drops > tol_bits
     return int(bad.sum()), float(drops[bad].max()) if bad.any() else 0.0

@@ -9,6 +9,8 @@ release period. Columns (docs/tables.md, "Study folder"):
 - ``travel``, ``congestion``, ``entropy``, ``entropy_final``: :func:`.measures.run_measures`
   over ``[0, period_end_s]``;
 - ``entropy_drops``, ``entropy_max_drop``: :func:`.measures.entropy_decreases`;
+  ``entropy_weighted_drops``: the same count for the count-weighted entropy (which
+  never decreases by construction: a check of the recorder);
 - ``period_end_s``: the release period's end the time-averages used (12,000 s, or a
   claims file's ``period_end_s``);
 - what the study report tabulates per run, computed as it computes it:
@@ -34,10 +36,10 @@ from .measures import RELEASE_PERIOD_END_S, entropy_decreases, last_value, run_m
 FLOAT_MEASURES = ("travel", "congestion", "entropy", "entropy_final", "entropy_max_drop",
                   "travel_seed_mean_s", "entropy_weighted_final", "entropy_windowed_final",
                   "period_end_s")
-COUNT_MEASURES = ("entropy_drops", "entered")
+COUNT_MEASURES = ("entropy_drops", "entered", "entropy_weighted_drops")
 MEASURE_COLUMNS = ("travel", "congestion", "entropy", "entropy_final", "entropy_drops",
                    "entropy_max_drop", "period_end_s", "travel_seed_mean_s", "entered",
-                   "entropy_weighted_final", "entropy_windowed_final")
+                   "entropy_weighted_final", "entropy_windowed_final", "entropy_weighted_drops")
 MEASURE_DTYPES = {**{c: "float64" for c in FLOAT_MEASURES}, **{c: "Int64" for c in COUNT_MEASURES}}
 
 _AIRCRAFT_COLUMNS = ["status", "travel_s", "entry_s"]
@@ -64,11 +66,13 @@ def table_measures(aircraft: pd.DataFrame, timeseries: pd.DataFrame,
     """The measure columns of one run from its two tables."""
     out: dict[str, Any] = dict(run_measures(aircraft, timeseries, period_end_s))
     drops, largest = entropy_decreases(timeseries)
+    w_drops, _w = entropy_decreases(timeseries, column="entropy_weighted")
     arrived = aircraft[aircraft["status"] == "arrived"]
     # as the report's per_seed_means takes it: the mean of the run's arrived rows' column
     seed_mean = float(arrived["travel_s"].mean()) if len(arrived) else math.nan
     out.update({
         "entropy_drops": int(drops), "entropy_max_drop": float(largest),
+        "entropy_weighted_drops": int(w_drops),
         "period_end_s": float(period_end_s), "travel_seed_mean_s": seed_mean,
         "entered": int(np.isfinite(aircraft["entry_s"].astype(float)).sum()),
         "entropy_weighted_final": last_value(timeseries, "entropy_weighted"),
