@@ -138,6 +138,45 @@ def test_a_small_capacity_study_end_to_end(tmp_path, sumo_home, capsys):
     assert len(mfd_runs) == 4
     assert (mfd_runs["accumulation"] <= mfd_runs["volume"] + 1e-9).all()
     assert set(rep.agreement["agrees"]) <= {"yes", "no"}
+    paired = pd.read_csv(rep.tables["capacity-paired"])
+    assert len(paired) == 2  # 2 limit values x 1 pair of configurations, 1 demand
+    assert set(paired["b"]) == {"fixed0"} and set(paired["a"]) == {"adaptive"}
+    assert "configuration against configuration" in rep.html.read_text()
     for key in ("throughput", "time", "mfd"):
         assert rep.figures[key].is_file()
     assert rep.html.is_file()
+
+
+def test_paired_comparisons_of_the_throughput_use_the_shared_seeds():
+    import math
+
+    import numpy as np
+    from scipy import stats
+
+    from hexbridge.report.capacity_paired import paired_table
+
+    rows = []
+    thr = {"adaptive": [60.0, 66.0, 63.0], "fixed0": [50.0, 52.0, 51.0],
+           "fixed6": [61.0, 65.0, 62.0]}
+    for lim in (10.0, 20.0):
+        for cfg, xs in thr.items():
+            for s, x in enumerate(xs, start=1):
+                ok = not (cfg == "fixed6" and s == 3 and lim == 20.0)  # one failed run
+                rows.append({"config": cfg, "demand": "paper", "limit": lim, "volume": None,
+                             "seed": s, "ok": ok, "throughput_per_h": x if ok else math.nan})
+    runs = pd.DataFrame(rows)
+    paired = paired_table(runs, ["adaptive", "fixed0", "fixed6"], [10.0, 20.0])
+    assert len(paired) == 2 * 3  # limits x pairs
+    assert set(zip(paired["b"], paired["a"], strict=True)) == {("fixed0", "adaptive"),
+                                                  ("fixed6", "adaptive"),
+                                                  ("fixed6", "fixed0")}
+    r = paired[(paired["limit"] == 10.0) & (paired["b"] == "fixed0")].iloc[0]
+    logs = np.log(np.array(thr["fixed0"]) / np.array(thr["adaptive"]))
+    lo, hi = stats.t.interval(1 - 0.025, 2, loc=logs.mean(), scale=stats.sem(logs))
+    assert r["alpha"] == 0.025 and r["seeds"] == 3
+    assert r["effect"] == pytest.approx(math.expm1(logs.mean()))
+    assert (r["lo"], r["hi"]) == (pytest.approx(math.expm1(lo)), pytest.approx(math.expm1(hi)))
+    assert r["verdict"] == "lower"  # fixed0 keeps less throughput than adaptive, every seed
+    dropped = paired[(paired["limit"] == 20.0) & (paired["b"] == "fixed6")]
+    assert (dropped["seeds"] == 2).all() and (dropped["seeds_dropped"] == 1).all()
+    assert set(paired["verdict"]) <= {"higher", "lower", "no difference", "undecided"}

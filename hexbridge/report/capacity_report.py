@@ -34,9 +34,14 @@ accumulation) and the maximum outflow with their intervals across seeds. For the
 intervals overlap (without intervals: when the best value is within one step of the
 sweep of the critical accumulation).
 
+The **paired comparisons** (:mod:`hexbridge.report.capacity_paired`): at every limit
+value of every demand, each pair of configurations compared seed by seed (the seeds are
+shared) by the per-seed log ratios of their throughput, with the interval at
+familywise 95% per pair and demand.
+
 Outputs in ``STUDY_DIR/report/``: ``capacity-runs.csv``, ``capacity.csv``,
-``best-limit.csv``, ``mfd-runs.csv``, ``mfd.csv``, ``mfd-critical.csv``, the figures and
-``report.html``.
+``capacity-paired.csv``, ``best-limit.csv``, ``mfd-runs.csv``, ``mfd.csv``,
+``mfd-critical.csv``, the figures and ``report.html``.
 """
 
 from __future__ import annotations
@@ -57,6 +62,7 @@ from .. import __version__
 from ..errors import ReportError
 from ..outputs import atomic_write_text
 from . import mfd
+from .capacity_paired import fig_paired, paired_table
 
 CAPACITY_PLAN = "capacity.json"  # = hexbridge.study.capacity.CAPACITY_PLAN
 STATUSES = ("complete", "gridlock", "stalled", "max_time")
@@ -287,7 +293,9 @@ CAPTIONS = {
     "throughput": "Throughput (arrivals per hour of the busy period: the time during which a "
                   "released aircraft had not arrived yet) against the entry limit, one line "
                   "per configuration, 95% intervals over seeds; a red ring marks a limit at "
-                  "which a run gridlocked or stalled, a star the best limit.",
+                  "which a run gridlocked or stalled, a star the best limit. Intervals "
+                  "side by side are not a comparison: the configurations share their "
+                  "seeds, and the paired comparisons above compare them seed by seed.",
     "time": "Mean time in the system of the arrived aircraft (entry delay plus travel) "
             "against the entry limit; 95% intervals over seeds; red rings as above.",
     "mfd": "The MFD of each configuration from its constant-volume runs: the steady "
@@ -297,6 +305,33 @@ CAPTIONS = {
            "and maximum outflow with the 95% interval across seeds of each seed's volume "
            "of largest outflow.",
 }
+
+
+PAIRED_NOTE = (
+    "The configurations share their seeds, so at every limit each pair is compared seed "
+    "by seed: the effect is the geometric mean over seeds of the ratio of their throughput "
+    "(b / a), minus 1, with its Student-t interval on the log ratios at familywise 95% per "
+    "pair and demand (alpha 0.05 split over the limit values). higher: the interval lies "
+    "above 0 (b keeps more throughput); lower: below 0; no difference: inside +-2%; "
+    "otherwise undecided, with the seeds the observed spread would need. a vs b is the "
+    "exact mirror. Every number is in capacity-paired.csv.")
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:+.1f}%" if math.isfinite(x) else "&ndash;"
+
+
+def paired_html(paired: pd.DataFrame) -> str:
+    """The paired comparisons, one row per demand, limit and pair."""
+    rows = "".join(
+        f"<tr><td>{html.escape(str(r['demand']))}</td><td>{r['limit']:g}</td>"
+        f"<td>{html.escape(r['b'])} vs {html.escape(r['a'])}</td>"
+        f"<td>{_pct(r['effect'])} [{_pct(r['lo'])}, {_pct(r['hi'])}]</td>"
+        f"<td>{html.escape(r['verdict'])}</td><td>{html.escape(str(r['seeds_needed']))}</td>"
+        f"<td>{int(r['seeds'])}</td></tr>" for r in paired.to_dict("records"))
+    return ("<table class='wrap'><thead><tr><th>demand</th><th>limit</th><th>b vs a</th>"
+            "<th>throughput b / a - 1 [interval]</th><th>verdict</th><th>seeds needed</th>"
+            f"<th>seeds</th></tr></thead><tbody>{rows}</tbody></table>")
 
 
 @dataclass
@@ -328,7 +363,9 @@ def write_capacity_report(study_dir: str | Path, out: str | Path | None = None
     vals = sorted(float(v) for v in plan["values"])
     step = float(np.min(np.diff(vals))) if len(vals) > 1 else 0.0
     agree = agreement(best, crit, plan["limit"], step)
-    tables = {"capacity-runs": data.runs, "capacity": cells, "best-limit": best,
+    paired = paired_table(data.runs, list(plan["configs"]), vals)
+    tables = {"capacity-runs": data.runs, "capacity": cells, "capacity-paired": paired,
+              "best-limit": best,
               "mfd-runs": per_run, "mfd": curves, "mfd-critical": crit, "agreement": agree}
     paths = {}
     for name, df in tables.items():
@@ -343,16 +380,20 @@ def write_capacity_report(study_dir: str | Path, out: str | Path | None = None
         figs["time"] = fig_sweep(cells, "time_in_system_s", "mean time in the system (s)",
                                  f"Time in the system against holding.{plan['limit']}",
                                  figd / "time-in-system.png")
+    if len(paired):
+        figs["paired"] = fig_paired(paired, figd / "throughput-paired.png")
     if len(curves):
         figs["mfd"] = mfd.fig_mfd(curves, crit, figd / "mfd.png",
                                   "MFD from constant-volume runs", points=per_run)
     page = outd / "report.html"
-    atomic_write_text(page, _page(data, cells, best, crit, agree, figs, paths))
-    return CapacityReport(outd, page, paths, figs, cells, best, crit, agree)
+    atomic_write_text(page, _page(data, cells, best, crit, agree, figs, paths, paired))
+    return CapacityReport(outd, page, paths, figs, cells, best, crit, agree,
+                          {"paired": paired})
 
 
 def _page(data: CapacityData, cells: pd.DataFrame, best: pd.DataFrame, crit: pd.DataFrame,
-          agree: pd.DataFrame, figs: Mapping[str, Path], paths: Mapping[str, Path]) -> str:
+          agree: pd.DataFrame, figs: Mapping[str, Path], paths: Mapping[str, Path],
+          paired: pd.DataFrame | None = None) -> str:
     from .html import CSS, html_img, html_table
 
     plan = data.plan
@@ -378,6 +419,12 @@ def _page(data: CapacityData, cells: pd.DataFrame, best: pd.DataFrame, crit: pd.
              "interval over seeds of each seed's best value; plateau: the admissible values "
              "whose mean throughput lies in the best one's interval.</p>",
              html_table(best), "<h2>Does it agree with the MFD?</h2>", html_table(agree)]
+    if paired is not None and len(paired):
+        parts += ["<h2>Throughput, configuration against configuration</h2>",
+                  f"<p class='note'>{html.escape(PAIRED_NOTE)}</p>"]
+        if "paired" in figs:
+            parts.append(f"<figure>{html_img(figs['paired'], 'paired')}</figure>")
+        parts.append(paired_html(paired))
     for key in ("throughput", "time", "mfd"):
         if key in figs:
             parts.append(f"<figure>{html_img(figs[key], key)}<figcaption>"
