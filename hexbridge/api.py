@@ -177,7 +177,9 @@ def make_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
     PNGs of ``RUN_DIR/screenshots``); study folders give a
     :class:`hexbridge.report.Report` (``reference`` as ``--reference``), a claims folder
     a :class:`hexbridge.report.claims_report.ClaimsReport` (``.verdicts``,
-    ``.comparisons``, ``.html``). Raises ReportError."""
+    ``.comparisons``, ``.html``), a regime folder a
+    :class:`hexbridge.report.regimes.RegimesReport` (``.cells``, ``.answers``, ``.best``,
+    ``.html``). Raises ReportError."""
     from .errors import ReportError
     from .report.run_report import is_run_dir, write_run_report
 
@@ -191,7 +193,12 @@ def make_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
     if animate:
         raise ReportError(f"animate: for a run folder; {paths[0]} is not one")
     from .report.claims_data import is_claims_dir
+    from .report.regimes import is_regimes_dir
 
+    if len(paths) == 1 and is_regimes_dir(paths[0]) and reference is None:
+        from .report.regimes import write_regimes_report
+
+        return write_regimes_report(paths[0], out)
     if len(paths) == 1 and is_claims_dir(paths[0]) and reference is None:
         from .report.claims_report import write_claims_report
 

@@ -228,3 +228,14 @@ def test_a_small_map_until_decided_and_its_report(tmp_path, sumo_home, capsys):
     assert "<table class='map'>" in page and "Best fixed k_t per volume" in page
     assert set(rep.best["best_kt"]) <= {0.0, 3.0}
     assert len(rep.answers) == 2 and rep.answers["answer"].str.startswith("fixed3 ").any()
+
+
+@pytest.mark.sumo
+def test_make_report_and_run_until_decided_take_a_regime_map(tmp_path, sumo_home):
+    import hexbridge
+
+    p = _write_map(tmp_path / "map.toml")
+    res, n, cells = hexbridge.run_until_decided(p, tmp_path / "out", workers=2)
+    assert n in (2, 3) and len(cells) == 4 and res.study_dir == (tmp_path / "out").resolve()
+    rep = hexbridge.make_report(tmp_path / "out")
+    assert rep.html.name == "report.html" and len(rep.cells) == 4
