@@ -158,6 +158,11 @@ def test_a_row_answer_in_one_sentence():
                        [-0.1, 0.0, -0.1, 0.0, -0.1])
     assert gap.startswith("x pays at 5, 45, 70 aircraft by 10%;")
     assert "makes no difference (within 2%) at 15 aircraft" in gap
+    dens = [v / 1786.78 for v in vols]
+    text = R.row_answer("fixed6", vols, [R.COSTS, R.COSTS, R.PAYS, R.PAYS, R.PAYS],
+                        [0.03, 0.08, -0.1, -0.2, -0.15], dens)
+    assert text == ("fixed6 pays from 45 aircraft on (25.2 per 1,000 sq mi and above) by "
+                    "10-20%; costs at 5, 15 aircraft (2.8-8.4 per 1,000 sq mi) by 3-8%.")
 
 
 def test_the_best_option_and_its_bootstrap_interval():

@@ -64,19 +64,17 @@ def cell_seeds_needed(iv: LogInterval, alpha: float, cap: int = SEEDS_CAP) -> in
     return int(ns[int(np.argmax(ok))]) if ok.any() else None
 
 
-def _ranges(volumes: Sequence[int]) -> str:
-    return ", ".join(str(v) for v in volumes)
-
-
 def row_answer(row: str, volumes: Sequence[int], verdicts: Sequence[str],
-               effects: Sequence[float]) -> str:
-    """One sentence: the volumes where ``row`` pays, costs and makes no difference
-    against the baseline, with the range of its effects there; "pays from N on" when it
-    pays at N and at every larger volume of the map."""
+               effects: Sequence[float], densities: Sequence[float] | None = None) -> str:
+    """One sentence: the volumes (and, given ``densities`` in aircraft per square mile,
+    the densities) where ``row`` pays, costs and makes no difference against the
+    baseline, with the range of its effects there; "pays from N on" when it pays at N
+    and at every larger volume of the map."""
     vols = list(volumes)
     by = {v: [n for n, x in zip(vols, verdicts, strict=True) if x == v] for v in
           CELL_VERDICTS}
     eff = dict(zip(vols, effects, strict=True))
+    dens = dict(zip(vols, densities, strict=True)) if densities is not None else {}
 
     def span(ns: list[int]) -> str:
         xs = [100 * abs(eff[n]) for n in ns if math.isfinite(eff[n])]
@@ -85,23 +83,34 @@ def row_answer(row: str, volumes: Sequence[int], verdicts: Sequence[str],
         lo, hi = min(xs), max(xs)
         return f" by {lo:.0f}%" if round(lo) == round(hi) else f" by {lo:.0f}-{hi:.0f}%"
 
+    def where(ns: list[int], tail: bool = False) -> str:
+        if not dens:
+            return ""
+        d = [1000 * dens[n] for n in ns]
+        if tail:
+            return f" ({d[0]:.1f} per 1,000 sq mi and above)"
+        rng = f"{d[0]:.1f}" if len(d) == 1 else f"{min(d):.1f}-{max(d):.1f}"
+        return f" ({rng} per 1,000 sq mi)"
+
+    def at(ns: list[int]) -> str:
+        return "at " + ", ".join(str(n) for n in ns) + " aircraft" + where(ns)
+
     parts = []
     pays = by[PAYS]
     if pays:
         tail = [n for n in vols if n >= pays[0]]
         if len(pays) > 1 and pays == tail:
-            parts.append(f"pays from {pays[0]} aircraft on{span(pays)}")
+            parts.append(f"pays from {pays[0]} aircraft on{where(pays, True)}{span(pays)}")
         elif pays == tail:
-            parts.append(f"pays at {pays[0]} aircraft (the largest volume){span(pays)}")
+            parts.append(f"pays {at(pays)} (the largest volume){span(pays)}")
         else:
-            parts.append(f"pays at {_ranges(pays)} aircraft{span(pays)}")
+            parts.append(f"pays {at(pays)}{span(pays)}")
     if by[COSTS]:
-        parts.append(f"costs at {_ranges(by[COSTS])} aircraft{span(by[COSTS])}")
+        parts.append(f"costs {at(by[COSTS])}{span(by[COSTS])}")
     if by[NO_DIFFERENCE]:
-        parts.append(f"makes no difference (within 2%) at {_ranges(by[NO_DIFFERENCE])} "
-                     f"aircraft")
+        parts.append(f"makes no difference (within 2%) {at(by[NO_DIFFERENCE])}")
     if by[UNDECIDED]:
-        parts.append(f"is undecided at {_ranges(by[UNDECIDED])} aircraft")
+        parts.append(f"is undecided {at(by[UNDECIDED])}")
     return f"{row} " + ("; ".join(parts) if parts else "has no cell to judge") + "."
 
 

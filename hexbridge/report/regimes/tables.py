@@ -107,7 +107,8 @@ def answers(cells: pd.DataFrame, rows: list[str]) -> pd.DataFrame:
         c = cells[cells["row"] == r].sort_values("volume")
         counts = c["verdict"].value_counts()
         out.append({"row": r, "answer": R.row_answer(
-            r, c["volume"].tolist(), c["verdict"].tolist(), c["effect"].tolist()),
+            r, c["volume"].tolist(), c["verdict"].tolist(), c["effect"].tolist(),
+            c["density"].tolist()),
             **{v: int(counts.get(v, 0)) for v in R.CELL_VERDICTS}})
     return pd.DataFrame(out, columns=["row", "answer", *R.CELL_VERDICTS])
 
