@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out or tempfile.mkdtemp(prefix="regime-cost-")) / "study"
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "hexbridge", "study", args.file, "--seeds",
+    subprocess.run([sys.executable, "-m", "hexbridge.cli", "study", args.file, "--seeds",
                     str(args.seeds), "--workers", str(args.workers), "--out", str(out),
                     "--no-progress"], check=True)
     wall = time.perf_counter() - t0
