@@ -286,7 +286,9 @@ def regimes_page(data: RegimesData, cells: pd.DataFrame, ans: pd.DataFrame,
              f"</style></head><body>",
              f"<h1>Where traffic-following pays: {html.escape(name)}</h1>",
              f"<p><b>{html.escape(note)}</b> {len(cells)} cells: {tally}.</p>",
-             map_table(data, cells), "<h2>Each row's answer</h2><ul>"]
+             map_table(data, cells),
+             f"<p class='note'>{_setup(data, int(cells['seeds'].max() if len(cells) else 0))}"
+             f"</p>", "<h2>Each row's answer</h2><ul>"]
     parts += [f"<li>{html.escape(a)}</li>" for a in ans["answer"]]
     parts += ["</ul>", "<h2>Best fixed k_t per volume</h2>", _best_html(best),
               "<h2>Effects against the volume</h2>",
@@ -295,8 +297,7 @@ def regimes_page(data: RegimesData, cells: pd.DataFrame, ans: pd.DataFrame,
                 f"markers: decided cells (down: pays, up: costs, square: no difference); "
                 f"open: undecided.</figcaption></figure>" for f in figs),
               *_looks_html(looks, cells), "<h2>Every cell</h2>", _cells_html(cells),
-              f"<p class='note'>{_setup(data, int(cells['seeds'].max() if len(cells) else 0))}"
-              f"</p><p class='note'>hexbridge {__version__}, written "
+              f"<p class='note'>hexbridge {__version__}, written "
               f"{time.strftime('%Y-%m-%d %H:%M:%S')} from <code>{html.escape(str(data.dir))}"
               f"</code>. Every number is in {CELLS_TABLE}, {ANSWERS_TABLE} and {BEST_TABLE}."
               f"</p></body></html>"]
