@@ -5,8 +5,9 @@ from them.
     python benchmarks/regime_cost.py FILE --seeds 1 --workers 2 --out DIR
 
 Runs ``hexbridge study FILE --seeds S --workers W --out DIR`` as a process (the
-file's first S seeds: every row and the baseline at every volume), then reads each run
-folder's ``run.json``: ``run_scenario_cpu_s`` (CPU seconds of the run in the worker;
+file's first S seeds: every row and the baseline at every volume; runs already
+finished in DIR are kept, with the CPU measured when they ran), then reads each run
+folder's ``run.json``: ``timings.run_scenario_cpu_s`` (CPU seconds of the run in the worker;
 the worker's imports are paid once per worker, not per run), its status and aircraft.
 Prints per volume the median CPU per run over its rows and seeds, the total, and the
 estimated CPU and wall time (with W workers, CPU / W) of each planned look: the runs a
@@ -50,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     for r in plan["runs"]:
         for s in range(1, args.seeds + 1):
             info = json.loads((out / "runs" / f"{r['run']}-s{s}" / "run.json").read_text())
-            cpu = float(info.get("run_scenario_cpu_s", "nan"))
+            cpu = float(info.get("timings", {}).get("run_scenario_cpu_s", "nan"))
             per_volume.setdefault(int(r["volume"]), []).append(cpu)
             lines.append(f"  {r['run']:<22} seed {s}: {info.get('status')}, "
                          f"{info.get('aircraft')} aircraft, {cpu:.1f} s CPU")
