@@ -244,3 +244,18 @@ def test_make_report_and_run_until_decided_take_a_regime_map(tmp_path, sumo_home
     assert n in (2, 3) and len(cells) == 4 and res.study_dir == (tmp_path / "out").resolve()
     rep = hexbridge.make_report(tmp_path / "out")
     assert rep.html.name == "report.html" and len(rep.cells) == 4
+
+
+def test_the_wrong_command_for_a_regime_map_says_which_to_use(tmp_path, capsys):
+    from hexbridge.cli import main
+
+    shipped = str(ROOT / "scenarios" / "regimes" / "paper.toml")
+    for argv in (["run", shipped, "--out", str(tmp_path / "r")], ["report", shipped]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "this is a regime map (kind = \"regimes\")" in err[0]
+        assert f"hexbridge study {shipped}" in err[0]
+    assert main(["study", shipped, "--until-decided", "--seeds", "2", "--out",
+                 str(tmp_path / "o")]) == 2
+    assert "give no --seeds" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
