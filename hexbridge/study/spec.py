@@ -162,10 +162,8 @@ def flatten_overrides(table: Mapping[str, Any], key: str) -> dict[str, Any]:
     def walk(tbl: Mapping[str, Any], prefix: str) -> None:
         for k, v in tbl.items():
             dotted = f"{prefix}{k}"
-            if isinstance(v, Mapping) and "." not in dotted:
+            if isinstance(v, Mapping):
                 walk(v, dotted + ".")
-            elif isinstance(v, Mapping):  # section.name = {table}: one value (kt.params)
-                out[dotted] = dict(v)
             else:
                 out[dotted] = v
 
