@@ -46,3 +46,43 @@ def fig_effects(cells: pd.DataFrame, rows: list[str], path: Path,
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, frameon=False)
     return save_figure(fig, path)
+
+
+SYMBOLS = {R.PAYS: "pays", R.COSTS: "costs", R.NO_DIFFERENCE: "=", R.UNDECIDED: "?"}
+
+
+def fig_map(cells: pd.DataFrame, rows: list[str], volumes: list[int],
+            densities: list[float], path: Path, limit: float) -> Path:
+    """The map as an image: volumes across (with their densities per 1,000 sq mi), rows
+    down, each cell coloured by its effect on a diverging scale centred on 0 (±``limit``
+    at the ends, blue faster) and marked with its effect and verdict."""
+    from matplotlib import colormaps
+    from matplotlib.colors import TwoSlopeNorm
+
+    z = np.full((len(rows), len(volumes)), np.nan)
+    idx = cells.set_index(["row", "volume"])
+    for i, r in enumerate(rows):
+        for j, v in enumerate(volumes):
+            z[i, j] = 100 * float(idx.loc[(r, v), "effect"])
+    fig = new_figure(1.0 + 0.75 * len(volumes), 0.9 + 0.45 * len(rows))
+    ax = fig.add_subplot(1, 1, 1)
+    lim = 100 * limit
+    im = ax.imshow(np.clip(z, -lim, lim), cmap=colormaps["RdBu_r"], aspect="auto",
+                   norm=TwoSlopeNorm(vcenter=0.0, vmin=-lim, vmax=lim))
+    for i, r in enumerate(rows):
+        for j, v in enumerate(volumes):
+            verdict = idx.loc[(r, v), "verdict"]
+            txt = f"{z[i, j]:+.0f}%\n{SYMBOLS[verdict]}" if np.isfinite(z[i, j]) else "?"
+            ax.text(j, i, txt, ha="center", va="center", fontsize=6.5,
+                    color="white" if np.isfinite(z[i, j]) and abs(z[i, j]) > 0.6 * lim
+                    else "black")
+    ax.set_xticks(range(len(volumes)))
+    ax.set_xticklabels([f"{v}\n{1000 * d:.1f}" for v, d in zip(volumes, densities,
+                                                                 strict=True)], fontsize=7)
+    ax.set_yticks(range(len(rows)))
+    ax.set_yticklabels(rows, fontsize=7)
+    ax.set_xlabel("aircraft N (density per 1,000 sq mi)", fontsize=8)
+    cb = fig.colorbar(im, ax=ax, shrink=0.9)
+    cb.set_label("travel time vs baseline (%)", fontsize=7)
+    cb.ax.tick_params(labelsize=6)
+    return save_figure(fig, path)

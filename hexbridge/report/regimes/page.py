@@ -25,7 +25,7 @@ from ...outputs import atomic_write_text
 from .. import regime_stats as R
 from ..html import CSS, html_img, report_folders
 from .data import RegimesData, load_regimes
-from .figures import fig_effects
+from .figures import fig_effects, fig_map
 from .tables import answers, best_fixed, cell_table, reached_look
 
 LOOKS_TABLE = "looks.csv"
@@ -109,7 +109,9 @@ def write_regimes_report(regimes_dir: str | Path, out: str | Path | None = None,
     tables = [outd / CELLS_TABLE, outd / ANSWERS_TABLE, outd / BEST_TABLE]
     for p, df in zip(tables, (cells, ans, best), strict=True):
         atomic_write_text(p, df.to_csv(index=False))
-    figs = [fig_effects(cells, data.rows, figd / "effects.png")]
+    figs = [fig_effects(cells, data.rows, figd / "effects.png"),
+            fig_map(cells, data.rows, data.volumes, [data.density(v) for v in data.volumes],
+                    figd / "map.png", scale_limit(cells))]
     looks = outd / LOOKS_TABLE
     note = look_note(data, seeds, planned, stopped=given)
     page = regimes_page(data, cells, ans, best, figs, note,
@@ -292,10 +294,11 @@ def regimes_page(data: RegimesData, cells: pd.DataFrame, ans: pd.DataFrame,
     parts += [f"<li>{html.escape(a)}</li>" for a in ans["answer"]]
     parts += ["</ul>", "<h2>Best fixed k_t per volume</h2>", _best_html(best),
               "<h2>Effects against the volume</h2>",
-              *(f"<figure>{html_img(f, f.stem)}<figcaption>Each row's effect on travel time "
-                f"with its interval at the row's level; the grey band is &plusmn;2%. Filled "
-                f"markers: decided cells (down: pays, up: costs, square: no difference); "
-                f"open: undecided.</figcaption></figure>" for f in figs),
+              f"<figure>{html_img(figs[0], 'effects')}<figcaption>Each row's effect on "
+              f"travel time with its interval at the row's level; the grey band is "
+              f"&plusmn;2%. Filled markers: decided cells (down: pays, up: costs, square: no "
+              f"difference); open: undecided. The map as an image is figures/map.png."
+              f"</figcaption></figure>",
               *_looks_html(looks, cells), "<h2>Every cell</h2>", _cells_html(cells),
               f"<p class='note'>hexbridge {__version__}, written "
               f"{time.strftime('%Y-%m-%d %H:%M:%S')} from <code>{html.escape(str(data.dir))}"
