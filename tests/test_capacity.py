@@ -95,7 +95,7 @@ def test_capacity_errors_name_the_key(over, message):
 @pytest.mark.sumo
 def test_a_small_capacity_study_end_to_end(tmp_path, sumo_home, capsys):
     from hexbridge.cli import main
-    from hexbridge.report.capacity_report import write_capacity_report
+    from hexbridge.report.capacity.report import write_capacity_report
 
     p = tmp_path / "cap.toml"
     lines = ['name = "cap"', 'kind = "capacity"', f'base = "{DEMO}"', "seeds = 1",
@@ -153,7 +153,7 @@ def test_paired_comparisons_of_the_throughput_use_the_shared_seeds():
     import numpy as np
     from scipy import stats
 
-    from hexbridge.report.capacity_paired import paired_table
+    from hexbridge.report.capacity.paired import paired_table
 
     rows = []
     thr = {"adaptive": [60.0, 66.0, 63.0], "fixed0": [50.0, 52.0, 51.0],

@@ -12,8 +12,8 @@ import pandas as pd
 import pytest
 
 from hexbridge.model.config import ConfigError, load_toml
-from hexbridge.report import regime_stats as R
-from hexbridge.report.verdicts import log_interval
+from hexbridge.stats import regimes as R
+from hexbridge.stats.verdicts import log_interval
 from hexbridge.study import dump_study, load_study, study_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -195,7 +195,7 @@ def _cmd_study(args) -> int:
 
 def _until_decided(st, args) -> int:
     from ..api import run_until_decided
-    from ..report.claims_report import write_claims_report
+    from ..report.claims.report import write_claims_report
 
     if st.kind == "regimes":
         return _regimes_until_decided(st, args)
@@ -263,8 +263,8 @@ def _regimes_report(dirs, out, reference) -> None:
 
 def _report(dirs, out, reference) -> None:
     from ..report import write_report
-    from ..report.audit_report import is_audit_dir
-    from ..report.claims_data import is_claims_dir
+    from ..report.audit.report import is_audit_dir
+    from ..report.claims.data import is_claims_dir
     from ..report.regimes import is_regimes_dir
 
     if any(is_regimes_dir(d) for d in dirs):
@@ -273,7 +273,7 @@ def _report(dirs, out, reference) -> None:
         return _claims_report(dirs, out, reference)
     if any(is_audit_dir(d) for d in dirs):
         return _audit_report(dirs, out, reference)
-    from ..report.capacity_report import is_capacity_dir
+    from ..report.capacity.report import is_capacity_dir
 
     if any(is_capacity_dir(d) for d in dirs):
         return _capacity_report(dirs, out, reference)
@@ -305,7 +305,7 @@ def _alone(dirs, out, reference, what: str, write):
 
 
 def _audit_report(dirs, out, reference) -> None:
-    from ..report.audit_report import write_audit_report
+    from ..report.audit.report import write_audit_report
 
     rep = _alone(dirs, out, reference, "an audit folder", write_audit_report)
     print(f"audit report: {rep.html}")
@@ -314,7 +314,7 @@ def _audit_report(dirs, out, reference) -> None:
 
 
 def _claims_report(dirs, out, reference) -> None:
-    from ..report.claims_report import write_claims_report
+    from ..report.claims.report import write_claims_report
 
     rep = _alone(dirs, out, reference, "a claims folder", write_claims_report)
     c = rep.verdicts["verdict"].value_counts()
@@ -328,7 +328,7 @@ def _claims_report(dirs, out, reference) -> None:
 
 
 def _capacity_report(dirs, out, reference) -> None:
-    from ..report.capacity_report import write_capacity_report
+    from ..report.capacity.report import write_capacity_report
 
     rep = _alone(dirs, out, reference, "a capacity study folder", write_capacity_report)
     print(f"capacity report: {rep.html}")

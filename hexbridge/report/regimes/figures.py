@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .. import regime_stats as R
+from ...stats import regimes as R
 from ..figures import config_colours, new_figure, save_figure
 
 MARKERS = {R.PAYS: "v", R.COSTS: "^", R.NO_DIFFERENCE: "s", R.UNDECIDED: "o"}

@@ -22,7 +22,7 @@ import pandas as pd
 from ... import __version__
 from ...errors import ReportError
 from ...outputs import atomic_write_text
-from .. import regime_stats as R
+from ...stats import regimes as R
 from ..html import CSS, html_img, report_folders
 from .data import RegimesData, load_regimes
 from .figures import fig_effects, fig_map

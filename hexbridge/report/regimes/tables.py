@@ -1,6 +1,6 @@
 """The regime map as tidy tables: one row per cell, per row's answer, per volume's best
 fixed k_t (docs/regimes.md). The statistics are those of
-:mod:`hexbridge.report.regime_stats` and :mod:`hexbridge.report.verdicts`; effects are
+:mod:`hexbridge.stats.regimes` and :mod:`hexbridge.stats.verdicts`; effects are
 fractions (row / baseline - 1).
 """
 
@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .. import regime_stats as R
-from .. import verdicts as V
+from ...stats import regimes as R
+from ...stats import verdicts as V
 from .data import NOT_REACHED, RegimesData
 
 BASELINE = "baseline"
@@ -126,7 +126,7 @@ def fixed_rows(data: RegimesData) -> dict[str, float]:
 def best_fixed(data: RegimesData, seeds: int) -> pd.DataFrame:
     """Per volume: the fixed k_t of the map (its fixed rows and a fixed baseline) with the
     least mean travel time over the seeds where all of them finished, with its bootstrap
-    interval (:func:`hexbridge.report.regime_stats.best_option_bootstrap`)."""
+    interval (:func:`hexbridge.stats.regimes.best_option_bootstrap`)."""
     fixed = fixed_rows(data)
     cols = ["volume", "density", "best_kt", "best_kt_lo", "best_kt_hi", "best_kt_share",
             "seeds", "travel_s", "kt_values"]

@@ -1,7 +1,7 @@
 """The statistics of a regime map (docs/regimes.md): pure functions, no files.
 
 A cell is one policy row at one traffic volume. Its effect is that of
-:mod:`hexbridge.report.verdicts`: the per-seed log ratios ``l_s = ln(m_row(s) /
+:mod:`hexbridge.stats.verdicts`: the per-seed log ratios ``l_s = ln(m_row(s) /
 m_baseline(s))`` of the measure at the same volume and seed, ``exp(mean l) - 1`` with
 the Student-t interval of ``mean l`` carried through ``exp``. Level: familywise 95% per
 row, ``alpha = 0.05 / volumes / looks`` (Bonferroni over the row's volumes and the

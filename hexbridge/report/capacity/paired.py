@@ -5,7 +5,7 @@ every demand each pair of configurations is compared seed by seed, as the claims
 the per-seed log ratios ``l_s = ln(thr_b(s) / thr_a(s))`` of the throughput over the
 seeds where both runs finished, the effect ``exp(mean l) - 1`` and the Student-t
 interval of ``mean l`` carried through ``exp``
-(:mod:`hexbridge.report.verdicts`). Level: familywise 95% per pair and demand, alpha
+(:mod:`hexbridge.stats.verdicts`). Level: familywise 95% per pair and demand, alpha
 ``0.05 / (limit values)`` split over the sweep's values (Bonferroni). Each pair is
 given once, the later configuration of the file as ``b`` (``a`` vs ``b`` is the exact
 mirror). Verdict: ``higher`` if the interval lies above 0, ``lower`` if below,
@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import regime_stats as R
-from . import verdicts as V
+from ...stats import regimes as R
+from ...stats import verdicts as V
 
 HIGHER, LOWER = "higher", "lower"
 PAIRED_COLUMNS = ["demand", "limit", "b", "a", "alpha", "level", "seeds", "seeds_dropped",
@@ -76,7 +76,7 @@ def paired_table(runs: pd.DataFrame, configs: list[str], values: list[float]
 def fig_paired(paired: pd.DataFrame, path: Path, limit_pct: float = 100.0) -> Path:
     """The throughput effect of each pair (b / a - 1, %) against the limit, one panel
     per demand, with its interval at the pair's level; filled where decided."""
-    from .figures import config_colours, new_figure, save_figure
+    from ..figures import config_colours, new_figure, save_figure
 
     demands = list(dict.fromkeys(paired["demand"]))
     fig = new_figure(5.0 * max(1, len(demands)), 3.8)
