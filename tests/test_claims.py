@@ -398,8 +398,20 @@ def test_the_page_names_an_earlier_look_whose_verdict_differs():
 
 
 @pytest.mark.sumo
-def test_never_decreases_shows_the_count_weighted_check(decided):
+def test_never_decreases_shows_the_count_weighted_check(decided, tmp_path):
+    import shutil
+
+    from hexbridge.report.claims.evaluate import evaluate_claims
+
     out, _rc = decided
+    # a study table written before the column existed: read from the runs' timeseries
+    old = tmp_path / "old"
+    shutil.copytree(out, old)
+    t = pd.read_parquet(old / "study.parquet").drop(columns=["entropy_weighted_drops"])
+    t.to_parquet(old / "study.parquet")
+    n = int(pd.read_csv(out / "report" / "looks.csv")["look"].max())
+    v_old = evaluate_claims(old, n).set_index(["claim", "form"])
+    assert v_old.loc[("never", "published"), "weighted_decreasing_samples"] == 0
     v = pd.read_csv(out / "report" / "verdicts.csv").set_index(["claim", "form"])
     r = v.loc[("never", "published")]
     assert r["weighted_decreasing_samples"] == 0 and r["weighted_runs_decreasing"] == 0

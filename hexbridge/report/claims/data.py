@@ -29,8 +29,8 @@ CLAIMS_PLAN = "claims.json"  # = hexbridge.study.claims.CLAIMS_PLAN
 NOT_REACHED = ("pending", "not_run")  # a run not made yet: its look is not reached
 MEASURE_COLUMNS = ("travel", "congestion", "entropy", "entropy_final", "entropy_drops",
                    "entropy_max_drop", "entropy_weighted_drops")
-# a study table written before this column has the others: its measures stand, and the
-# check it serves says "not recorded"
+# a study table written before this column has the others: its measures stand, and
+# this one is read from the run's timeseries ("not recorded" if it has no such column)
 OPTIONAL_COLUMNS = ("entropy_weighted_drops",)
 RUN_COLUMNS = ["form", "config", "seed", "status", "finished", "failed", *MEASURE_COLUMNS]
 
@@ -100,6 +100,16 @@ def _travel_times(run_dir: Path) -> np.ndarray | None:
         return None
 
 
+def _weighted_drops(run_dir: Path) -> float:
+    """The count-weighted entropy's decreasing samples of one run, from its timeseries
+    (nan when it has none)."""
+    try:
+        ts = pd.read_parquet(run_dir / "timeseries.parquet", columns=["t_s", "entropy_weighted"])
+    except (OSError, ValueError, KeyError):
+        return math.nan
+    return float(entropy_decreases(ts, column="entropy_weighted")[0])
+
+
 def _number(v: Any) -> float:
     try:
         return float(v)
@@ -133,6 +143,8 @@ def load_runs(d: Path, table: pd.DataFrame, form_of: Mapping[str, str],
             rd = study_run_dir(d, cfg, seed)
             if has and _same_period(r, period_end_s):
                 vals = {c: _number(r.get(c)) for c in MEASURE_COLUMNS}
+                if not math.isfinite(vals["entropy_weighted_drops"]):
+                    vals["entropy_weighted_drops"] = _weighted_drops(rd)
                 tt = _travel_times(rd)
             else:
                 got = _from_files(rd, period_end_s)
