@@ -34,7 +34,7 @@ Every (row or baseline, volume) is one run configuration ``<row>+n<volume>``
 (``baseline+n<volume>`` for the baseline): constant traffic (``traffic.kind =
 "constant"``) of that volume for ``duration_s`` with both entry limits off. Every
 configuration runs the same seeds, so each row shares its seeds with the baseline at
-every volume. The file compiles into one :class:`~hexbridge.study.spec.Study` of kind
+every volume. The file compiles into one :class:`~hexbridge.results.spec.Study` of kind
 ``regimes``, whose seeds are the first look's; its plan (which run is which cell, the
 densities, the looks) is ``Study.regimes``, written to ``STUDY_DIR/regimes.json`` for
 the report (:mod:`hexbridge.report.regimes`).
@@ -48,7 +48,8 @@ from pathlib import Path
 from typing import Any
 
 from ..model.config import ConfigError, apply_overrides, scenario_from_dict
-from .spec import ConfigSpec, Study, _check_header, _check_name, resolved_base
+from ..results.spec import ConfigSpec, Study, _check_header, _check_name, resolved_base
+from .kinds import StudyKind, register
 
 REGIMES_PLAN = "regimes.json"
 REGIMES_KEYS = {"name", "kind", "description", "base", "base_overrides", "volumes", "rows",
@@ -235,3 +236,7 @@ def _flat_keys(tbl: Any, prefix: str = "") -> list[str]:
 def is_regimes_data(data: Mapping[str, Any]) -> bool:
     """A regime file as written (with rows), not its resolved form."""
     return data.get("kind") == "regimes" and "configs" not in data
+
+
+KIND = register(StudyKind("regimes", compiles=lambda data: "configs" not in data,
+                          from_dict=regimes_from_dict))
