@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_compiled_kinds_are_registered():
-    assert set(kinds.kind_names()) == {"audit", "claims", "capacity"}
+    assert set(kinds.kind_names()) == {"audit", "claims", "capacity", "regimes"}
     assert kinds.study_kind("comparison") is None and kinds.study_kind("calibration") is None
 
 
@@ -25,6 +25,7 @@ def test_the_compiled_kinds_are_registered():
     ("scenarios/studies/audit.toml", "audit"),
     ("scenarios/claims/paper.toml", "claims"),
     ("scenarios/studies/capacity.toml", "capacity"),
+    ("scenarios/regimes/paper.toml", "regimes"),
 ])
 def test_a_kind_compiles_through_the_registry_and_its_resolved_form_reads_back(
         path, kind, tmp_path):
