@@ -180,14 +180,17 @@ def make_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
     ``.comparisons``, ``.html``); an audit folder an ``AuditReport``, a capacity study
     folder a ``CapacityReport``, a calibration study folder the fit's
     :class:`hexbridge.report.CalibrationResult` (default folder ``DIR/calibration``, as
-    ``hexbridge calibrate --fit-only``). Raises ReportError."""
+    ``hexbridge calibrate --fit-only``), a regime folder a
+    :class:`hexbridge.report.regimes.RegimesReport` (``.cells``, ``.answers``, ``.best``,
+    ``.html``). Raises ReportError."""
     return write_folder_report(dirs, out, animate=animate, frame_s=frame_s,
                                reference=reference)[1]
 
 
 # the folder kinds that are reported alone (one folder, no reference), each with its
 # test and what the one-line errors call it
-_ALONE = (("claims", "a claims folder"), ("audit", "an audit folder"),
+_ALONE = (("regimes", "a regime folder"), ("claims", "a claims folder"),
+          ("audit", "an audit folder"),
           ("capacity", "a capacity study folder"),
           ("calibration", "a calibration study folder"))
 
@@ -210,12 +213,13 @@ def _paths(dirs: PathLike | list[PathLike] | tuple[PathLike, ...]) -> list[Path]
 
 def report_kind(dirs: PathLike | list[PathLike] | tuple[PathLike, ...]) -> str:
     """Which report ``hexbridge report`` (and :func:`make_report`) writes for ``dirs``:
-    ``run``, ``claims``, ``audit``, ``capacity``, ``calibration`` or ``study`` (one or
+    ``run``, ``regimes``, ``claims``, ``audit``, ``capacity``, ``calibration`` or ``study`` (one or
     two study folders). Raises ReportError for a run folder given with others."""
     from .errors import ReportError
     from .report.audit.report import is_audit_dir
     from .report.capacity.report import is_capacity_dir
     from .report.claims.data import is_claims_dir
+    from .report.regimes import is_regimes_dir
     from .report.run.report import is_run_dir
 
     paths = _paths(dirs)
@@ -225,7 +229,8 @@ def report_kind(dirs: PathLike | list[PathLike] | tuple[PathLike, ...]) -> str:
     if any(runs):
         raise ReportError("a run folder is reported on its own: give one run folder, or one "
                           "or two study folders")
-    tests = {"claims": is_claims_dir, "audit": is_audit_dir, "capacity": is_capacity_dir,
+    tests = {"regimes": is_regimes_dir, "claims": is_claims_dir, "audit": is_audit_dir,
+             "capacity": is_capacity_dir,
              "calibration": _is_calibration_dir}
     for kind, _what in _ALONE:  # a claims folder has an audit's plan too: claims first
         if any(tests[kind](p) for p in paths):
@@ -263,7 +268,9 @@ def write_folder_report(dirs: PathLike | list[PathLike] | tuple[PathLike, ...],
     what = dict(_ALONE)[kind]
     if len(paths) != 1 or reference is not None:
         raise ReportError(f"{paths[0]}: {what} is reported alone: one folder, no reference")
-    if kind == "claims":
+    if kind == "regimes":
+        from .report.regimes import write_regimes_report as write
+    elif kind == "claims":
         from .report.claims.report import write_claims_report as write
     elif kind == "audit":
         from .report.audit.report import write_audit_report as write
@@ -308,32 +315,41 @@ def run_until_decided(study_or_path: Any, out: PathLike | None = None, *,
                       run_look: Callable[[Any], Any] | None = None,
                       on_look: Callable[[int, pd.DataFrame], None] | None = None
                       ) -> tuple[Any, int, pd.DataFrame]:
-    """Run a claims file look by look until every claim is decided in every form, or the
-    last planned look is done (``hexbridge study CLAIMS --until-decided``).
+    """Run a claims file or a regime map look by look until every claim is decided in
+    every form (every cell of the map is decided), or the last planned look is done
+    (``hexbridge study FILE --until-decided``).
 
     Each look runs the study's first N seeds (finished runs are kept, as on any resume),
     evaluates the verdicts, adds them to ``STUDY_DIR/report/looks.csv`` and calls
     ``on_look(seeds, verdicts)``. ``run_look(study)`` runs one look (default
     :func:`run_study` with ``out``, ``workers``, ``scheduler``, ``progress``, ``notify``)
     and returns its StudyResult. Returns (the last look's StudyResult, its seeds, its
-    verdicts: one row per claim x form). Raises ConfigError for a study that is not a
-    claims file."""
-    from .report.claims.evaluate import all_decided, evaluate_claims
-    from .report.claims.report import append_look
+    verdicts: one row per claim x form, or per cell of the map). Raises ConfigError for
+    a study of another kind."""
     from .study import Study, load_study
 
     st = study_or_path if isinstance(study_or_path, Study) else load_study(study_or_path)
-    if st.kind != "claims" or not st.audit:
-        raise ConfigError(f"--until-decided: for a claims file (kind = \"claims\"); "
-                          f"{st.name} is a {st.kind} study")
+    if st.kind == "regimes" and st.regimes:
+        from .report.regimes import all_decided, append_look, evaluate_regimes
+
+        looks, evaluate = st.regimes["looks"], evaluate_regimes
+    elif st.kind == "claims" and st.audit:
+        from .report.claims.evaluate import all_decided, evaluate_claims
+        from .report.claims.report import append_look
+
+        looks, evaluate = st.audit["looks"], evaluate_claims
+    else:
+        raise ConfigError(f"--until-decided: for a claims file (kind = \"claims\") or a "
+                          f"regime map (kind = \"regimes\"); {st.name} is a {st.kind} "
+                          f"study")
     if run_look is None:
         def run_look(s: Any) -> Any:
             return run_study(s, out, workers=workers, scheduler=scheduler,
                              progress=progress, notify=notify)
     res, n, verdicts = None, 0, pd.DataFrame()
-    for n in st.audit["looks"]:
+    for n in looks:
         res = run_look(st.with_seeds(int(n)))
-        verdicts = evaluate_claims(res.study_dir, int(n))
+        verdicts = evaluate(res.study_dir, int(n))
         append_look(res.study_dir / "report", int(n), verdicts)
         if on_look is not None:
             on_look(int(n), verdicts)

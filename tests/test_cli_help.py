@@ -62,7 +62,7 @@ def test_report_help_names_every_folder_kind_it_reports():
     from hexbridge import api
 
     kinds = {"run": "run", "study": "study", "audit": "audit", "claims": "claims",
-             "capacity": "capacity", "calibration": "calibration"}
+             "capacity": "capacity", "calibration": "calibration", "regimes": "regime"}
     assert set(kinds) == {k for k, _w in api._ALONE} | {"run", "study"}
     rp = _sub("report")
     texts = [_summary("report"), _words(rp.description),

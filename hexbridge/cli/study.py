@@ -27,25 +27,27 @@ def add_commands(sub) -> None:
     st.add_argument("--report", action="store_true",
                     help="write the report (STUDY_DIR/report) when the runs are done")
     st.add_argument("--until-decided", action="store_true",
-                    help="a claims file: run its planned looks (seeds) one after another "
-                         "until every claim is decided or the last look is done; the "
-                         "verdicts of each look go in STUDY_DIR/report/looks.csv")
+                    help="a claims file or a regime map: run its planned looks (seeds) one "
+                         "after another until every claim (every cell of the map) is "
+                         "decided or the last look is done; the verdicts of each look go "
+                         "in STUDY_DIR/report/looks.csv")
     st.set_defaults(func=_cmd_study)
 
     rp = sub.add_parser("report", help="the report of a folder: a run's figures and HTML "
                                        "page; a study's tables, tests and figures (or two "
                                        "studies side by side); the page of an audit, of a "
                                        "claims folder (its verdicts) or of a capacity study; "
-                                       "a calibration's fit",
+                                       "a calibration's fit; a regime map",
                         description="Write the report of a folder, chosen by what the folder "
                                     "holds: a run folder (hexbridge run), one or two study "
                                     "folders, an audit folder, a claims folder (the verdict "
-                                    "page), a capacity study folder, or a calibration study "
-                                    "folder (the fit, as hexbridge calibrate --fit-only).")
+                                    "page), a capacity study folder, a calibration study "
+                                    "folder (the fit, as hexbridge calibrate --fit-only), or "
+                                    "a regime folder (the regime map).")
     rp.add_argument("study_dirs", nargs="+", metavar="DIR",
                     help="one run folder (hexbridge run), one or two study folders "
-                         "(hexbridge study), or one audit, claims, capacity or calibration "
-                         "study folder")
+                         "(hexbridge study), or one audit, claims, capacity, calibration "
+                         "or regime study folder")
     rp.add_argument("--out", default=None, help="report folder (default DIR/report; a "
                                                 "calibration's DIR/calibration)")
     rp.add_argument("--reference", default=None,
@@ -97,7 +99,8 @@ def _load(args):
         except ValueError as exc:
             raise CliError(str(exc)) from None
     check_study_file(args.study, args.command)  # a folder: what it is, what to do with it
-    check_file_for(args.study, args.command, "comparison", "audit", "claims", "calibration")
+    check_file_for(args.study, args.command, "comparison", "audit", "claims", "calibration",
+                   "regimes")
     try:
         st = load_study(args.study)
         if args.seeds is not None:
@@ -131,6 +134,11 @@ def _run(st, args):
         print(f"{st.kind} {st.name}: {len(st.audit['variants'])} {what} x {detail}; "
               f"{n_cfg} configurations of {len(st.audit['studies'])} studies, shared ones "
               f"run once per {what[:-1]}", file=sys.stderr)
+    if st.regimes is not None:
+        g = st.regimes
+        print(f"regimes {st.name}: {len(g['rows'])} rows and the baseline x "
+              f"{len(g['volumes'])} volumes; planned looks "
+              f"{', '.join(map(str, g['looks']))} seeds", file=sys.stderr)
     if st.capacity is not None:
         c = st.capacity
         print(f"capacity {st.name}: holding.{c['limit']} at {len(c['values'])} values x "
@@ -221,7 +229,7 @@ def _again(args) -> str:
 
 def _cmd_study(args) -> int:
     if args.until_decided and args.seeds is not None:
-        raise CliError("--until-decided: the seeds are the claims file's looks; give no "
+        raise CliError("--until-decided: the seeds are the file's planned looks; give no "
                        "--seeds")
     st = _load(args)
     if args.until_decided:
@@ -240,9 +248,12 @@ def _until_decided(st, args) -> int:
     from ..api import run_until_decided
     from ..report.claims.report import write_claims_report
 
+    if st.kind == "regimes":
+        return _regimes_until_decided(st, args)
     if st.kind != "claims":
-        raise CliError(f"--until-decided: for a claims file (kind = \"claims\"); "
-                       f"{args.study} is a {st.kind} study")
+        raise CliError(f"--until-decided: for a claims file (kind = \"claims\") or a "
+                       f"regime map (kind = \"regimes\"); {args.study} is a {st.kind} "
+                       f"study")
 
     def on_look(n: int, verdicts) -> None:
         c = verdicts["verdict"].value_counts()
@@ -263,6 +274,39 @@ def _until_decided(st, args) -> int:
     return 1 if (res.table["status"] == "error").any() else 0
 
 
+def _regimes_until_decided(st, args) -> int:
+    from ..api import run_until_decided
+    from ..report.regimes import write_regimes_report
+
+    def on_look(n: int, cells) -> None:
+        c = cells["verdict"].value_counts()
+        print(f"look {n} seeds: " + ", ".join(f"{int(c.get(k, 0))} {k}" for k in
+                                               ("pays", "costs", "no difference",
+                                                "undecided"))
+              + f" (of {len(cells)} cells)")
+
+    try:
+        res, n, _cells = run_until_decided(st, run_look=lambda s: _run(s, args),
+                                           on_look=on_look)
+        rep = write_regimes_report(res.study_dir, seeds=n)
+    except (ReportError, ConfigError) as exc:
+        raise CliError(str(exc)) from None
+    _print_regimes(rep)
+    return 1 if (res.table["status"] == "error").any() else 0
+
+
+def _print_regimes(rep, folder=None) -> None:
+    print(f"regime map: {rep.html}")
+    print(f"  {rep.look_note}")
+    for a in rep.answers["answer"]:
+        print(f"  {a}")
+    for p in rep.tables:
+        print(f"  table   {p}")
+    looks = rep.out / "looks.csv"
+    if looks.is_file():
+        print(f"  looks   {looks}")
+
+
 def _report(dirs, out, reference) -> None:
     """The report of study, audit, claims, capacity or calibration folders (the kind
     chosen by hexbridge.api.write_folder_report, as make_report does), and its lines."""
@@ -272,7 +316,8 @@ def _report(dirs, out, reference) -> None:
         kind, rep = write_folder_report(dirs, out, reference=reference)
     except (ReportError, ConfigError) as exc:
         raise CliError(str(exc).replace("no reference", "no --reference")) from None
-    {"study": _print_study, "audit": _print_audit, "claims": _print_claims,
+    {"study": _print_study, "regimes": _print_regimes, "audit": _print_audit,
+     "claims": _print_claims,
      "capacity": _print_capacity, "calibration": _print_fit}[kind](rep, dirs[0])
 
 

@@ -5,7 +5,7 @@ comparison or calibration study file (:func:`parse_study`).
 
 The workers (:mod:`hexbridge.study`) and every report (:mod:`hexbridge.report`) read
 a study from here; the study kinds that compile from a file of their own (audit,
-claims, capacity) are in :mod:`hexbridge.study`, and their resolved form is read
+claims, capacity, regimes) are in :mod:`hexbridge.study`, and their resolved form is read
 here like any other study.
 """
 
@@ -30,7 +30,7 @@ from ..model.config import (
 )
 from ..outputs import STUDY_RESOLVED
 
-STUDY_KINDS = ("comparison", "calibration", "audit", "claims", "capacity")
+STUDY_KINDS = ("comparison", "calibration", "audit", "claims", "capacity", "regimes")
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}$")
 _TOP_KEYS = {
     "comparison": {"name", "kind", "description", "base", "base_overrides", "seeds",
@@ -43,6 +43,8 @@ _TOP_KEYS = {
     "claims": {"name", "kind", "description", "base", "seeds", "configs"},
     # a capacity file's resolved form: the same (its plan is capacity.json)
     "capacity": {"name", "kind", "description", "base", "seeds", "configs"},
+    # a regime file's resolved form: the same (its plan is regimes.json)
+    "regimes": {"name", "kind", "description", "base", "seeds", "configs"},
 }
 
 
@@ -85,6 +87,8 @@ class Study:
     audit: dict[str, Any] | None = field(default=None, hash=False, compare=False)
     # a capacity study's plan (hexbridge.study.capacity): limit, values, demands, mfd, runs
     capacity: dict[str, Any] | None = field(default=None, hash=False, compare=False)
+    # a regime map's plan (hexbridge.study.regimes): volumes, rows, looks, runs
+    regimes: dict[str, Any] | None = field(default=None, hash=False, compare=False)
 
     @property
     def config_names(self) -> list[str]:

@@ -1,6 +1,6 @@
 """The study kinds that compile from a file of their own into a study of run
-configurations, found by name: ``audit`` (:mod:`.audit`), ``claims`` (:mod:`.claims`)
-and ``capacity`` (:mod:`.capacity`).
+configurations, found by name: ``audit`` (:mod:`.audit`), ``claims`` (:mod:`.claims`),
+``capacity`` (:mod:`.capacity`) and ``regimes`` (:mod:`.regimes`).
 
 Each kind module registers its :class:`StudyKind` here when it is imported (the
 package imports all of them), and :func:`hexbridge.study.spec.study_from_dict` looks

@@ -19,8 +19,8 @@ A study file (TOML) names a base scenario, the seeds and the configurations::
 ``kind = "calibration"`` studies generate their configurations from a
 ``[calibration]`` table (``volumes``, ``kt_values``; see
 :mod:`hexbridge.report.calibration.report`).
-Audits, claims files and capacity studies compile into a study of run configurations
-(:mod:`.audit`, :mod:`.claims`, :mod:`.capacity`).
+Audits, claims files, capacity studies and regime maps compile into a study of run
+configurations (:mod:`.audit`, :mod:`.claims`, :mod:`.capacity`, :mod:`.regimes`).
 
 Every (configuration, seed) is one task: it builds and validates its scenario and
 calls :func:`hexbridge.sim.run.run_scenario` into ``STUDY_DIR/runs/<config>-s<seed>``
@@ -72,7 +72,7 @@ def study_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
     kind = data.get("kind", "comparison")
     if kind not in STUDY_KINDS:
         raise ConfigError(f"kind: must be one of {', '.join(STUDY_KINDS)}; got {kind!r}")
-    compiled = study_kind(kind)  # audit, claims, capacity: a compiler of their own
+    compiled = study_kind(kind)  # audit, claims, capacity, regimes: a compiler of their own
     if compiled is not None and compiled.compiles(data):
         return compiled.from_dict(data, folder=folder, default_name=default_name,
                                   source=source)
