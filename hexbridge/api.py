@@ -129,6 +129,7 @@ def load_run(run_dir: PathLike) -> Run:
     data = load_toml(d / RESOLVED_CONFIG)
     data.pop("versions", None)
     data.pop("network", None)
+    data.pop("policy", None)  # the policy's record (docs/policies.md)
     try:
         tables = load_tables(d)
     except FileNotFoundError as exc:

@@ -5,7 +5,7 @@ the ones that concern it, and the CLI (or any caller) can catch them without
 importing the layer that raises them: ``ConfigError`` (scenario and study files,
 :mod:`hexbridge.model.config`), ``NetgenError`` (network generation,
 :mod:`hexbridge.sumo.netgen`), ``SumoError`` (SUMO itself, :mod:`hexbridge.sumo`),
-``RunError`` and ``InvariantError`` (a run, :mod:`hexbridge.sim`; the checker of
+``RunError``, ``InvariantError`` and ``PolicyError`` (a run, :mod:`hexbridge.sim`; the checker of
 :mod:`hexbridge.verify` raises ``InvariantError`` too), ``StudyError``,
 ``ReportError`` and ``CalibrationError``; ``FolderLocked`` (another process writes in
 the folder) and ``OutputWriteError`` (a run's file could not be written).
@@ -49,6 +49,12 @@ class CalibrationError(RuntimeError):
 class FolderLocked(RuntimeError):
     """Another process writes in this run or study folder (:mod:`hexbridge.outputs`);
     the message names the folder and that process."""
+
+
+class PolicyError(RunError):
+    """A traffic-following policy failed (cannot be imported, lacks ``kt``, has unknown
+    params, returned a bad value, or raised); one line naming the policy, the method
+    and, where there is one, the aircraft and the time."""
 
 
 class OutputWriteError(RunError):

@@ -108,7 +108,7 @@ def test_bad_input(grid7):
     U = scaled_u(grid7)
     T = np.zeros((7, 6, 6))
     with pytest.raises(ValueError, match="k_t"):
-        traffic_term(T, -0.1)
+        traffic_term(T, math.inf)
     with pytest.raises(ValueError, match="k_t"):
         cell_costs(U, T, math.nan)
     with pytest.raises(ValueError, match="T must"):
@@ -132,7 +132,7 @@ def test_bad_input(grid7):
     with pytest.raises(ValueError, match=r"held.*0\.\.5"):
         hold_first_arc_costs(U[0], T[0], 1.0, entry=0, held=-1)
     with pytest.raises(ValueError, match="k_t"):
-        hold_first_arc_costs(U[0], T[0], -1.0, entry=0, held=1)
+        hold_first_arc_costs(U[0], T[0], math.nan, entry=0, held=1)
 
 
 # -- check=False fast paths: bit-identical to the checked calls ------------------------
@@ -215,7 +215,7 @@ def test_fast_paths_leave_inputs_alone_and_checked_path_still_validates():
     with pytest.raises(ValueError, match="T must hold"):
         cell_costs(U, bad, 1.0)
     with pytest.raises(ValueError, match="k_t"):
-        cell_costs(U, T, -1.0)
+        cell_costs(U, T, -math.inf)
     with pytest.raises(ValueError, match="closed"):
         cell_costs(U, T, 1.0, closed=np.zeros(7))
     with pytest.raises(ValueError, match="held"):
@@ -278,3 +278,17 @@ def test_count_views_keep_the_old_share_bit_for_bit(seed, kt):
     old = np.maximum(U + (1.0 - kt * T / np.where(total > 0, total, 1.0)), 0.01)
     assert same_bits(cell_costs(U, T, kt, 0.01), old)
     assert same_bits(cell_costs(U, T, kt, 0.01, check=False), old)
+
+
+def test_negative_kt_avoids_traffic(grid7):
+    """Any finite k_t is allowed (docs/policies.md): a negative one makes the pairs that
+    carry a cell's traffic dearer than the unused ones, the fast path the same floats."""
+    U = scaled_u(grid7)
+    T = np.zeros((7, 6, 6))
+    T[0, 1, 4] = 3.0
+    T[0, 2, 5] = 1.0
+    tt = traffic_term(T[0], -2.0)
+    assert tt[1, 4] == pytest.approx(1 + 2 * 3 / 4) and tt[0, 3] == 1.0
+    checked = cell_costs(U, T, -2.0)
+    assert checked[0, 1, 4] > U[0, 1, 4] + 1.0
+    assert np.array_equal(checked, cell_costs(U, T, -2.0, check=False))

@@ -96,7 +96,7 @@ def test_resolved_config_has_versions_and_every_section(demo_run):
         assert set(data[sec]) == {f.name for f in dataclasses.fields(cls)}, sec
     assert Path(data["network"]["path"]).is_file()
     # the resolved file is a scenario again: it reproduces the run's settings
-    plain = {k: v for k, v in data.items() if k not in ("versions", "network")}
+    plain = {k: v for k, v in data.items() if k not in ("versions", "network", "policy")}
     sc = scenario_from_dict(plain)
     assert isinstance(sc, Scenario)
     assert sc == load_scenario(DEMO)

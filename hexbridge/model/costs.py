@@ -42,11 +42,13 @@ def cost_kernels() -> str:
 
 
 def _check_kt(k_t: float) -> float:
+    # any finite k_t (docs/policies.md): a negative one makes used pairs dearer (avoids
+    # traffic)
     if isinstance(k_t, bool) or not isinstance(k_t, (int, float, np.integer, np.floating)):
-        raise ValueError(f"k_t must be a finite number >= 0, got {k_t!r}")
+        raise ValueError(f"k_t must be a finite number, got {k_t!r}")
     k = float(k_t)
-    if not (math.isfinite(k) and k >= 0):
-        raise ValueError(f"k_t must be a finite number >= 0, got {k_t!r}")
+    if not math.isfinite(k):
+        raise ValueError(f"k_t must be a finite number, got {k_t!r}")
     return k
 
 
@@ -87,7 +89,8 @@ def traffic_term(T: np.ndarray, k_t: float) -> np.ndarray:
     ``T`` is one cell's (6, 6) view or a stack (n, 6, 6) (traversal counts,
     any non-negative weights); the sum is taken per cell. A cell with
     ``sum(T) = 0`` gets 1 for every pair; a decayed view whose total is below 1
-    pulls proportionally less. ``k_t >= 0`` (dimensionless).
+    pulls proportionally less. ``k_t`` any finite number (dimensionless; negative avoids
+    traffic).
     Returns an array of the shape of ``T``.
     """
     k = _check_kt(k_t)
@@ -151,7 +154,7 @@ def cell_costs(
     """(n, 6, 6) arc costs ``max(U + traffic_term(T, k_t), min_arc_cost)`` (cost units, miles).
 
     ``U_cells`` (n, 6, 6) miles (from :func:`scaled_u`; np.inf allowed for an
-    unusable pair), ``T`` (n, 6, 6) routing view, ``k_t >= 0``,
+    unusable pair), ``T`` (n, 6, 6) routing view, ``k_t`` finite,
     ``min_arc_cost > 0`` (miles), ``closed`` optional (n,) bool: every pair of
     a closed cell costs np.inf.
 

@@ -201,13 +201,22 @@ def densities_in_range(grid: HexGrid, positions: np.ndarray, range_miles: float,
     ``check=False`` skips the checks of ``positions`` and ``range_miles`` (a
     finite float64 (m, 2) array and a float > 0); same result. An ownship
     farther than ``range_miles`` from the airspace is still an error."""
+    n, area = counts_in_range(grid, positions, range_miles, owners, check=check)
+    return n / area
+
+
+def counts_in_range(grid: HexGrid, positions: np.ndarray, range_miles: float,
+                    owners: np.ndarray | None = None, *,
+                    check: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The count (aircraft, ownship included) and the clipped area (sq mi) of
+    :func:`densities_in_range`, whose densities are ``count / area``; same arguments."""
     if check:
         p = _check_positions(positions)
         r = _check_range(range_miles)
     else:
         p, r = positions, float(range_miles)
     if p.shape[0] == 0:
-        return np.zeros(0)
+        return np.zeros(0, dtype=np.int64), np.ones(0)
     own = p if owners is None else p[np.asarray(owners, dtype=np.int64)]
     area = _clipped_areas(grid, own, r)
     if not (area > 0).all():
@@ -216,7 +225,7 @@ def densities_in_range(grid: HexGrid, positions: np.ndarray, range_miles: float,
     diff = own[:, None, :] - p[None, :, :]
     dist = np.hypot(diff[..., 0], diff[..., 1])
     n = np.count_nonzero(dist <= r, axis=1)
-    return n / area
+    return n, area
 
 
 def range_covers_airspace(grid: HexGrid, range_miles: float, margin_miles: float) -> bool:

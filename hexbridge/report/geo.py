@@ -47,6 +47,7 @@ def run_scenario_of(run_dir: str | Path) -> Scenario:
         data = load_toml(d / RESOLVED_CONFIG)
         data.pop("versions", None)
         data.pop("network", None)
+        data.pop("policy", None)  # the policy's record (docs/policies.md)
         return scenario_from_dict(data)
     except ConfigError as exc:
         raise ReportError(f"{d}: {exc}") from None

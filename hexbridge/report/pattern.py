@@ -130,6 +130,7 @@ def _run_grid(run_dir: Path) -> tuple[HexGrid, tuple[tuple[int, int], ...]]:
         data = load_toml(run_dir / RESOLVED_CONFIG)
         data.pop("versions", None)
         data.pop("network", None)
+        data.pop("policy", None)  # the policy's record (docs/policies.md)
         sc = scenario_from_dict(data)
     except ConfigError as exc:
         raise ReportError(f"{run_dir}: {exc}") from None

@@ -42,6 +42,7 @@ from ..errors import InvariantError, RunError
 from ..model.config import Scenario
 from ..model.geometry import HexGrid, opposite
 from ..model.patternmap import PatternMap
+from ..model.policies import LoadedPolicy, load_policy
 from ..model.traffic import FleetSampler, OdSampler, Release, initial_releases
 from ..sumo.edges import (
     EdgeIndex,
@@ -76,7 +77,8 @@ class Controller:
 
     def __init__(self, sc: Scenario, sumo: Any, grid: HexGrid | None = None,
                  check_invariants: bool = False, stepping: str = "event",
-                 progress: Callable[[float, int, int], None] | None = None):
+                 progress: Callable[[float, int, int], None] | None = None,
+                 policy: LoadedPolicy | None = None):
         self.sc = sc
         self.sumo = sumo
         self.grid = grid or sc.make_grid()
@@ -98,8 +100,10 @@ class Controller:
         self.airborne: set[int] = set()
         self.holders: set[int] = set()
         self.veh = Vehicles(sumo, self.aircraft, self.airborne, check_invariants, self.dt)
+        # the traffic-following law (docs/policies.md): k_t and the cost's following term
+        self.policy = policy if policy is not None else load_policy(sc.kt)
         self.planner = Planner(sc, g, self.pmap, sumo, self.edges, self.rec, self.timings,
-                               self.veh.to_hold_class)
+                               self.veh.to_hold_class, self.policy)
         self.closed = self.planner.closed
         self.sampler = OdSampler(g, sc.seed, {int(c) for c in np.flatnonzero(self.closed)})
         self.fleet = FleetSampler(sc)
@@ -110,7 +114,7 @@ class Controller:
                                   g, self.veh.positions)
         self.n_arrived = 0
         self.kt = KtSchedule(sc, g, self.aircraft, self.airborne, self.veh.positions, self.rec,
-                             check_invariants, stepping)
+                             check_invariants, stepping, self.policy)
         self.holding = Holding(sc, self.occ, self.holders, self.entries, self.rec)
         self.clock = EventClock(sc, self.aircraft, self.airborne, self.holders, self.occ,
                                 self.entries, self.kt, stepping, self.sample)

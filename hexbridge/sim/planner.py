@@ -22,6 +22,12 @@ from ..model import costs as costs_mod
 from ..model.config import Scenario
 from ..model.geometry import N_EDGES, HexGrid
 from ..model.patternmap import PatternMap
+from ..model.policies import (
+    LoadedPolicy,
+    call_following,
+    following_costs,
+    following_hold_costs,
+)
 from ..model.router import Plan, Router
 from ..sumo.edges import EdgeIndex, hold_edge_id
 from ..sumo.effort import EffortRouter
@@ -45,7 +51,8 @@ class Planner:
 
     def __init__(self, sc: Scenario, grid: HexGrid, pmap: PatternMap, kernel: Any,
                  edges: EdgeIndex, recorder: Recorder, timings: dict[str, float],
-                 to_hold_class: Callable[[Aircraft], None]):
+                 to_hold_class: Callable[[Aircraft], None],
+                 policy: LoadedPolicy | None = None):
         self.ro = sc.routing
         self.grid = grid
         self.pmap = pmap
@@ -69,6 +76,11 @@ class Planner:
         self._next_cell_scope = sc.holding.exclude_scope == "next-cell"
         self._view_kind = _view_kind(sc.routing.view, sc.routing.window_s)
         self._cost_cache: tuple[tuple[int, float], np.ndarray] | None = None
+        # a policy's own following term (docs/policies.md), else the publication's
+        self.following = policy.following if policy is not None else None
+        self.policy_name = policy.name if policy is not None else ""
+        self._F: tuple[np.ndarray, np.ndarray] | None = None  # (a cost array, its term)
+        self._decider = ""  # the aircraft being decided, for a policy's errors
         # direct aircraft (docs/model.md, Extensions): k_t = 0 and the map ignored, i.e. the costs
         # of an empty map (the same floats: the traffic term is 1 whatever the map)
         self._zero_view = np.zeros((grid.n_cells, N_EDGES, N_EDGES))
@@ -118,9 +130,28 @@ class Planner:
         or taken from the map)."""
         if view is None:
             view = self.routing_view(now)
+        if self.following is not None:
+            F = call_following(self.policy_name, self.following, view, kt, self._decider, now)
+            C = following_costs(self.U_cells, F, self.ro.min_arc_cost, self._closed_or_none)
+            self._F = (C, F)
+            return C
         # the controller builds valid float64 inputs itself: no input checks
         return costs_mod.cell_costs(self.U_cells, view, kt, self.ro.min_arc_cost,
                                     self._closed_or_none, check=False)
+
+    def _hold_costs(self, a: Aircraft, view: np.ndarray, C: np.ndarray, held: int,
+                    now: float) -> np.ndarray:
+        """First-arc costs after a hold timeout (docs/model.md section 5), with the
+        policy's following term where it has one (that of the cost array ``C``)."""
+        if self.following is None or a.direct:
+            return costs_mod.hold_first_arc_costs(
+                self.U_cells[a.cell], view[a.cell], a.kt, a.entry, held,
+                self.ro.min_arc_cost, check=False)
+        F = self._F[1] if self._F is not None and self._F[0] is C else None
+        if F is None:
+            F = call_following(self.policy_name, self.following, view, a.kt, a.id, now)
+        return following_hold_costs(self.U_cells[a.cell], F[a.cell], a.entry, held,
+                                    self.ro.min_arc_cost)
 
     def tie_draw(self) -> float | None:
         """The next uniform draw of the tie stream (one per decision), or None for the
@@ -151,6 +182,7 @@ class Planner:
         (``next-cell`` scope: their first arcs cost np.inf) or from the whole graph
         (``whole-plan``). ``step_t``: the start of the step SUMO's state is at."""
         t0 = _time.perf_counter()
+        self._decider = a.id
         if a.direct:  # least-U: k_t = 0, the pattern map ignored
             view, C = self._zero_view, self._direct_C
         else:
@@ -158,9 +190,7 @@ class Planner:
         first = None
         graph_excluded = excluded
         if reason == "hold_timeout":
-            first = costs_mod.hold_first_arc_costs(
-                self.U_cells[a.cell], view[a.cell], a.kt, a.entry, held,
-                self.ro.min_arc_cost, check=False)
+            first = self._hold_costs(a, view, C, held, now)
             if self._next_cell_scope and excluded:
                 nb = self.nb[a.cell]
                 for j in range(N_EDGES):

@@ -31,6 +31,7 @@ from ..model import costs as costs_mod
 from ..model import router as router_mod
 from ..model.config import Scenario, dump_toml
 from ..model.geometry import MILE_M
+from ..model.policies import LoadedPolicy
 from ..outputs import (
     FILES_KEY,
     LOCK_FILE,
@@ -53,6 +54,7 @@ from ..sumo.netgen import NET_FILE, generate_network, network_matches
 from ..sumo.rebuild import REPLAY_KEY, REPLAY_TRIPINFO, replay_record
 from ..sumo.replay import write_routes, write_sumocfg
 from .controller import Controller, RunResult
+from .policy_run import ERROR_LOG, failed, run_policy
 from .tables import result_tables, write_tables
 
 
@@ -112,7 +114,8 @@ SUMO_XML_OUTPUTS = {"tripinfo-output": "tripinfo.xml", "statistic-output": "stat
 RUN_OUTPUTS = frozenset({RUN_MARKER, RESOLVED_CONFIG, *(f"{t}.parquet" for t in TABLES),
                          "tripinfo.xml", "statistics.xml", "vehroutes.xml", "summary.xml",
                          "fcd.xml", "routes.rou.xml", "run.sumocfg", NET_FILE,
-                         "sumo-errors.log", gui_mod.SETTINGS_FILE, REPLAY_TRIPINFO})
+                         "sumo-errors.log", ERROR_LOG, gui_mod.SETTINGS_FILE,
+                         REPLAY_TRIPINFO})
 
 
 def _is_run_output(name: str) -> bool:
@@ -124,7 +127,7 @@ def _is_run_output(name: str) -> bool:
 # what run.json's "files" records: the tables and every file SUMO or the run wrote
 # (run.json itself, the lock and SUMO's error log excepted; `hexbridge replay --sumo`'s
 # tripinfo is written after it)
-CHECKED_OUTPUTS = RUN_OUTPUTS - {RUN_MARKER, "sumo-errors.log", REPLAY_TRIPINFO}
+CHECKED_OUTPUTS = RUN_OUTPUTS - {RUN_MARKER, "sumo-errors.log", ERROR_LOG, REPLAY_TRIPINFO}
 
 
 # the invariants the controller checks while running with check_invariants (the
@@ -310,8 +313,9 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
     the start of run_scenario and the phases' wall seconds, for run.json's timings)."""
     t_start, cpu_start, phases = clocks
     net, net_rel = _run_network(sc, out, net_dir, copy_net)
+    policy = run_policy(sc, out, info)  # the traffic-following law, before SUMO starts
     with _Writing(out / RESOLVED_CONFIG):
-        _write_resolved(sc, out, net)
+        _write_resolved(sc, out, net, policy.record())
     t0 = _time.perf_counter()
     adapter = SumoAdapter(gui=gui)  # imports libsumo
     phases.update(prepare_s=t0 - t_start, sumo_import_s=_time.perf_counter() - t0)
@@ -331,7 +335,8 @@ def _run_locked(sc: Scenario, out: Path, info: dict[str, Any], gui: bool,
     xml = (SUMO_XML_OUTPUTS if outputs == "full" else
            {"statistic-output": "statistics.xml"} if check_invariants else {})
     res, grid, routes_end = _simulate(sc, out, net, info, adapter, check_invariants, stepping,
-                                      progress, gui_args, phases, xml, sumo_start == "reuse")
+                                      progress, gui_args, phases, xml, sumo_start == "reuse",
+                                      policy)
     t0 = _time.perf_counter()
     write_tables(res, out)
     t1 = _time.perf_counter()
@@ -415,9 +420,11 @@ def _run_network(sc: Scenario, out: Path, net_dir: str | os.PathLike[str] | None
     return net, os.path.relpath(net, out)
 
 
-def _write_resolved(sc: Scenario, out: Path, net: Path) -> None:
-    """``config.resolved.toml``: every parameter, the versions and the network."""
+def _write_resolved(sc: Scenario, out: Path, net: Path, policy: dict[str, Any]) -> None:
+    """``config.resolved.toml``: every parameter, the policy, the versions and the
+    network."""
     resolved = sc.to_dict()
+    resolved["policy"] = policy
     resolved["versions"] = {
         "hexbridge": __version__, "sumo": sumo_version(), "numpy": np.__version__,
         "scipy": _version("scipy"),  # not imported: the compiled search needs no scipy
@@ -434,7 +441,8 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
               check_invariants: bool, stepping: str,
               progress: Callable[[float, int, int], None] | None,
               gui_args: list[str], phases: dict[str, float], xml: dict[str, str],
-              reuse: bool = False) -> tuple[RunResult, Any, dict[str, tuple[str, ...]]]:
+              reuse: bool = False, policy: LoadedPolicy | None = None
+              ) -> tuple[RunResult, Any, dict[str, tuple[str, ...]]]:
     """SUMO and the controller, start to finish; a failure marks the folder as failed.
     ``xml``: SUMO's outputs (option -> file name in ``out``); ``reuse``: the process's
     SUMO may be a kept one and is kept for the next run when this one writes no SUMO
@@ -455,7 +463,7 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
         info["sumo_start"] = "state" if adapter.state_loaded else "start"
         t1 = _time.perf_counter()
         ctl = Controller(sc, adapter, check_invariants=check_invariants, stepping=stepping,
-                         progress=progress)
+                         progress=progress, policy=policy)
         ctl.setup_sumo()
         t2 = _time.perf_counter()
         res = ctl.run()
@@ -469,6 +477,7 @@ def _simulate(sc: Scenario, out: Path, net: Path, info: dict[str, Any], adapter:
         adapter.close()
         if isinstance(exc, OSError):
             raise
+        failed(out, exc)  # a policy's traceback to the run's error log
         known = isinstance(exc, (SumoError, RunError))
         info.update({"status": "error",
                      "error": str(exc) if known else f"{type(exc).__name__}: {exc}"})

@@ -228,6 +228,7 @@ def _same_config(run_dir: Path, data: Mapping[str, Any]) -> bool:
         have = load_toml(run_dir / RESOLVED_CONFIG)
         have.pop("versions", None)
         have.pop("network", None)
+        have.pop("policy", None)
         return scenario_from_dict(have).to_dict() == scenario_from_dict(data).to_dict()
     except (ConfigError, TypeError, ValueError):
         return False

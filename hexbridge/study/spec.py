@@ -46,6 +46,7 @@ from .. import __version__
 from ..model.config import (
     ConfigError,
     Scenario,
+    absolute_policy,
     apply_overrides,
     load_toml,
     scenario_from_dict,
@@ -171,6 +172,16 @@ def flatten_overrides(table: Mapping[str, Any], key: str) -> dict[str, Any]:
     return out
 
 
+def policy_relative_to(overrides: dict[str, Any], folder: str | Path) -> dict[str, Any]:
+    """Overrides whose ``kt.policy``, if it names a file by a relative path, names it
+    relative to ``folder`` (the study file's), as an absolute path."""
+    from ..model.policies import absolute_spec
+
+    if "kt.policy" in overrides:
+        return {**overrides, "kt.policy": absolute_spec(overrides["kt.policy"], folder)}
+    return overrides
+
+
 def _check_name(key: str, v: Any) -> str:
     # names make folder names (runs/<config>-s<seed>, runs/studies/<name>): never '..'
     if not isinstance(v, str) or not _NAME_RE.match(v) or ".." in v:
@@ -210,7 +221,7 @@ def _load_base(v: Any, folder: Path) -> dict[str, Any]:
         except ConfigError as exc:
             raise ConfigError(f"base: {exc}") from None
         data.setdefault("name", p.stem)
-        return data
+        return absolute_policy(data, p.parent)  # a policy file relative to the base file
     if isinstance(v, Mapping):
         return {k: (dict(x) if isinstance(x, Mapping) else x) for k, x in v.items()}
     raise ConfigError(f"base: must be a scenario file path or a [base] table, got {v!r}")
@@ -289,7 +300,8 @@ def resolved_base(data: Mapping[str, Any], folder: Path) -> dict[str, Any]:
         raise ConfigError("base: missing; give a scenario file (base = \"../paper.toml\") or "
                           "a [base] table")
     base = _load_base(data["base"], folder)
-    base_over = flatten_overrides(data.get("base_overrides", {}), "base_overrides")
+    base_over = policy_relative_to(
+        flatten_overrides(data.get("base_overrides", {}), "base_overrides"), folder)
     try:
         base = apply_overrides(base, base_over)
     except ConfigError as exc:
@@ -348,7 +360,7 @@ def study_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
         specs = []
         for cname, tbl in raw.items():
             _check_name(f"configs.{cname}", cname)
-            over = flatten_overrides(tbl, f"configs.{cname}")
+            over = policy_relative_to(flatten_overrides(tbl, f"configs.{cname}"), folder)
             specs.append(ConfigSpec(cname, tuple(over.items())))
         configs = tuple(specs)
         reference = data.get("reference")

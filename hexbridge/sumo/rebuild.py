@@ -134,7 +134,7 @@ def rebuild_replay(run_dir: str | os.PathLike[str]) -> tuple[Path, int]:
         raise RunError(f"{d}: run.json has no {REPLAY_KEY!r} record (a run folder from an "
                        f"older hexbridge): its replay files are the ones it wrote")
     resolved = load_toml(d / RESOLVED_CONFIG)
-    data = {k: v for k, v in resolved.items() if k not in ("versions", "network")}
+    data = {k: v for k, v in resolved.items() if k not in ("versions", "network", "policy")}
     sc = scenario_from_dict(data)
     try:
         tables = load_tables(d)

@@ -18,6 +18,15 @@ from ..model import entropy as entropy_mod
 from ..model.geometry import MILE_M, N_EDGES, opposite
 from ..model.kt import KtCurve
 from ..model.patternmap import PatternMap
+from ..model.policies import (
+    Curve,
+    Fixed,
+    call_following,
+    following_costs,
+    following_hold_costs,
+    load_policy,
+    spec_of,
+)
 from ..model.router import Router
 from .index import Aircraft, RunIndex, as_float, col
 
@@ -704,7 +713,7 @@ def check_kt(ix: RunIndex) -> None:
     ix.require("aircraft", "decisions")
     sc, tol, dt = ix.sc, ix.tol, ix.dt
     by_ac = {aid: list(rows) for aid, rows in ix.kt_rows.items()}
-    curve = KtCurve(sc.kt.k_max, sc.kt.slope, sc.kt.intercept)
+    fixed, curve = _builtin_law(sc)
     upd = sc.kt.update_s
     kt_hist: dict[str, tuple[list[float], list[float]]] = {}
     for a in ix.order:
@@ -731,14 +740,17 @@ def check_kt(ix: RunIndex) -> None:
             if not (due - tol <= t <= due + dt + tol) or t > end + tol:
                 raise ix.fail("k_t", a.id, None, t,
                               f"k_t update {n} at {t:.3f} s, due at {due:.3f} s")
-            if sc.kt.mode == "fixed":
-                if k != sc.kt.value:
+            if fixed is not None:
+                if k != fixed:
                     raise ix.fail("k_t", a.id, None, t,
-                                  f"k_t {k!r} in fixed mode with value {sc.kt.value!r}")
-            elif not (rho > 0 and math.isclose(k, float(curve(rho)), rel_tol=1e-12,
-                                               abs_tol=1e-15)):
-                raise ix.fail("k_t", a.id, None, t,
-                              f"k_t {k!r} is not the curve at rho = {rho!r}")
+                                  f"k_t {k!r} in fixed mode with value {fixed!r}")
+            elif curve is not None:
+                if not (rho > 0 and math.isclose(k, float(curve(rho)), rel_tol=1e-12,
+                                                 abs_tol=1e-15)):
+                    raise ix.fail("k_t", a.id, None, t,
+                                  f"k_t {k!r} is not the curve at rho = {rho!r}")
+            elif not math.isfinite(k):  # a policy's own law: any finite k_t
+                raise ix.fail("k_t", a.id, None, t, f"k_t {k!r} is not finite")
         if math.isfinite(end) and end - rows[-1][0] > upd + dt + tol:
             raise ix.fail("k_t", a.id, None, rows[-1][0] + upd,
                           "k_t update missing before the exit")
@@ -759,6 +771,17 @@ def check_kt(ix: RunIndex) -> None:
             raise ix.fail("k_t", str(aid), int(ix.de.cell[k]), t,
                           f"decision used k_t {float(kv)!r}, the aircraft's k_t was "
                           f"{' or '.join(map(repr, sorted(ok))) or 'never set'}")
+
+
+def _builtin_law(sc: Any) -> tuple[float | None, KtCurve | None]:
+    """The fixed value or the curve of a run whose policy is a built-in (docs/policies.md);
+    (None, None) for a policy of its own, whose k_t is only required finite."""
+    name, params = spec_of(sc.kt)
+    if name == "fixed":
+        return Fixed(**params).value, None
+    if name == "curve":
+        return None, Curve(**params).curve
+    return None, None
 
 
 # -- decisions optimal (docs/model.md sections 3, 4, 5) ----------------------------------
@@ -801,17 +824,21 @@ def check_optimal(ix: RunIndex) -> None:
     next_cell = sc.holding.exclude_scope == "next-cell"
     lowest = ro.tie_break == "lowest-edge" and ro.router == "hexbridge"
     cache_key = None
-    C = view = None
+    C = view = F = None
+    # a policy's own following term, called again from the recorded policy
+    follow = load_policy(sc.kt) if sc.kt.mode == "policy" else None
     for k in range(n):
         m = int(mrec[k])
         while done < m:
             pm.record(rc[done], ri[done], rj[done], rt[done])
             done += 1
         t = float(ts[k])
-        key = (m, t, float(kts[k]))
+        direct = ix.ac[str(ids[k])].direct  # least-U, the publication's term at k_t = 0
+        key = (m, t, float(kts[k]), direct)
         if key != cache_key:
             view = _view(pm, ro, t)
-            C = costs_mod.cell_costs(U_cells, view, float(kts[k]), mac, closed)
+            C, F = _costs(None if direct else follow, U_cells, view, float(kts[k]), mac,
+                          closed, str(ids[k]), t)
             cache_key = key
         aid = str(ids[k])
         a = ix.ac[aid]
@@ -819,8 +846,9 @@ def check_optimal(ix: RunIndex) -> None:
         excl = ix.de.excl[k]
         first = None
         if reason[k] == "hold_timeout":
-            first = costs_mod.hold_first_arc_costs(U_cells[c], view[c], float(kts[k]), i,
-                                                   int(held[k]), mac)
+            first = (costs_mod.hold_first_arc_costs(U_cells[c], view[c], float(kts[k]), i,
+                                                    int(held[k]), mac) if F is None else
+                     following_hold_costs(U_cells[c], F[c], i, int(held[k]), mac))
             if next_cell and excl:  # excluded as the next cell only
                 first, excl = _next_cell_only(ix, c, first, excl), ()
         plan = router.plan(C, c, i, a.dest_boundary, excluded=excl, first_arc_costs=first)
@@ -836,6 +864,16 @@ def check_optimal(ix: RunIndex) -> None:
             _optimal_first_arc(ix, router, C, fac, a, c, j, excl, plan, t)
         if tied_col is not None:
             _tie(ix, aid, c, t, j, tuple(int(e) for e in tied_col[k]), plan.tied, lowest)
+
+
+def _costs(policy: Any, U_cells: np.ndarray, view: np.ndarray, kt: float, mac: float,
+           closed: np.ndarray, aid: str, t: float) -> tuple[np.ndarray, np.ndarray | None]:
+    """The cost array of a decision and the policy's following term (None for the
+    publication's term, then the costs are ``cell_costs``)."""
+    if policy is None or policy.following is None:
+        return costs_mod.cell_costs(U_cells, view, kt, mac, closed), None
+    F = call_following(policy.name, policy.following, view, kt, aid, t)
+    return following_costs(U_cells, F, mac, closed if closed.any() else None), F
 
 
 def _view(pm: PatternMap, ro: Any, t: float) -> np.ndarray:

@@ -14,6 +14,7 @@ and writes TOML, :mod:`.values` holds the checkers the sections share.
 
 from ...errors import ConfigError
 from .loader import (
+    absolute_policy,
     apply_overrides,
     load_overrides,
     load_scenario,
@@ -27,6 +28,7 @@ __all__ = [
     "SECTIONS",
     "ConfigError",
     "Scenario",
+    "absolute_policy",
     "apply_overrides",
     "dump_toml",
     "load_overrides",

@@ -87,8 +87,29 @@ def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> di
             if not isinstance(tbl, dict):
                 raise ConfigError(f"{sec}: must be a table")
             tbl[name] = value
+        elif len(parts) == 3 and parts[:2] == ["kt", "params"]:  # a policy's param
+            tbl = out.setdefault("kt", {})
+            if not isinstance(tbl, dict):
+                raise ConfigError("kt: must be a table")
+            params = tbl.get("params", {})
+            if not isinstance(params, Mapping):
+                raise ConfigError("kt.params: must be a table of the policy's params")
+            tbl["params"] = {**params, parts[2]: value}
         else:
-            raise ConfigError(f"{key}: keys are section.name, e.g. kt.mode")
+            raise ConfigError(f"{key}: keys are section.name (e.g. kt.mode) or "
+                              f"kt.params.NAME")
+    return out
+
+
+def absolute_policy(data: Mapping[str, Any], folder: str | Path) -> dict[str, Any]:
+    """A copy of scenario data whose ``kt.policy``, if it names a file with a relative
+    path, names it relative to ``folder`` (the scenario file's), as an absolute path."""
+    from ..policies.loading import absolute_spec
+
+    out = dict(data)
+    kt = out.get("kt")
+    if isinstance(kt, Mapping) and "policy" in kt:
+        out["kt"] = {**kt, "policy": absolute_spec(kt["policy"], folder)}
     return out
 
 
@@ -110,7 +131,7 @@ def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None,
     """Load, override and validate a scenario file."""
     data = load_toml(path)
     data.setdefault("name", Path(path).stem)
-    data = apply_overrides(data, dict(overrides or {}))
+    data = absolute_policy(apply_overrides(data, dict(overrides or {})), Path(path).parent)
     if seed is not None:
         data["seed"] = seed
     return scenario_from_dict(data)
