@@ -1,5 +1,5 @@
 """Command line interface: ``hexbridge netgen | run | study | report | calibrate | export |
-replay``.
+replay | policies``.
 
 The CLI is the only place that prints; library code reports through return
 values, exceptions and callbacks. Each command module registers its commands
@@ -22,12 +22,14 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from .. import __version__  # noqa: E402
 from . import export as _export_cmd  # noqa: E402
 from . import netgen as _netgen_cmd  # noqa: E402
+from . import policies as _policies_cmd  # noqa: E402
 from . import replay as _replay_cmd  # noqa: E402
 from . import run as _run_cmd  # noqa: E402
 from . import study as _study_cmd  # noqa: E402
 from .common import CliError, OneLineParser, positive_int  # noqa: E402
 
-COMMAND_MODULES = (_netgen_cmd, _run_cmd, _study_cmd, _export_cmd, _replay_cmd)
+COMMAND_MODULES = (_netgen_cmd, _run_cmd, _study_cmd, _export_cmd, _replay_cmd,
+                   _policies_cmd)
 
 __all__ = ["CliError", "build_parser", "console", "main", "positive_int"]
 

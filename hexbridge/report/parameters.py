@@ -22,7 +22,17 @@ def _num(v: Any, unit: str = "") -> str:
     return f"{s} {unit}".rstrip()
 
 
+def _policy(rec: Mapping[str, Any]) -> str:
+    """The policy's record (docs/policies.md): name, params, origin, source hash."""
+    params = ", ".join(f"{k} = {v!r}" for k, v in dict(rec.get("params", {})).items())
+    return (f"{rec.get('name', '?')} ({params or 'no params'}); from {rec.get('origin', '?')}"
+            f"; source sha256 {str(rec.get('source_sha256', ''))[:12] or '?'}")
+
+
 def _kt(kt: Mapping[str, Any]) -> str:
+    if kt.get("mode") == "policy":
+        return (f"policy {kt.get('policy', '?')}: see the policy row; set every "
+                f"{_num(kt.get('update_s'), 's')}")
     if kt.get("mode") == "fixed":
         return f"fixed, k_t = {_num(kt.get('value', 0.0))}"
     return (f"adaptive: k_t = k_max / (1 + exp(-(rho / slope - intercept))), "
@@ -109,4 +119,6 @@ def scenario_parameters(cfg: Mapping[str, Any]) -> pd.DataFrame:
         ("traffic", _traffic(tr), "traffic.kind"),
         ("end", _end(end), "end.max_time_s, end.gridlock_s, end.stall_s"),
     ]
+    if cfg.get("policy"):  # the law that set k_t, as the run recorded it
+        rows.insert(2, ("policy", _policy(cfg["policy"]), "kt.policy, kt.params"))
     return pd.DataFrame(rows, columns=["parameter", "value", "key"])

@@ -20,8 +20,9 @@ class Fixed:
 
 
 class Curve:
-    """The publication's sigmoid of the density in range:
-    k_t = k_max / (1 + exp(-(rho / slope - intercept)))."""
+    """The publication's sigmoid of the density in range (its adaptive k_t).
+
+    k_t = k_max / (1 + exp(-(rho / slope - intercept))), rho in aircraft per sq mi."""
 
     def __init__(self, k_max: float = 6.024, slope: float = 0.0005, intercept: float = 15.193):
         self.curve = KtCurve(float(k_max), float(slope), float(intercept))
