@@ -31,7 +31,7 @@ from hexbridge.model.policies import (
     load_policy,
     shares,
 )
-from hexbridge.study.spec import study_from_dict
+from hexbridge.study.spec import load_study, study_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples" / "policies"
@@ -276,3 +276,16 @@ def test_squared_share_follows_strong_pairs_only():
     F = p.following(share, 5.0)
     assert F[0, 1, 4] == pytest.approx(3.2) and F[0, 2, 5] == pytest.approx(0.05)
     assert p.instance.kt(obs(0.02)) == pytest.approx(KtCurve()(0.02))
+
+
+def test_the_shipped_policy_study_and_claims_are_planned():
+    st = load_study(ROOT / "scenarios" / "studies" / "policies.toml")
+    assert st.config_names == ["fixed0", "fixed6", "adaptive", "threshold", "smoothed",
+                               "squared"] and len(st.seeds) == 15
+    for name in ("threshold", "smoothed", "squared"):
+        kt = st.scenario(name, 1).kt
+        assert kt.mode == "policy" and Path(kt.policy.rpartition(":")[0]).is_file()
+        load_policy(kt)
+    assert st.scenario("smoothed", 1).kt.params == {"step": 1.0}
+    claims = load_study(ROOT / "scenarios" / "claims" / "policies.toml")
+    assert claims.kind == "claims" and len(claims.configs) == 12  # 6 configurations, 2 forms
