@@ -195,3 +195,16 @@ def test_file_policies_on_a_scheduler_address(tmp_path, sumo_home):
     info = json.loads((tmp_path / "remote" / "runs" / "threshold-s1" / "run.json").read_text())
     assert info["policy"]["name"] == "threshold.py:Threshold"
     assert info["policy"]["params"]["rho_switch"] == 0.002
+
+
+def test_a_study_reruns_a_run_whose_policy_file_changed(tmp_path, sumo_home):
+    from hexbridge.study.execute import run_study
+
+    law = tmp_path / "law.py"
+    law.write_text((EXAMPLES / "threshold.py").read_text())
+    st = study_from_dict({"name": "edit", "seeds": 1, "base": TINY, "configs": {
+        "law": {"kt.mode": "policy", "kt.policy": "law.py:Threshold"}}}, folder=tmp_path)
+    assert run_study(st, tmp_path / "out", workers=1).ran == 1
+    assert run_study(st, tmp_path / "out", workers=1).ran == 0  # kept: the same file
+    law.write_text(law.read_text() + "\n# edited\n")
+    assert run_study(st, tmp_path / "out", workers=1).ran == 1  # rerun: the file changed

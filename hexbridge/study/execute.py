@@ -228,10 +228,27 @@ def _same_config(run_dir: Path, data: Mapping[str, Any]) -> bool:
         have = load_toml(run_dir / RESOLVED_CONFIG)
         have.pop("versions", None)
         have.pop("network", None)
-        have.pop("policy", None)
-        return scenario_from_dict(have).to_dict() == scenario_from_dict(data).to_dict()
+        record = have.pop("policy", None)
+        want = scenario_from_dict(data)
+        return (scenario_from_dict(have).to_dict() == want.to_dict()
+                and _same_policy_file(want, record))
     except (ConfigError, TypeError, ValueError):
         return False
+
+
+def _same_policy_file(sc: Scenario, record: Any) -> bool:
+    """A run of a policy file is kept only while the file is the one it ran with (its
+    source hash in config.resolved.toml, docs/policies.md)."""
+    from ..model.policies import is_file_spec
+
+    if sc.kt.mode != "policy" or not is_file_spec(sc.kt.policy):
+        return True
+    path = Path(sc.kt.policy.rpartition(":")[0])
+    try:
+        now = hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return False
+    return isinstance(record, Mapping) and record.get("source_sha256") == now
 
 
 def reusable_row(st: Study, study_dir: Path, config: str, seed: int,
