@@ -208,3 +208,18 @@ def test_a_study_reruns_a_run_whose_policy_file_changed(tmp_path, sumo_home):
     assert run_study(st, tmp_path / "out", workers=1).ran == 0  # kept: the same file
     law.write_text(law.read_text() + "\n# edited\n")
     assert run_study(st, tmp_path / "out", workers=1).ran == 1  # rerun: the file changed
+
+
+def test_hexbridge_run_prints_the_policy_error_as_one_line(tmp_path, capsys, hexbridge_cache):
+    from hexbridge.cli import main
+
+    (tmp_path / "bad.py").write_text(BAD)
+    (tmp_path / "s.toml").write_text('[grid]\nrings = 1\n[kt]\nmode = "policy"\n'
+                                     'policy = "bad.py:NanLater"\n'
+                                     '[traffic]\nkind = "batches"\nbatch_sizes = [3]\n'
+                                     'batch_times_s = [0.0]\n')
+    assert main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "r"),
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "policy 'bad.py:NanLater', kt: returned nan" in err[0]
+    assert (tmp_path / "r" / "errors.log").is_file()

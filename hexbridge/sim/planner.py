@@ -169,6 +169,7 @@ class Planner:
     def placeholder_edges(self, a: Aircraft, t: float) -> list[str]:
         """The edges of the model's plan from ``a``'s state with no decision recorded
         and no tie drawn (the route a vehicle is inserted with before SUMO reroutes it)."""
+        self._decider = a.id
         plan0 = self.router.plan(self.cost_array(t, a.kt), a.cell, a.entry, a.dest,
                                  check=False)
         return self.edges.plan_edges(plan0.crossings)

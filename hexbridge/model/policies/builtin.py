@@ -28,4 +28,4 @@ class Curve:
         self.curve = KtCurve(float(k_max), float(slope), float(intercept))
 
     def kt(self, obs) -> float:
-        return self.curve(obs.rho)
+        return float(self.curve(obs.rho))

@@ -27,8 +27,22 @@ class Observation:
     k_t before this update (None at entry); ``rng`` a numpy Generator of its own."""
 
     __slots__ = ("_rng", "_rng_of", *FIELDS)
+    t_s: float
+    aircraft: str
+    fleet_class: str
+    cell: tuple[int, int] | None
+    dest: tuple[int, int, int]
+    in_airspace: int
+    n: int | None
+    area_sq_mi: float | None
+    rho: float | None
+    range_miles: float
+    prev_kt: float | None
+    _rng: np.random.Generator | None
+    _rng_of: Callable[[], np.random.Generator]
 
-    def __init__(self, t_s: float, aircraft: str, fleet_class: str, cell: tuple[int, int],
+    def __init__(self, t_s: float, aircraft: str, fleet_class: str,
+                 cell: tuple[int, int] | None,
                  dest: tuple[int, int, int], in_airspace: int, n: int | None,
                  area_sq_mi: float | None, rho: float | None, range_miles: float,
                  prev_kt: float | None, rng_of: Callable[[], np.random.Generator]):
