@@ -10,8 +10,10 @@ profile (W = 500 s, R_s = 50 mi; ``holding.max_in_airspace = 40`` unless
 (``kt.mode = "policy"``, ``examples/policies/curve.py:PaperCurve``, the same curve to
 the bit), so the two share the machine's load run for run. Printed: the median of the
 runs' ``run_scenario_cpu_s`` (CPU seconds of ``run_scenario`` in the worker, from each
-``run.json``) per configuration, the ratio of the medians (plugin / builtin; the goal
-is at most 1.10), the median of the per-seed ratios, the k_t updates per run, and
+``run.json``; SUMO started for every run unless ``--sumo-start reuse``, so that no
+configuration gets the workers' first starts) per configuration, the ratio of the
+medians (plugin / builtin; the goal is at most 1.10), the median of the per-seed
+ratios, the k_t updates per run, and
 whether the two configurations' tables are equal (they must be: the same law).
 """
 
@@ -55,7 +57,7 @@ def load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def run_study(folder: Path, seeds: int, workers: int, limited: bool) -> Path:
+def run_study(folder: Path, seeds: int, workers: int, limited: bool, start: str) -> Path:
     study = folder / "policy-cost.toml"
     study.write_text(STUDY.format(
         base=ROOT / "scenarios" / "paper.toml", seeds=seeds,
@@ -63,7 +65,7 @@ def run_study(folder: Path, seeds: int, workers: int, limited: bool) -> Path:
         plugin=f"{ROOT / 'examples' / 'policies' / 'curve.py'}:PaperCurve"))
     out = folder / "out"
     cmd = [sys.executable, "-m", "hexbridge.cli", "study", str(study), "--workers",
-           str(workers), "--out", str(out), "--no-progress"]
+           str(workers), "--out", str(out), "--no-progress", "--sumo-start", start]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise SystemExit(f"study failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
@@ -95,10 +97,14 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--unlimited", action="store_true",
                     help="the paper profile as written (default: limited to 40)")
+    ap.add_argument("--sumo-start", choices=("fresh", "reuse"), default="fresh",
+                    help="fresh (default): every run starts its SUMO, so no configuration "
+                         "gets the workers' first, dearer starts; reuse: the study default")
     args = ap.parse_args()
     before = load()
     with tempfile.TemporaryDirectory(prefix="policy-cost-") as tmp:
-        out = run_study(Path(tmp), args.seeds, args.workers, not args.unlimited)
+        out = run_study(Path(tmp), args.seeds, args.workers, not args.unlimited,
+                        args.sumo_start)
         rows = []
         for seed in range(1, args.seeds + 1):
             b = out / "runs" / f"builtin-s{seed}"
