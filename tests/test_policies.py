@@ -289,3 +289,26 @@ def test_the_shipped_policy_study_and_claims_are_planned():
     assert st.scenario("smoothed", 1).kt.params == {"step": 1.0}
     claims = load_study(ROOT / "scenarios" / "claims" / "policies.toml")
     assert claims.kind == "claims" and len(claims.configs) == 12  # 6 configurations, 2 forms
+
+
+def test_a_package_registers_its_policy_by_entry_point(tmp_path, monkeypatch, capsys):
+    """What an installed package's ``[project.entry-points."hexbridge.policies"]`` gives:
+    a dist-info with entry_points.txt (as pip writes it) on the path."""
+    (tmp_path / "mylaws_pkg").mkdir()
+    (tmp_path / "mylaws_pkg" / "__init__.py").write_text(
+        'class Busy:\n    """Full following in busy airspace."""\n'
+        '    def __init__(self, rho_min=0.03):\n        self.rho_min = rho_min\n'
+        '    def kt(self, obs):\n        return 6.0 if obs.rho >= self.rho_min else 0.0\n')
+    info = tmp_path / "mylaws_pkg-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: mylaws-pkg\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[hexbridge.policies]\nbusy = mylaws_pkg:Busy\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    p = load_policy(kt_of(policy="busy", params={"rho_min": 0.05}))
+    assert p.name == "busy" and p.origin == "entry point mylaws_pkg:Busy (mylaws-pkg 0.1)"
+    assert p.instance.kt(obs(0.06)) == 6.0 and p.instance.kt(obs(0.04)) == 0.0
+    assert main(["policies"]) == 0
+    out = capsys.readouterr().out
+    assert "busy  (entry point mylaws_pkg:Busy (mylaws-pkg 0.1))" in out
+    assert "Full following in busy airspace." in out
+    sys.modules.pop("mylaws_pkg", None)
