@@ -25,7 +25,7 @@ from ..model.config import Scenario
 from ..model.geometry import HexGrid
 from ..model.kt import centre_area, counts_in_range, range_covers_airspace
 from ..model.policies import LoadedPolicy, Observation, aircraft_rng, call_kt, load_policy
-from .fleet import EPS_T, Aircraft
+from .aircraft import EPS_T, Aircraft
 from .recorder import Recorder
 
 # positions lie on lanes inside the cells; lanes sit up to half a lane width (1.6 m)
