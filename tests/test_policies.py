@@ -312,3 +312,15 @@ def test_a_package_registers_its_policy_by_entry_point(tmp_path, monkeypatch, ca
     assert "busy  (entry point mylaws_pkg:Busy (mylaws-pkg 0.1))" in out
     assert "Full following in busy airspace." in out
     sys.modules.pop("mylaws_pkg", None)
+
+
+def test_defaults_toml_cannot_hold_are_recorded_as_their_repr(tmp_path):
+    write(tmp_path, "d.py", '''
+        class D:
+            def __init__(self, table=None, weights=(1.0, 2.0)):
+                self.table = table
+            def kt(self, obs):
+                return 0.0
+        ''')
+    rec = load_policy(kt_of(policy=f"{tmp_path / 'd.py'}:D")).record()
+    assert rec["params"] == {"table": "None", "weights": [1.0, 2.0]}

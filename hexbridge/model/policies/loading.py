@@ -69,9 +69,19 @@ class LoadedPolicy:
     uses_density: bool = True
 
     def record(self) -> dict[str, Any]:
-        """What ``config.resolved.toml`` and ``run.json`` say of the policy."""
-        return {"name": self.name, "origin": self.origin, "params": dict(self.params),
+        """What ``config.resolved.toml`` and ``run.json`` say of the policy (a default
+        that TOML cannot hold, such as None or an array, as its repr)."""
+        return {"name": self.name, "origin": self.origin,
+                "params": {k: _plain(v) for k, v in self.params.items()},
                 "source_sha256": self.source_sha256}
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, (bool, int, float, str)):
+        return v
+    if isinstance(v, (list, tuple)) and all(isinstance(x, (bool, int, float, str)) for x in v):
+        return list(v)
+    return repr(v)
 
 
 def short_name(spec: str) -> str:
