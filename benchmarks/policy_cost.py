@@ -15,6 +15,13 @@ configuration gets the workers' first starts) per configuration, the ratio of th
 medians (plugin / builtin; the goal is at most 1.10), the median of the per-seed
 ratios, the k_t updates per run, and
 whether the two configurations' tables are equal (they must be: the same law).
+
+``--baseline OLD`` (a copy of the code before policies, its C kernels compiled in place
+with ``--build-old``) also runs the built-in curve alone with OLD's code, the two trees'
+studies alternated ``--repeats`` times: does going through the policy interface move
+the built-in's per-run CPU?
+
+    cp -r OLD_TREE /tmp/old && python benchmarks/policy_cost.py --baseline /tmp/old --build-old
 """
 
 from __future__ import annotations
@@ -47,9 +54,12 @@ reference = "builtin"
 [configs.builtin]
 "kt.mode" = "adaptive"
 
+{plugin}"""
+
+PLUGIN = """
 [configs.plugin]
 "kt.mode" = "policy"
-"kt.policy" = "{plugin}"
+"kt.policy" = "{path}"
 """
 
 
@@ -57,16 +67,23 @@ def load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def run_study(folder: Path, seeds: int, workers: int, limited: bool, start: str) -> Path:
+def run_study(folder: Path, seeds: int, workers: int, limited: bool, start: str,
+              tree: Path | None = None) -> Path:
+    """The study in ``folder`` with this tree's code (built-in and plug-in), or with
+    ``tree``'s (the built-in alone)."""
+    folder.mkdir(parents=True, exist_ok=True)
     study = folder / "policy-cost.toml"
+    plugin = f"{ROOT / 'examples' / 'policies' / 'curve.py'}:PaperCurve"
     study.write_text(STUDY.format(
         base=ROOT / "scenarios" / "paper.toml", seeds=seeds,
         limit='"holding.max_in_airspace" = 40\n' if limited else "",
-        plugin=f"{ROOT / 'examples' / 'policies' / 'curve.py'}:PaperCurve"))
+        plugin="" if tree else PLUGIN.format(path=plugin)))
     out = folder / "out"
     cmd = [sys.executable, "-m", "hexbridge.cli", "study", str(study), "--workers",
            str(workers), "--out", str(out), "--no-progress", "--sumo-start", start]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    env = {**os.environ, "PYTHONPATH": str(tree)} if tree else None
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env,
+                          cwd=tree if tree else None)
     if proc.returncode != 0:
         raise SystemExit(f"study failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
     return out
@@ -91,6 +108,28 @@ def same_tables(a: Path, b: Path) -> bool:
     return True
 
 
+def cpus(out: Path, config: str, seeds: int) -> list[float]:
+    return [cpu_and_updates(out / "runs" / f"{config}-s{k}")[0] for k in range(1, seeds + 1)]
+
+
+def baseline(args: argparse.Namespace, tmp: Path) -> None:
+    """Built-in curve, this tree against OLD, studies alternated."""
+    new_cpu: list[float] = []
+    old_cpu: list[float] = []
+    for r in range(args.repeats):
+        for which in (("new", "old") if r % 2 == 0 else ("old", "new")):
+            tree = args.baseline if which == "old" else None
+            out = run_study(tmp / f"{which}{r}", args.seeds, args.workers,
+                            not args.unlimited, args.sumo_start, tree)
+            info = json.loads((out / "runs" / "builtin-s1" / "run.json").read_text())
+            if ("policy" in info) != (which == "new"):  # the policies' record: new code only
+                raise SystemExit(f"the {which} study did not run the {which} tree's code")
+            (old_cpu if which == "old" else new_cpu).extend(cpus(out, "builtin", args.seeds))
+    mn, mo = statistics.median(new_cpu), statistics.median(old_cpu)
+    print(f"built-in curve, {len(new_cpu)} runs each: median run_scenario_cpu_s this tree "
+          f"{mn:.3f} s, OLD {mo:.3f} s; ratio {mn / mo:.3f}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=6)
@@ -100,9 +139,23 @@ def main() -> int:
     ap.add_argument("--sumo-start", choices=("fresh", "reuse"), default="fresh",
                     help="fresh (default): every run starts its SUMO, so no configuration "
                          "gets the workers' first, dearer starts; reuse: the study default")
+    ap.add_argument("--baseline", type=Path, help="also the built-in with this tree's code")
+    ap.add_argument("--build-old", action="store_true",
+                    help="compile the baseline's C kernels in place first")
+    ap.add_argument("--repeats", type=int, default=2,
+                    help="alternations of the two trees' studies with --baseline (default 2)")
     args = ap.parse_args()
     before = load()
     with tempfile.TemporaryDirectory(prefix="policy-cost-") as tmp:
+        if args.baseline:
+            if args.build_old:
+                sys.path.insert(0, str(ROOT / "benchmarks"))
+                from reference_runs import build
+
+                build(args.baseline)
+            baseline(args, Path(tmp))
+            print(f"load {before} -> {load()}")
+            return 0
         out = run_study(Path(tmp), args.seeds, args.workers, not args.unlimited,
                         args.sumo_start)
         rows = []
