@@ -55,6 +55,7 @@ from .spec import (
     _load_base,
     _seeds,
     flatten_overrides,
+    policy_relative_to,
     study_from_dict,
 )
 
@@ -199,7 +200,8 @@ def load_comparison_studies(raw: Any, folder: Path) -> tuple[list[StudyEntry], d
         elif {k: v for k, v in base0.items() if k != "name"} != norm:
             raise ConfigError(f"{key}: study {st.name} has another base scenario than "
                               f"{base_key0}; an audit's studies must share one base")
-        bo = flatten_overrides(sdata.get("base_overrides", {}), f"{key}.base_overrides")
+        bo = policy_relative_to(flatten_overrides(sdata.get("base_overrides", {}),
+                                                  f"{key}.base_overrides"), sfolder)
         studies.append((st.name, st, bo, key))
     assert base0 is not None
     return studies, base0
