@@ -218,8 +218,8 @@ def _earlier_run(out: Path, sc) -> str | None:
         old = load_toml(out / RESOLVED_CONFIG)
     except ConfigError:  # missing or damaged: the run there is replaced all the same
         return f"its {RESOLVED_CONFIG} unreadable"
-    old.pop("versions", None)
-    old.pop("network", None)
+    for record in ("versions", "network", "policy"):  # what the run recorded, not settings
+        old.pop(record, None)
     before, now = _flat(old), _flat(sc.to_dict())
     diff = [k for k in sorted(set(before) | set(now)) if before.get(k) != now.get(k)]
     if not diff:

@@ -55,6 +55,7 @@ from ..results.spec import (  # noqa: F401 - the study's names, importable from 
     dump_study,
     flatten_overrides,
     parse_study,
+    policy_relative_to,
     read_study_dir,
     resolved_base,
 )

@@ -21,6 +21,7 @@ from ..results.spec import (
     _load_base,
     flatten_overrides,
     parse_study,
+    policy_relative_to,
 )
 
 RUN_SEP = "+"  # run configuration = <variant>+<configuration>
@@ -102,7 +103,8 @@ def load_comparison_studies(raw: Any, folder: Path) -> tuple[list[StudyEntry], d
         elif {k: v for k, v in base0.items() if k != "name"} != norm:
             raise ConfigError(f"{key}: study {st.name} has another base scenario than "
                               f"{base_key0}; an audit's studies must share one base")
-        bo = flatten_overrides(sdata.get("base_overrides", {}), f"{key}.base_overrides")
+        bo = policy_relative_to(flatten_overrides(sdata.get("base_overrides", {}),
+                                                  f"{key}.base_overrides"), sfolder)
         studies.append((st.name, st, bo, key))
     assert base0 is not None
     return studies, base0

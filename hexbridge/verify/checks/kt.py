@@ -1,13 +1,27 @@
 """k_t (docs/model.md section 8): the k_t history follows the update period and the curve (or
-the fixed value); each decision used the aircraft's current k_t."""
+the fixed value; a policy of a researcher's own, docs/policies.md: finite values); each
+decision used the aircraft's current k_t."""
 
 from __future__ import annotations
 
 import bisect
 import math
+from typing import Any
 
 from ...model.kt import KtCurve
+from ...model.policies import Curve, Fixed, spec_of
 from ..index import RunIndex, col
+
+
+def _builtin_law(sc: Any) -> tuple[float | None, KtCurve | None]:
+    """The fixed value or the curve of a run whose policy is a built-in (docs/policies.md);
+    (None, None) for a policy of its own, whose k_t is only required finite."""
+    name, params = spec_of(sc.kt)
+    if name == "fixed":
+        return Fixed(**params).value, None
+    if name == "curve":
+        return None, Curve(**params).curve
+    return None, None
 
 
 def check_kt(ix: RunIndex) -> None:
@@ -16,7 +30,7 @@ def check_kt(ix: RunIndex) -> None:
     ix.require("aircraft", "decisions")
     sc, tol, dt = ix.sc, ix.tol, ix.dt
     by_ac = {aid: list(rows) for aid, rows in ix.kt_rows.items()}
-    curve = KtCurve(sc.kt.k_max, sc.kt.slope, sc.kt.intercept)
+    fixed, curve = _builtin_law(sc)
     upd = sc.kt.update_s
     kt_hist: dict[str, tuple[list[float], list[float]]] = {}
     for a in ix.order:
@@ -43,14 +57,17 @@ def check_kt(ix: RunIndex) -> None:
             if not (due - tol <= t <= due + dt + tol) or t > end + tol:
                 raise ix.fail("k_t", a.id, None, t,
                               f"k_t update {n} at {t:.3f} s, due at {due:.3f} s")
-            if sc.kt.mode == "fixed":
-                if k != sc.kt.value:
+            if fixed is not None:
+                if k != fixed:
                     raise ix.fail("k_t", a.id, None, t,
-                                  f"k_t {k!r} in fixed mode with value {sc.kt.value!r}")
-            elif not (rho > 0 and math.isclose(k, float(curve(rho)), rel_tol=1e-12,
-                                               abs_tol=1e-15)):
-                raise ix.fail("k_t", a.id, None, t,
-                              f"k_t {k!r} is not the curve at rho = {rho!r}")
+                                  f"k_t {k!r} in fixed mode with value {fixed!r}")
+            elif curve is not None:
+                if not (rho > 0 and math.isclose(k, float(curve(rho)), rel_tol=1e-12,
+                                                 abs_tol=1e-15)):
+                    raise ix.fail("k_t", a.id, None, t,
+                                  f"k_t {k!r} is not the curve at rho = {rho!r}")
+            elif not math.isfinite(k):  # a policy's own law: any finite k_t
+                raise ix.fail("k_t", a.id, None, t, f"k_t {k!r} is not finite")
         if math.isfinite(end) and end - rows[-1][0] > upd + dt + tol:
             raise ix.fail("k_t", a.id, None, rows[-1][0] + upd,
                           "k_t update missing before the exit")

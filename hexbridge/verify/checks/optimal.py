@@ -1,6 +1,7 @@
 """Decisions optimal (docs/model.md sections 3, 4, 5): every decision's path cost is the
-optimum of the routing query rebuilt from the tables, its exit starts an optimal
-path, its tied exits the query's."""
+optimum of the routing query rebuilt from the tables (with the run's policy's own
+following term, docs/policies.md), its exit starts an optimal path, its tied exits the
+query's."""
 
 from __future__ import annotations
 
@@ -12,6 +13,12 @@ import numpy as np
 from ...model import costs as costs_mod
 from ...model.geometry import N_EDGES, opposite
 from ...model.patternmap import PatternMap
+from ...model.policies import (
+    call_following,
+    following_costs,
+    following_hold_costs,
+    load_policy,
+)
 from ...model.router import Router
 from ..index import Aircraft, RunIndex, as_float, col
 
@@ -55,17 +62,21 @@ def check_optimal(ix: RunIndex) -> None:
     next_cell = sc.holding.exclude_scope == "next-cell"
     lowest = ro.tie_break == "lowest-edge" and ro.router == "hexbridge"
     cache_key = None
-    C = view = None
+    C = view = F = None
+    # a policy's own following term, called again from the recorded policy
+    follow = load_policy(sc.kt) if sc.kt.mode == "policy" else None
     for k in range(n):
         m = int(mrec[k])
         while done < m:
             pm.record(rc[done], ri[done], rj[done], rt[done])
             done += 1
         t = float(ts[k])
-        key = (m, t, float(kts[k]))
+        direct = ix.ac[str(ids[k])].direct  # least-U, the publication's term at k_t = 0
+        key = (m, t, float(kts[k]), direct)
         if key != cache_key:
             view = _view(pm, ro, t)
-            C = costs_mod.cell_costs(U_cells, view, float(kts[k]), mac, closed)
+            C, F = _costs(None if direct else follow, U_cells, view, float(kts[k]), mac,
+                          closed, str(ids[k]), t)
             cache_key = key
         aid = str(ids[k])
         a = ix.ac[aid]
@@ -73,8 +84,9 @@ def check_optimal(ix: RunIndex) -> None:
         excl = ix.de.excl[k]
         first = None
         if reason[k] == "hold_timeout":
-            first = costs_mod.hold_first_arc_costs(U_cells[c], view[c], float(kts[k]), i,
-                                                   int(held[k]), mac)
+            first = (costs_mod.hold_first_arc_costs(U_cells[c], view[c], float(kts[k]), i,
+                                                    int(held[k]), mac) if F is None else
+                     following_hold_costs(U_cells[c], F[c], i, int(held[k]), mac))
             if next_cell and excl:  # excluded as the next cell only
                 first, excl = _next_cell_only(ix, c, first, excl), ()
         plan = router.plan(C, c, i, a.dest_boundary, excluded=excl, first_arc_costs=first)
@@ -90,6 +102,16 @@ def check_optimal(ix: RunIndex) -> None:
             _optimal_first_arc(ix, router, C, fac, a, c, j, excl, plan, t)
         if tied_col is not None:
             _tie(ix, aid, c, t, j, tuple(int(e) for e in tied_col[k]), plan.tied, lowest)
+
+
+def _costs(policy: Any, U_cells: np.ndarray, view: np.ndarray, kt: float, mac: float,
+           closed: np.ndarray, aid: str, t: float) -> tuple[np.ndarray, np.ndarray | None]:
+    """The cost array of a decision and the policy's following term (None for the
+    publication's term, then the costs are ``cell_costs``)."""
+    if policy is None or policy.following is None:
+        return costs_mod.cell_costs(U_cells, view, kt, mac, closed), None
+    F = call_following(policy.name, policy.following, view, kt, aid, t)
+    return following_costs(U_cells, F, mac, closed if closed.any() else None), F
 
 
 def _view(pm: PatternMap, ro: Any, t: float) -> np.ndarray:
