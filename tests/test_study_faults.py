@@ -2,7 +2,7 @@
 running a simulation is SIGKILLed in the middle of the run, while ``hexbridge study`` is
 running in its own process.
 
-What must hold (docs/studies.md, "Resuming" and "Failures"):
+What must hold (docs/running.md, "Resuming" and "Failures"):
 
 * the study finishes; its exit status is 0 when every run finished, 1 when one failed;
 * every run finished before the kill is untouched (same files, same bytes, same mtimes);
@@ -293,7 +293,7 @@ def test_worker_killed_on_both_attempts_is_recorded_and_resumed(tmp_path, sumo_h
     gate.release_all()
     rc, stdout, stderr = _finish(proc)
     wall = time.time() - t0
-    assert rc == 1, stdout + stderr  # a run failed (docs/studies.md: exit status 1)
+    assert rc == 1, stdout + stderr  # a run failed (docs/running.md: exit status 1)
     assert "Traceback" not in stderr, stderr
     assert _summary(stdout) == (6, 0)
     assert f"failed: {first.run.rsplit('-s', 1)[0]} seed {first.run.rsplit('-s', 1)[1]}: " \
