@@ -140,8 +140,8 @@ def test_netgen_needs_out_and_keeps_other_folders(tmp_path, sumo_home):
     assert hexbridge.netgen(1, 2.5, other).is_file()  # a network folder is replaced
 
 
-def test_the_readme_netgen_line_does_not_touch_sumo_net():
-    text = (REPO / "README.md").read_text()
+def test_the_docs_netgen_line_does_not_touch_sumo_net():
+    text = (REPO / "docs" / "getting-started.md").read_text()  # "From Python"
     snippet = text[text.index("```python\nimport hexbridge\n\nif __name__ == \"__main__\":"):]
     snippet = snippet[:snippet.index("```\n", 10)]
     line = next(ln for ln in snippet.splitlines() if "hexbridge.netgen(" in ln)

@@ -307,11 +307,11 @@ def _density_violations(sc, out: Path) -> int:
     return bad
 
 
-def test_the_readme_extensions_example_is_a_valid_scenario():
+def test_the_extensions_example_of_the_docs_is_a_valid_scenario():
     import re
     import tomllib
 
-    text = (REPO / "README.md").read_text(encoding="utf-8")
+    text = (REPO / "docs" / "running.md").read_text(encoding="utf-8")  # "Scenarios"
     block = next(b for b in re.findall(r"```toml\n(.*?)```", text, re.S)
                  if "fleet.classes" in b)
     sc = scenario_from_dict(tomllib.loads(block))

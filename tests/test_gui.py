@@ -199,12 +199,12 @@ def test_a_new_run_removes_the_old_screenshots(tmp_path, hexbridge_cache):
 
 @pytest.mark.gui(needs="xvfb-run")
 @pytest.mark.sumo
-def test_the_readme_xvfb_run_command(tmp_path, hexbridge_cache):
-    """The README's `xvfb-run -a hexbridge run scenarios/demo.toml --gui --screenshot
+def test_the_documented_xvfb_run_command(tmp_path, hexbridge_cache):
+    """docs/running.md's `xvfb-run -a hexbridge run scenarios/demo.toml --gui --screenshot
     --every 300`, as written (xvfb-run gives it a display of its own)."""
     xvfb_run = shutil.which("xvfb-run")
     if xvfb_run is None:
-        pytest.fail("the README's gui example needs xvfb-run: apt-get install xvfb (or "
+        pytest.fail("the documented gui example needs xvfb-run: apt-get install xvfb (or "
                     "deselect with -m 'not gui')", pytrace=False)
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "COLUMNS")}
     hexbridge = Path(sys.executable).with_name("hexbridge")

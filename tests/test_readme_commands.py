@@ -1,6 +1,8 @@
-"""The README's command table against the parser: every option of every subcommand
-(what ``--help`` shows) appears in the table's rows for that command, so the two
-cannot drift; and an option with a default says it in its help."""
+"""The command table of docs/running.md ("The commands") against the parser: every
+option of every subcommand (what ``--help`` shows) appears in the table's rows for that
+command, so the two cannot drift; and an option with a default says it in its help.
+(The site's command-line reference is rendered from the parser itself:
+tests/test_cli_reference.py.)"""
 
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ import pytest
 from hexbridge.cli import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
+TABLE_PAGE = ROOT / "docs" / "running.md"
 
 
 def _subparsers() -> dict[str, argparse.ArgumentParser]:
@@ -30,7 +33,7 @@ def _table_rows() -> dict[str, str]:
     """The command table's rows, joined per subcommand (``run``: every row whose command
     cell starts with `hexbridge run`)."""
     rows: dict[str, str] = {}
-    for line in (ROOT / "README.md").read_text(encoding="utf-8").splitlines():
+    for line in TABLE_PAGE.read_text(encoding="utf-8").splitlines():
         m = re.match(r"^\| `hexbridge ([a-z]+)\b", line)
         if m:
             rows[m.group(1)] = rows.get(m.group(1), "") + " " + line
@@ -42,13 +45,13 @@ def test_the_table_is_found():
 
 
 @pytest.mark.parametrize("command", sorted(_subparsers()))
-def test_every_option_of_the_command_is_in_the_readme_table(command):
+def test_every_option_of_the_command_is_in_the_command_table(command):
     rows = _table_rows()
-    assert command in rows, f"README's command table has no row for hexbridge {command}"
+    assert command in rows, f"docs/running.md's command table has no row for hexbridge {command}"
     named = set(re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", rows[command]))
     missing = [a.option_strings[-1] for a in _shown_options(_subparsers()[command])
                if not set(a.option_strings) & named]
-    assert missing == [], (f"hexbridge {command}: options not in README's command table: "
+    assert missing == [], (f"hexbridge {command}: options not in docs/running.md's command table: "
                            f"{', '.join(missing)}")
 
 

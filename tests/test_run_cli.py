@@ -206,8 +206,9 @@ def test_bad_input_is_one_line_naming_the_key(tmp_path, hexbridge_cache, files, 
 
 
 def test_window_inf_is_no_discounting(tmp_path, hexbridge_cache):
-    """The README's `--set routing.window_s=inf` ("no discounting") runs, and gives the
-    tables of `--set routing.view=none` exactly (it used to crash in the cost cache)."""
+    """The documented `--set routing.window_s=inf` ("no discounting"; docs/running.md) runs,
+    and gives the tables of `--set routing.view=none` exactly (it used to crash in the cost
+    cache)."""
     outs = {}
     for name, setting in (("inf", "routing.window_s=inf"), ("none", "routing.view=none")):
         out = tmp_path / name

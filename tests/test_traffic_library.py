@@ -1,6 +1,6 @@
 """Opt-in: a trajectories file (``hexbridge export RUN_DIR --trajectories``) opened by
-the traffic library itself, in an environment of its own (README, "Into BlueSky and
-traffic"): ``HEXBRIDGE_TRAJECTORIES=PATH python -m pytest tests/test_traffic_library.py``.
+the traffic library itself, in an environment of its own (docs/exports.md, "Into BlueSky
+and traffic"): ``HEXBRIDGE_TRAJECTORIES=PATH python -m pytest tests/test_traffic_library.py``.
 Skipped without the variable or without traffic. Imports nothing of hexbridge."""
 
 from __future__ import annotations

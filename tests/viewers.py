@@ -1,7 +1,7 @@
 """The programs the viewer tests need, and what is missing of them.
 
 Two markers need programs outside Python: ``gui`` (sumo-gui under an X display:
-``DISPLAY``, else ``Xvfb``; the README's example also ``xvfb-run``, marked
+``DISPLAY``, else ``Xvfb``; the example of docs/running.md also ``xvfb-run``, marked
 ``@pytest.mark.gui(needs="xvfb-run")``) and ``browser`` (headless Chromium:
 ``chromium`` and ``chromedriver``, found on PATH or through HEXBRIDGE_CHROMIUM /
 HEXBRIDGE_CHROMEDRIVER, and selenium from the ``test`` extra).
@@ -54,7 +54,7 @@ def find_program(env: str | None, *names: str) -> str | None:
 
 def missing_display(need_xvfb_run: bool = False) -> str | None:
     """What a gui test lacks: an X display (``DISPLAY`` or ``Xvfb``), and for the
-    README's example ``xvfb-run``; None when nothing."""
+    example of docs/running.md ``xvfb-run``; None when nothing."""
     if need_xvfb_run and find_program(None, "xvfb-run") is None:
         return f"{PREFIX} xvfb-run is not installed: {XVFB_INSTALL}"
     if not os.environ.get("DISPLAY") and find_program(None, "Xvfb") is None:
