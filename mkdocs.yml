@@ -78,7 +78,7 @@ markdown_extensions:
   - pymdownx.highlight
   - pymdownx.superfences
   - pymdownx.snippets:
-      base_path: ["."]
+      base_path: [!relative $config_dir]
       check_paths: true
 
 plugins:
