@@ -50,3 +50,10 @@ def test_first_look_commands_work_as_written(tmp_path, hexbridge_cache):
     page = tmp_path / look[1][3]
     assert page.is_file() and page.read_text().startswith("<!DOCTYPE html>")
     assert (page.parent / "figures" / "pattern.png").is_file()
+
+
+def test_the_readme_fits_on_a_few_screens():
+    """At most 250 lines, none over 200 characters: the manual is docs/, not the README."""
+    lines = (ROOT / "README.md").read_text(encoding="utf-8").splitlines()
+    assert len(lines) <= 250, len(lines)
+    assert [n for n, ln in enumerate(lines, 1) if len(ln) > 200] == []
