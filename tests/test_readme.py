@@ -53,11 +53,16 @@ def test_first_look_commands_work_as_written(tmp_path, hexbridge_cache):
 
 
 def test_what_a_run_writes_names_every_file_of_a_run_folder(tmp_path, hexbridge_cache):
-    """Every file a plain run writes into its folder is named in "What a run writes"
-    (the network by its role, "+ the network")."""
+    """Every file a plain run writes into its folder is named in docs/running.md's "What
+    a run writes" (the network by its role, "+ the network")."""
+    import re
+
     from hexbridge.sim.run import NET_FILE
 
-    section = _section("What a run writes")
+    text = (ROOT / "docs" / "running.md").read_text(encoding="utf-8")
+    m = re.search(r"^## What a run writes\n(.*?)(?=^## )", text, re.S | re.M)
+    assert m, "docs/running.md has no section 'What a run writes'"
+    section = m.group(1)
     out = tmp_path / "run"
     proc = subprocess.run([sys.executable, "-m", "hexbridge.cli", "run",
                            str(ROOT / "scenarios" / "demo.toml"), "--out", str(out),
@@ -66,3 +71,10 @@ def test_what_a_run_writes_names_every_file_of_a_run_folder(tmp_path, hexbridge_
     names = sorted(p.name for p in out.iterdir() if p.is_file() and p.name != NET_FILE)
     assert "sumo-errors.log" in names
     assert [n for n in names if f"`{n}`" not in section] == []
+
+
+def test_the_readme_fits_on_a_few_screens():
+    """At most 250 lines, none over 200 characters: the manual is docs/, not the README."""
+    lines = (ROOT / "README.md").read_text(encoding="utf-8").splitlines()
+    assert len(lines) <= 250, len(lines)
+    assert [n for n, ln in enumerate(lines, 1) if len(ln) > 200] == []
