@@ -32,9 +32,9 @@ from ...outputs import (
     study_run_dir,
 )
 from ...results.measures import entropy_decreases, run_measures
+from ..looks import NOT_REACHED
 
 CLAIMS_PLAN = "claims.json"  # = hexbridge.study.claims.CLAIMS_PLAN
-NOT_REACHED = ("pending", "not_run")  # a run not made yet: its look is not reached
 MEASURE_COLUMNS = ("travel", "congestion", "entropy", "entropy_final", "entropy_drops",
                    "entropy_max_drop", "entropy_weighted_drops")
 # a study table written before this column has the others: its measures stand, and

@@ -20,26 +20,16 @@ import pandas as pd
 
 from ...stats import verdicts as V
 from ...stats.inference import MIN_SEEDS
-from .data import NOT_REACHED, ClaimsData, load_claims
+from ..looks import reached_look as _reached
+from .data import ClaimsData, load_claims
 
 MEASURE_UNITS = {"travel": "s", "congestion": "aircraft", "entropy": "bits"}
 
 
 def reached_look(data: ClaimsData) -> tuple[int, bool]:
-    """(seeds, planned): the largest planned look whose runs have all ended (finished
-    or failed), and True; or, before the first look, the most seeds (at least 2) whose
-    runs have all ended, and False (0 when fewer than 2 have)."""
-    done = data.runs.assign(ended=~data.runs["status"].isin(NOT_REACHED))
-    ended_seeds = done.groupby("seed")["ended"].all()
-    n = 0
-    for s in data.seeds:
-        if not bool(ended_seeds.get(s, False)):
-            break
-        n += 1
-    planned = [k for k in data.looks if k <= n]
-    if planned:
-        return planned[-1], True
-    return (n if n >= 2 else 0), False
+    """(seeds, planned): the look every run of the claims folder has reached
+    (:func:`hexbridge.report.looks.reached_look`)."""
+    return _reached(data.runs, data.seeds, data.looks)
 
 
 def _per_seed(runs: pd.DataFrame, config: str, measure: str) -> tuple[dict[int, float],

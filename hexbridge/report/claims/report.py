@@ -27,6 +27,7 @@ from ...outputs import atomic_write_text
 from ...stats import verdicts as V
 from ...stats.inference import MIN_SEEDS
 from ..html import CSS, html_img, refused_note, report_folders
+from ..looks import look_note as _look_note
 from .data import ClaimsData, load_claims
 from .evaluate import evaluate, reached_look
 from .figures import fig_claim, short
@@ -49,26 +50,6 @@ class ClaimsReport:
     damaged: list[str] = field(default_factory=list)  # refused runs, one line each
 
 
-def look_note(data: ClaimsData, seeds: int, planned: bool, stopped: bool = False) -> str:
-    """Which look the page is evaluated at, and why (one sentence)."""
-    looks = ", ".join(map(str, data.looks)) or "none"
-    if planned and stopped:
-        last = seeds == data.looks[-1]
-        return (f"Evaluated at {seeds} seeds: the look at which the until-decided run "
-                f"stopped ({'the last planned look' if last else 'every claim decided'}). "
-                f"Planned looks: {looks} seeds.")
-    if planned:
-        later = [k for k in data.looks if k > seeds]
-        why = (f"the largest planned look that every run has reached (the next, {later[0]} "
-               f"seeds, is not complete)" if later else "the last planned look")
-        return f"Evaluated at {seeds} seeds: {why}. Planned looks: {looks} seeds."
-    if seeds:
-        return (f"Evaluated at {seeds} seeds, which is not a planned look: no planned look "
-                f"({looks} seeds) has all its runs yet, and the first {seeds} seeds have. "
-                f"The level is that of the planned looks, so a verdict here is provisional.")
-    return f"No seed has all its runs yet: nothing to evaluate. Planned looks: {looks} seeds."
-
-
 def write_claims_report(claims_dir: str | Path, out: str | Path | None = None, *,
                         seeds: int | None = None) -> ClaimsReport:
     """``verdicts.csv``, ``comparisons.csv``, one forest plot per claim and
@@ -86,7 +67,7 @@ def write_claims_report(claims_dir: str | Path, out: str | Path | None = None, *
                           f"report")
     verdicts, comps = evaluate(data, seeds)
     outd = Path(out) if out is not None else data.dir / "report"
-    note = look_note(data, seeds, planned, stopped=given)
+    note = _look_note(data.looks, seeds, planned, stopped=given)
     return write_pages(data, verdicts, comps, outd, seeds, note)
 
 

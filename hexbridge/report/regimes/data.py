@@ -28,9 +28,9 @@ import pandas as pd
 
 from ...errors import ReportError
 from ...outputs import FINAL_STATUSES, STUDY_INFO, STUDY_TABLE, study_run_dir
+from ..looks import NOT_REACHED
 
 REGIMES_PLAN = "regimes.json"  # = hexbridge.study.regimes.REGIMES_PLAN
-NOT_REACHED = ("pending", "not_run")  # a run not made yet: its look is not reached
 RUN_COLUMNS = ["run", "row", "volume", "seed", "status", "finished", "failed", "travel",
                "throughput_per_h", "counted", "counted_arrived"]
 

@@ -24,6 +24,7 @@ from ...errors import ReportError
 from ...outputs import atomic_write_text
 from ...stats import regimes as R
 from ..html import CSS, html_img, report_folders
+from ..looks import look_note as _look_note
 from .data import RegimesData, load_regimes
 from .figures import fig_effects, fig_map
 from .tables import answers, best_fixed, cell_table, reached_look
@@ -49,24 +50,6 @@ class RegimesReport:
     best: pd.DataFrame
     seeds: int
     look_note: str
-
-
-def look_note(data: RegimesData, seeds: int, planned: bool, stopped: bool = False) -> str:
-    """Which look the page is evaluated at, and why (one sentence)."""
-    looks = ", ".join(map(str, data.looks)) or "none"
-    if planned and stopped:
-        last = seeds == data.looks[-1]
-        return (f"Evaluated at {seeds} seeds: the look at which the until-decided run "
-                f"stopped ({'the last planned look' if last else 'every cell decided'}). "
-                f"Planned looks: {looks} seeds.")
-    if planned:
-        later = [k for k in data.looks if k > seeds]
-        why = (f"the largest planned look that every run has reached (the next, {later[0]} "
-               f"seeds, is not complete)" if later else "the last planned look")
-        return f"Evaluated at {seeds} seeds: {why}. Planned looks: {looks} seeds."
-    return (f"Evaluated at {seeds} seeds, which is not a planned look: no planned look "
-            f"({looks} seeds) has all its runs yet, and the first {seeds} seeds have. The "
-            f"level is that of the planned looks, so a verdict here is provisional.")
 
 
 def evaluate_regimes(regimes_dir: str | Path, seeds: int) -> pd.DataFrame:
@@ -113,7 +96,8 @@ def write_regimes_report(regimes_dir: str | Path, out: str | Path | None = None,
             fig_map(cells, data.rows, data.volumes, [data.density(v) for v in data.volumes],
                     figd / "map.png", scale_limit(cells))]
     looks = outd / LOOKS_TABLE
-    note = look_note(data, seeds, planned, stopped=given)
+    note = _look_note(data.looks, seeds, planned, stopped=given,
+                      decided="every cell decided")
     page = regimes_page(data, cells, ans, best, figs, note,
                         pd.read_csv(looks, dtype={"seeds_needed": str})
                         if looks.is_file() else None)

@@ -14,7 +14,8 @@ import pandas as pd
 
 from ...stats import regimes as R
 from ...stats import verdicts as V
-from .data import NOT_REACHED, RegimesData
+from ..looks import reached_look as _reached
+from .data import RegimesData
 
 BASELINE = "baseline"
 CELL_COLUMNS = ["row", "volume", "density", "seeds", "seeds_dropped", "alpha", "level",
@@ -25,20 +26,9 @@ CELL_COLUMNS = ["row", "volume", "density", "seeds", "seeds_dropped", "alpha", "
 
 
 def reached_look(data: RegimesData) -> tuple[int, bool]:
-    """(seeds, planned): the largest planned look whose runs have all ended, and True;
-    before the first look, the most seeds (at least 2) whose runs have all ended, and
-    False (0 when fewer than 2 have)."""
-    ended = data.runs.assign(ended=~data.runs["status"].isin(NOT_REACHED))
-    by_seed = ended.groupby("seed")["ended"].all()
-    n = 0
-    for s in data.seeds:
-        if not bool(by_seed.get(s, False)):
-            break
-        n += 1
-    planned = [k for k in data.looks if k <= n]
-    if planned:
-        return planned[-1], True
-    return (n if n >= 2 else 0), False
+    """(seeds, planned): the look every run of the regime folder has reached
+    (:func:`hexbridge.report.looks.reached_look`)."""
+    return _reached(data.runs, data.seeds, data.looks)
 
 
 def _per_seed(runs: pd.DataFrame, row: str, volume: int, col: str
