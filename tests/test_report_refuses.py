@@ -2,7 +2,7 @@
 (:func:`hexbridge.outputs.refused_run`): a finished run whose table was truncated or
 deleted is left out, named in one line ``refused DIR: run <run>: <file>: ...`` by the
 command and in a note on the page. One small folder of each kind (claims, audit,
-capacity, calibration) on the 7-cell airspace, real SUMO."""
+capacity, calibration, regimes) on the 7-cell airspace, real SUMO."""
 
 from __future__ import annotations
 
@@ -73,6 +73,13 @@ def _calibration() -> dict:
             "calibration": {"volumes": [2], "kt_values": [0]}}
 
 
+def _regimes() -> dict:
+    return {"kind": "regimes", "name": "map", "base": {"grid": {"rings": 1}},
+            "volumes": [2], "looks": [2], "duration_s": 400.0, "warmup_s": 100.0,
+            "base_overrides": {"end.max_time_s": 1500.0, "end.gridlock_s": 600.0},
+            "rows": {"fixed3": {"mode": "fixed", "value": 3.0}}}
+
+
 @pytest.fixture(scope="module")
 def folders(tmp_path_factory, hexbridge_cache):
     d = tmp_path_factory.mktemp("refuses")
@@ -83,7 +90,8 @@ def folders(tmp_path_factory, hexbridge_cache):
     for kind, st in (("claims", load_study(d / "claims.toml")),
                      ("audit", load_study(d / "audit.toml")),
                      ("capacity", study_from_dict(_capacity())),
-                     ("calibration", study_from_dict(_calibration()))):
+                     ("calibration", study_from_dict(_calibration())),
+                     ("regimes", study_from_dict(_regimes()))):
         out[kind] = d / kind
         run_study(st, out[kind], workers=1)
     return out
@@ -103,7 +111,7 @@ def _damage(folder: Path) -> tuple[str, str]:
             f"refused {folder}: run {runs[1].name}: aircraft.parquet: missing")
 
 
-@pytest.mark.parametrize("kind", ["claims", "audit", "capacity", "calibration"])
+@pytest.mark.parametrize("kind", ["claims", "audit", "capacity", "calibration", "regimes"])
 def test_a_report_refuses_damaged_runs_naming_them(folders, kind, capsys):
     from hexbridge.cli import main
 

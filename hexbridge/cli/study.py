@@ -297,6 +297,7 @@ def _regimes_until_decided(st, args) -> int:
 
 def _print_regimes(rep, folder=None) -> None:
     print(f"regime map: {rep.html}")
+    _print_refused(folder if folder is not None else rep.out.parent, rep.damaged)
     print(f"  {rep.look_note}")
     for a in rep.answers["answer"]:
         print(f"  {a}")

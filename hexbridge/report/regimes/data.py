@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +27,15 @@ import numpy as np
 import pandas as pd
 
 from ...errors import ReportError
-from ...outputs import FINAL_STATUSES, STUDY_INFO, STUDY_TABLE, study_run_dir
+from ...outputs import (
+    FINAL_STATUSES,
+    STUDY_INFO,
+    STUDY_TABLE,
+    read_marker,
+    refused_run,
+    run_name,
+    study_run_dir,
+)
 from ..looks import NOT_REACHED
 
 REGIMES_PLAN = "regimes.json"  # = hexbridge.study.regimes.REGIMES_PLAN
@@ -49,6 +57,9 @@ class RegimesData:
     info: dict[str, Any]
     runs: pd.DataFrame
     seeds: list[int]
+    # finished runs whose files no longer match their run.json, one line each
+    # ("fixed3+n05-s1: aircraft.parquet: missing"; hexbridge.outputs.refused_run)
+    damaged: list[str] = field(default_factory=list)
 
     @property
     def looks(self) -> list[int]:
@@ -89,7 +100,11 @@ def run_values(ac: pd.DataFrame, warmup_s: float, duration_s: float) -> dict[str
             "counted": float(counted.sum()), "counted_arrived": float(len(tt))}
 
 
-def _runs(d: Path, plan: dict[str, Any], table: pd.DataFrame, read: bool) -> pd.DataFrame:
+def _runs(d: Path, plan: dict[str, Any], table: pd.DataFrame, read: bool,
+          damaged: list[str]) -> pd.DataFrame:
+    """One row per run; a finished run whose files no longer match its ``run.json`` is
+    refused as the study report refuses it: status ``damaged``, counted as failed, its
+    line appended to ``damaged``."""
     cell = {r["run"]: r for r in plan["runs"]}
     warm, dur = float(plan["warmup_s"]), float(plan["duration_s"])
     rows = []
@@ -98,9 +113,15 @@ def _runs(d: Path, plan: dict[str, Any], table: pd.DataFrame, read: bool) -> pd.
         finished = status in FINAL_STATUSES
         vals = {"travel": math.nan, "throughput_per_h": math.nan, "counted": math.nan,
                 "counted_arrived": math.nan}
+        rd = study_run_dir(d, cfg, seed)
+        line = refused_run(rd, read_marker(rd), run_name(cfg, seed)) \
+            if finished and read else None
+        if line:
+            finished, status = False, "damaged"
+            damaged.append(line)
         if finished and read:
             try:
-                ac = pd.read_parquet(study_run_dir(d, cfg, seed) / "aircraft.parquet",
+                ac = pd.read_parquet(rd / "aircraft.parquet",
                                      columns=["status", "entry_s", "exit_s", "travel_s"])
                 vals = run_values(ac, warm, dur)
             except (OSError, ValueError, KeyError):  # its tables are gone: it failed
@@ -132,4 +153,6 @@ def load_regimes(regimes_dir: str | Path, seeds: int | None = None, read: bool =
         {int(s) for s in table["seed"]})
     if seeds is not None:
         table = table[table["seed"].isin(all_seeds[:seeds])]
-    return RegimesData(d, plan, info, _runs(d, plan, table, read), all_seeds)
+    damaged: list[str] = []
+    runs = _runs(d, plan, table, read, damaged)
+    return RegimesData(d, plan, info, runs, all_seeds, damaged)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import html
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +23,7 @@ from ... import __version__
 from ...errors import ReportError
 from ...outputs import atomic_write_text
 from ...stats import regimes as R
-from ..html import CSS, html_img, report_folders
+from ..html import CSS, html_img, refused_note, report_folders
 from ..looks import look_note as _look_note
 from .data import RegimesData, load_regimes
 from .figures import fig_effects, fig_map
@@ -50,6 +50,7 @@ class RegimesReport:
     best: pd.DataFrame
     seeds: int
     look_note: str
+    damaged: list[str] = field(default_factory=list)  # refused runs, one line each
 
 
 def evaluate_regimes(regimes_dir: str | Path, seeds: int) -> pd.DataFrame:
@@ -103,7 +104,8 @@ def write_regimes_report(regimes_dir: str | Path, out: str | Path | None = None,
                         if looks.is_file() else None)
     path = outd / "report.html"
     atomic_write_text(path, page)
-    return RegimesReport(outd, path, tables, figs, cells, ans, best, seeds, note)
+    return RegimesReport(outd, path, tables, figs, cells, ans, best, seeds, note,
+                         list(data.damaged))
 
 
 # -- HTML -------------------------------------------------------------------------
@@ -272,7 +274,7 @@ def regimes_page(data: RegimesData, cells: pd.DataFrame, ans: pd.DataFrame,
              f"</style></head><body>",
              f"<h1>Where traffic-following pays: {html.escape(name)}</h1>",
              f"<p><b>{html.escape(note)}</b> {len(cells)} cells: {tally}.</p>",
-             map_table(data, cells),
+             refused_note(data.damaged), map_table(data, cells),
              f"<p class='note'>{_setup(data, int(cells['seeds'].max() if len(cells) else 0))}"
              f"</p>", "<h2>Each row's answer</h2><ul>"]
     parts += [f"<li>{html.escape(a)}</li>" for a in ans["answer"]]
