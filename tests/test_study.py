@@ -384,6 +384,8 @@ def test_tiny_calibration(tmp_path, sumo_home):
     assert set(cal.best["best_kt"]) <= {0.0, 3.0}
     for k in ("runs", "sweep", "best", "figure", "html"):
         assert cal.files[k].is_file()
+    page = cal.files["html"].read_text()
+    assert "x 1 seed;" in page and "1 seeds" not in page  # one seed, said as one
     # hexbridge report and hexbridge.make_report of the folder: the same fit, where
     # hexbridge calibrate --fit-only writes it (issue 38, item 4)
     import hexbridge

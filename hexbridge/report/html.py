@@ -95,6 +95,11 @@ table.wrap th,table.wrap td{white-space:normal;text-align:left}
 """
 
 
+def plural(n: int, word: str) -> str:
+    """``1 seed``, ``2 seeds``: a count and its noun, as the pages print them."""
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
 def refused_note(damaged: Sequence[str]) -> str:
     """The page's note on the finished runs a report refused
     (:func:`hexbridge.outputs.refused_run`, one line each); empty if none."""

@@ -36,7 +36,7 @@ from ... import __version__
 from ...outputs import STUDY_TABLE, atomic_write_text
 from ..claims.report import GRIDLOCK_NOTE, VERDICT_CSS, verdict_tables
 from ..claims.report import LEGEND as CLAIMS_LEGEND
-from ..html import refused_note
+from ..html import plural, refused_note
 from ..study.report import (
     CSS,
     holm,
@@ -316,7 +316,7 @@ def _p(x: float) -> str:
 
 def _cell_html(r: Mapping[str, Any]) -> str:
     if not np.isfinite(r["effect"]):
-        return f"<td class='cell na'>no result ({int(r['n_seeds'])} seeds)</td>"
+        return f"<td class='cell na'>no result ({plural(int(r['n_seeds']), 'seed')})</td>"
     cls = ("up" if r["effect"] > 0 else "down") + ("-sig" if r["significant"] else "")
     mark = " &dagger;" if r["notes"] else ""
     title = html.escape(r["notes"]) if r["notes"] else ""
@@ -437,7 +437,7 @@ def _html_head(data: AuditData) -> list[str]:
              f"{time.strftime('%Y-%m-%d %H:%M:%S')} from the run tables of "
              f"<code>{html.escape(str(data.dir))}</code>. {len(data.variants)} variants x "
              f"{len(plan['comparisons'])} comparisons of {len(plan['studies'])} studies; "
-             f"{len(seeds)} seeds ({html.escape(', '.join(map(str, seeds)))}); {n_ok} of "
+             f"{plural(len(seeds), 'seed')} ({html.escape(', '.join(map(str, seeds)))}); {n_ok} of "
              f"{len(data.runs)} runs finished.</p>",
              "<h2>Variants</h2><table><thead><tr><th>variant</th><th>overrides</th>"
              "<th>configurations run</th></tr></thead><tbody>"]

@@ -350,7 +350,7 @@ def _figure(sweep: pd.DataFrame, best: pd.DataFrame, fit: Fit | None, area: floa
 
 def write_calibration(study_dir: str | Path, out: str | Path | None = None) -> CalibrationResult:
     """Measure, choose, fit and write the calibration outputs of a calibration study folder."""
-    from ..html import html_img, html_table, refused_note
+    from ..html import html_img, html_table, plural, refused_note
 
     d = Path(study_dir)
     if not (d / STUDY_TABLE).is_file():
@@ -393,7 +393,8 @@ def write_calibration(study_dir: str | Path, out: str | Path | None = None) -> C
         f"<h1>hexbridge calibration: {html.escape(st.name)}</h1>",
         f"<p>hexbridge {__version__}, {time.strftime('%Y-%m-%d %H:%M:%S')}; "
         f"{len(st.calibration.volumes)} volumes x {len(st.calibration.kt_values)} k_t values x "
-        f"{len(st.seeds)} seeds; {int(runs['ok'].sum())} of {len(runs)} runs finished. Counted "
+        f"{plural(len(st.seeds), 'seed')}; {int(runs['ok'].sum())} of {len(runs)} runs "
+        f"finished. Counted "
         f"aircraft: those that entered between traffic.warmup_s and traffic.duration_s; k_t is "
         f"chosen by their mean time in the airspace (non-arrived ones up to the run end).</p>",
         refused_note(damaged), "<h2>Fit</h2>", fit_html, html_img(files["figure"], "calibration"),

@@ -23,7 +23,7 @@ from ... import __version__
 from ...errors import ReportError
 from ...outputs import atomic_write_text
 from ...stats import regimes as R
-from ..html import CSS, html_img, refused_note, report_folders
+from ..html import CSS, html_img, plural, refused_note, report_folders
 from ..looks import look_note as _look_note
 from .data import RegimesData, load_regimes
 from .figures import fig_effects, fig_map
@@ -166,7 +166,7 @@ def map_table(data: RegimesData, cells: pd.DataFrame) -> str:
             c = idx.loc[(r, v)]
             bg, fg = colour(float(c["effect"]), lim)
             tip = (f"{r} at {v} aircraft: {_pct(c['effect'])} [{_pct(c['lo'])}, "
-                   f"{_pct(c['hi'])}], {c['verdict']}, {int(c['seeds'])} seeds")
+                   f"{_pct(c['hi'])}], {c['verdict']}, {plural(int(c['seeds']), 'seed')}")
             tds.append(f"<td class='cell {html.escape(c['verdict'])}' style='background:{bg};"
                        f"color:{fg}' title='{html.escape(html.unescape(tip))}'>"
                        f"{_pct(c['effect'])}<span class='m'>{MARKS[c['verdict']]}</span></td>")

@@ -12,7 +12,7 @@ from typing import Any
 import pandas as pd
 
 from ... import __version__
-from ..html import CSS, _ci, _fmt, html_img, html_table, refused_note
+from ..html import CSS, _ci, _fmt, html_img, html_table, plural, refused_note
 from .data import StudyData, code_versions
 from .tables import MIN_SEEDS
 
@@ -101,7 +101,7 @@ def _html_head(datas: Sequence[StudyData]) -> list[str]:
         seeds = ", ".join(map(str, st.seeds))
         ok = int(d.runs["ok"].sum())
         parts.append(f"<p><b>{html.escape(d.label)}</b>: {html.escape(st.description)} "
-                     f"&mdash; {len(st.configs)} configurations x {len(st.seeds)} seeds "
+                     f"&mdash; {len(st.configs)} configurations x {plural(len(st.seeds), 'seed')} "
                      f"({html.escape(seeds)}); {ok} of {len(d.runs)} runs finished.</p>")
         if d.study_running and d.pending:
             parts.append(f"<p class='note'><b>Still running:</b> the study was running when "
