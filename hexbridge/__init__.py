@@ -17,7 +17,7 @@ Layers (each a package; tests/test_layers.py checks the arrows):
   ``hexbridge.netgen``.
 """
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 # the Python API (hexbridge.api, docs/api.md), imported on first use so that
 # ``import hexbridge`` stays light

@@ -96,7 +96,7 @@ def test_the_layers_are_packages():
     for layer in LAYERS:
         assert (PKG / layer / "__init__.py").is_file(), layer
     flat = {p.name for p in PKG.glob("*.py")}
-    assert flat <= {"__init__.py", "api.py", "errors.py", "outputs.py"}, flat
+    assert flat <= {"__init__.py", "_version.py", "api.py", "errors.py", "outputs.py"}, flat
 
 
 def test_the_statistics_import_numpy_and_scipy_only():

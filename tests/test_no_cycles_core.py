@@ -20,9 +20,9 @@ def _module_name(path: Path) -> str:
     return ".".join(parts)
 
 
-def _modules() -> dict[str, Path]:
+def _modules(packages: tuple[str, ...] = PACKAGES) -> dict[str, Path]:
     found = {}
-    for pkg in PACKAGES:
+    for pkg in packages:
         for p in sorted((ROOT / pkg.replace(".", "/")).rglob("*.py")):
             found[_module_name(p)] = p
     return found
@@ -41,9 +41,9 @@ def _imported(name: str, path: Path, node: ast.Import | ast.ImportFrom) -> list[
     return [base, *(f"{base}.{a.name}" for a in node.names)]
 
 
-def import_graph() -> dict[str, set[str]]:
-    """Module -> the modules of PACKAGES it imports (itself excluded)."""
-    mods = _modules()
+def import_graph(packages: tuple[str, ...] = PACKAGES) -> dict[str, set[str]]:
+    """Module -> the modules of ``packages`` it imports (itself excluded)."""
+    mods = _modules(packages)
     graph: dict[str, set[str]] = {m: set() for m in mods}
     for name, path in mods.items():
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
@@ -104,3 +104,10 @@ def test_no_import_cycle(pkg):
 
 def test_no_import_cycle_across_the_three():
     assert find_cycle(import_graph()) is None
+
+
+def test_no_import_cycle_in_the_whole_package():
+    """Every module of hexbridge, the root package, the CLI and the analysis layers
+    included (the version is named through hexbridge._version, not the root package
+    whose API names load hexbridge.api)."""
+    assert find_cycle(import_graph(("hexbridge",))) is None

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 # study runs one process per core instead). A value set by the user is kept.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from .. import __version__  # noqa: E402
+from .._version import __version__  # noqa: E402
 from . import export as _export_cmd  # noqa: E402
 from . import netgen as _netgen_cmd  # noqa: E402
 from . import policies as _policies_cmd  # noqa: E402

@@ -14,9 +14,11 @@ from pathlib import Path
 
 from ..errors import CalibrationError, ConfigError, FolderLocked, ReportError, StudyError
 from ..outputs import OUTPUTS, STUDY_TABLE, SUMO_STARTS
-from . import report_run as _report_run
 from .common import CliError, CliInterrupted, plural, positive_int
 from .kinds import check_file_for, check_report_dirs, check_study_file
+from .report_run import add_arguments as _report_run_arguments
+from .report_run import is_for_runs as _is_for_runs
+from .report_run import report_run as _report_run
 
 
 def add_commands(sub) -> None:
@@ -53,7 +55,7 @@ def add_commands(sub) -> None:
     rp.add_argument("--reference", default=None,
                     help="test every configuration against this one (default: the study's "
                          "reference, else every pair)")
-    _report_run.add_arguments(rp)
+    _report_run_arguments(rp)
     rp.set_defaults(func=_cmd_report)
 
     cal = sub.add_parser("calibrate", help="fixed-k_t sweeps at constant traffic volumes and "
@@ -370,8 +372,8 @@ def _print_capacity(rep, folder) -> None:
 
 
 def _cmd_report(args) -> int:
-    if _report_run.is_for_runs(args):  # a run folder: hexbridge/cli/report_run.py
-        return _report_run.report_run(args)
+    if _is_for_runs(args):  # a run folder: hexbridge/cli/report_run.py
+        return _report_run(args)
     check_report_dirs(args.study_dirs)  # missing, a file, or a folder of another kind
     if len(args.study_dirs) > 2:
         raise CliError(f"at most two study folders, got {len(args.study_dirs)}")

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..errors import InvariantError, OutputWriteError, RunError, SumoError
 from ..model import costs as costs_mod
 from ..model import router as router_mod

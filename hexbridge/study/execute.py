@@ -23,7 +23,7 @@ from typing import Any
 
 import pandas as pd
 
-from .. import __version__
+from .._version import __version__
 from ..errors import ConfigError, FolderLocked, NetgenError, StudyError
 from ..model.config import Scenario, apply_overrides, load_toml, scenario_from_dict
 from ..outputs import (

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ... import __version__
+from ..._version import __version__
 from ...outputs import STUDY_TABLE, atomic_write_text
 from ..claims.report import GRIDLOCK_NOTE, VERDICT_CSS, verdict_tables
 from ..claims.report import LEGEND as CLAIMS_LEGEND

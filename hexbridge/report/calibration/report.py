@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ... import __version__
+from ..._version import __version__
 from ...errors import CalibrationError
 from ...model.config import load_toml, scenario_from_dict
 from ...model.config.kt import KtConfig

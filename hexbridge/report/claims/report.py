@@ -21,7 +21,7 @@ from typing import Any
 
 import pandas as pd
 
-from ... import __version__
+from ..._version import __version__
 from ...errors import ReportError
 from ...outputs import atomic_write_text
 from ...stats import verdicts as V

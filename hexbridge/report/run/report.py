@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ... import __version__
+from ..._version import __version__
 from ...outputs import atomic_write_text
 from ..html import CSS, _fmt, html_img, report_folders
 from ..parameters import scenario_parameters

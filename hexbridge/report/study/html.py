@@ -11,7 +11,7 @@ from typing import Any
 
 import pandas as pd
 
-from ... import __version__
+from ..._version import __version__
 from ..html import CSS, _ci, _fmt, html_img, html_table, plural, refused_note
 from .data import StudyData, code_versions
 from .tables import MIN_SEEDS
