@@ -1,7 +1,10 @@
 """Security drills (real files, real processes, no mocks).
 
-1. No code is executed from configuration: the package has no eval/exec/pickle/yaml/
-   __import__/os.system/shell=True (checked on its source text and its syntax tree).
+1. No code is executed from configuration but through one door: ``kt.mode = "policy"``
+   runs the traffic-following policy ``kt.policy`` names (docs/policies.md), and the
+   only import of code by name is hexbridge/model/policies/loading.py's. Elsewhere the
+   package has no eval/exec/pickle/yaml/__import__/import_module/exec_module/
+   os.system/shell=True (checked on its source text and its syntax tree).
 2. A configuration value that looks like code (``__import__('os').system('touch X')``,
    ``$(touch X)``, ...) in any field is a validation error naming the field or stays
    the same plain string; X is never created.
@@ -95,7 +98,14 @@ FORBIDDEN_TEXT = {
     "os.system/popen": r"\bos\s*\.\s*(system|popen|exec\w*|spawn\w*)\b",
     "shell=True": r"shell\s*=\s*True",
     "import_module": r"\bimport_module\b|\brunpy\b",
+    "exec_module": r"\bexec_module\b|\bspec_from_file_location\b",
 }
+# the one door: a policy named by kt.policy (a module or a file) is imported here, and
+# only when kt.mode = "policy" (tests/test_policies.py); what it may hold is listed
+POLICY_DOOR = "model/policies/loading.py"
+POLICY_DOOR_HITS = {"import_module", "exec_module", "import importlib",
+                    "importlib.import_module()",
+                    "getattr() with a computed name on mod"}  # the class in the module
 DANGEROUS_NAMES = {"eval", "exec", "compile", "__import__", "breakpoint", "input"}
 DANGEROUS_MODULES = {"pickle", "cPickle", "dill", "cloudpickle", "shelve", "marshal", "yaml",
                      "runpy", "code", "codeop", "importlib"}
@@ -143,7 +153,7 @@ def _ast_findings(source: str, name: str) -> list[str]:
 def test_the_checks_would_find_code_execution():
     bad = ("import pickle\nimport subprocess\nx = eval(s)\nexec(s)\n__import__(m)\n"
            "os.system(c)\nsubprocess.run(c, shell=True)\nsubprocess.run(f'ls {d}')\n"
-           "getattr(mod, name)\nimportlib.import_module(m)\n")
+           "getattr(mod, name)\nimportlib.import_module(m)\nspec.loader.exec_module(m)\n")
     found = _ast_findings(bad, "bad.py")
     assert len(found) == 9, found
     missed = [w for w, p in FORBIDDEN_TEXT.items() if not re.search(p, bad + "yaml.load(f)")]
@@ -154,6 +164,8 @@ def test_the_package_sources_execute_no_code_from_configuration():
     assert len(SOURCES) >= 15, SOURCES  # the whole package is read
     text_hits, ast_hits = [], []
     for p in SOURCES:
+        if p.relative_to(PKG).as_posix() == POLICY_DOOR:
+            continue  # the policy loader: test_the_policy_loader_is_the_one_door
         src = p.read_text(encoding="utf-8")
         for what, pat in FORBIDDEN_TEXT.items():
             for m in re.finditer(pat, src):
@@ -162,6 +174,33 @@ def test_the_package_sources_execute_no_code_from_configuration():
         ast_hits += _ast_findings(src, p.name)
     assert text_hits == []
     assert ast_hits == []
+
+
+def test_the_policy_loader_is_the_one_door():
+    """The policy loader imports what kt.policy names (import_module, a file's
+    exec_module) and does nothing else the checks above forbid."""
+    src = (PKG / POLICY_DOOR).read_text(encoding="utf-8")
+    kinds = {what for what, pat in FORBIDDEN_TEXT.items() if re.search(pat, src)}
+    kinds |= {h.split(": ", 1)[1] for h in _ast_findings(src, POLICY_DOOR)}
+    kinds = {k.replace("import importlib.util", "import importlib") for k in kinds}
+    assert {"import_module", "exec_module"} <= kinds, kinds  # the door is where it says
+    assert kinds <= POLICY_DOOR_HITS, kinds
+
+
+def test_a_policy_is_loaded_only_in_policy_mode(tmp_path, monkeypatch):
+    """A kt.policy without kt.mode = "policy" is a validation error: the file it names
+    is never imported (it would create X)."""
+    monkeypatch.chdir(tmp_path)
+    target = tmp_path / "PWNED"
+    law = tmp_path / "law.py"
+    law.write_text(f"open({str(target)!r}, 'w').close()\nclass Law:\n"
+                   f"    def kt(self, obs):\n        return 0.0\n")
+    for mode in ("fixed", "adaptive"):
+        with pytest.raises(ConfigError) as err:
+            scenario_from_dict({"kt": {"mode": mode, "policy": f"{law}:Law"}})
+        _one_line(str(err.value))
+        assert str(err.value).startswith("kt."), err.value
+    assert not target.exists()
 
 
 def test_external_programs_run_with_argument_lists_only():
@@ -186,7 +225,7 @@ def _fields() -> list[tuple[str, str]]:
 
 
 def test_every_scenario_field_is_covered():
-    assert len(_fields()) == 40  # every key of every section (a new key is tested too)
+    assert len(_fields()) == 42  # every key of every section (a new key is tested too)
 
 
 @pytest.mark.parametrize("sec, name", _fields(), ids=lambda x: x)
