@@ -136,18 +136,27 @@ def test_every_test_that_uses_a_viewer_carries_its_marker():
     assert unmarked_viewer_tests(sorted((REPO / "tests").glob("test_*.py"))) == []
 
 
+# the sample test files the checks below read or run: they call the browser helper
+# (named once, here) without the marker, which is what the checks must catch
+_PAGE = "check_report_page"
+FORGOTTEN_MARKERS = (
+    "import pytest\n\n"
+    "@pytest.fixture\n"
+    "def shown(x_display):\n    return x_display\n\n"
+    f"def test_page(tmp_path):\n    from tests.browser import {_PAGE}\n"
+    f"    assert {_PAGE}(tmp_path / 'a.html') == []\n\n"
+    "def test_gui(shown):\n    pass\n\n"
+    "@pytest.mark.browser\ndef test_marked(tmp_path):\n"
+    f"    assert {_PAGE}(tmp_path) == []\n\n"
+    "@pytest.mark.gui(needs='xvfb-run')\ndef test_marked_gui(gui_env):\n    pass\n")
+UNMARKED_HELPER = ("def test_page(tmp_path):\n"
+                   f"    from tests.browser import {_PAGE}\n"
+                   f"    assert {_PAGE}(tmp_path / 'a.html') == []\n")
+
+
 def test_the_marker_check_finds_a_forgotten_marker(tmp_path):
     sample = tmp_path / "test_sample.py"
-    sample.write_text(
-        "import pytest\n\n"
-        "@pytest.fixture\n"
-        "def shown(x_display):\n    return x_display\n\n"
-        "def test_page(tmp_path):\n    from tests.browser import check_report_page\n"
-        "    assert check_report_page(tmp_path / 'a.html') == []\n\n"
-        "def test_gui(shown):\n    pass\n\n"
-        "@pytest.mark.browser\ndef test_marked(tmp_path):\n"
-        "    assert check_report_page(tmp_path) == []\n\n"
-        "@pytest.mark.gui(needs='xvfb-run')\ndef test_marked_gui(gui_env):\n    pass\n")
+    sample.write_text(FORGOTTEN_MARKERS)
     assert unmarked_viewer_tests([sample]) == ["test_sample.py::test_page (browser)",
                                                "test_sample.py::test_gui (gui)"]
 
@@ -156,9 +165,7 @@ def test_a_helper_fails_a_test_without_the_marker(tmp_path):
     """The rule where the viewer is used: an unmarked test that calls the browser helper
     fails on every machine (with or without chromium), naming the marker to add."""
     sample = tmp_path / "test_unmarked_helper.py"
-    sample.write_text("def test_page(tmp_path):\n"
-                      "    from tests.browser import check_report_page\n"
-                      "    assert check_report_page(tmp_path / 'a.html') == []\n")
+    sample.write_text(UNMARKED_HELPER)
     env = {k: v for k, v in os.environ.items() if k not in ("PYTEST_ADDOPTS", "COLUMNS")}
     proc = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--rootdir", str(REPO),
