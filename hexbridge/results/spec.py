@@ -193,6 +193,25 @@ def _seeds(v: Any) -> tuple[int, ...]:
     raise ConfigError(f"seeds: must be a count >= 1 or a list of seeds, got {v!r}")
 
 
+def parse_looks(raw: Any, default: tuple[int, ...], example: str) -> tuple[int, ...]:
+    """A claims or regime file's planned ``looks``: seed counts >= 2, each larger than
+    the one before (``default`` when absent; ``example`` shown in the error)."""
+    if raw is None:
+        return tuple(default)
+    if not isinstance(raw, list) or not raw:
+        raise ConfigError(f"looks: must be a list of seed counts, e.g. {example}, "
+                          f"got {raw!r}")
+    out: list[int] = []
+    for k, v in enumerate(raw):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 2:
+            raise ConfigError(f"looks[{k}]: must be a seed count >= 2, got {v!r}")
+        if out and v <= out[-1]:
+            raise ConfigError(f"looks[{k}]: must be larger than the look before it "
+                              f"({out[-1]}), got {v}")
+        out.append(v)
+    return tuple(out)
+
+
 def _load_base(v: Any, folder: Path) -> dict[str, Any]:
     if isinstance(v, str):
         p = (folder / v) if not Path(v).is_absolute() else Path(v)

@@ -44,7 +44,7 @@ from pathlib import Path
 from typing import Any
 
 from ..model.config import ConfigError
-from ..results.spec import Study, _check_header, _check_name, flatten_overrides
+from ..results.spec import Study, _check_header, _check_name, flatten_overrides, parse_looks
 from .kinds import StudyKind, register
 from .variants import RUN_SEP, load_comparison_studies, plan_variant_runs
 
@@ -92,23 +92,6 @@ def _forms(raw: Any) -> list[tuple[str, dict[str, Any]]]:
                 raise ConfigError(f"forms.{name}: has the same overrides as forms.{other}")
         out.append((name, over))
     return out
-
-
-def _looks(raw: Any) -> tuple[int, ...]:
-    if raw is None:
-        return (15,)
-    if not isinstance(raw, list) or not raw:
-        raise ConfigError(f"looks: must be a list of seed counts, e.g. [15, 30, 60, 120], "
-                          f"got {raw!r}")
-    out = []
-    for k, v in enumerate(raw):
-        if isinstance(v, bool) or not isinstance(v, int) or v < 2:
-            raise ConfigError(f"looks[{k}]: must be a seed count >= 2, got {v!r}")
-        if out and v <= out[-1]:
-            raise ConfigError(f"looks[{k}]: must be larger than the look before it "
-                              f"({out[-1]}), got {v}")
-        out.append(v)
-    return tuple(out)
 
 
 def _period(raw: Any) -> float:
@@ -278,7 +261,7 @@ def claims_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
         raise ConfigError("studies: missing; list the comparison study files whose "
                           "configurations the claims compare")
     forms = _forms(data.get("forms"))
-    looks = _looks(data.get("looks"))
+    looks = parse_looks(data.get("looks"), (15,), "[15, 30, 60, 120]")
     period = _period(data.get("period_end_s"))
     studies, base0 = load_comparison_studies(data["studies"], folder)
     claims = parse_claims(data.get("claims"), studies)

@@ -48,7 +48,14 @@ from pathlib import Path
 from typing import Any
 
 from ..model.config import ConfigError, apply_overrides, scenario_from_dict
-from ..results.spec import ConfigSpec, Study, _check_header, _check_name, resolved_base
+from ..results.spec import (
+    ConfigSpec,
+    Study,
+    _check_header,
+    _check_name,
+    parse_looks,
+    resolved_base,
+)
 from .kinds import StudyKind, register
 
 REGIMES_PLAN = "regimes.json"
@@ -84,23 +91,6 @@ def _volumes(raw: Any, n_cells: int) -> list[int]:
         dup = next(n for n in raw if raw.count(n) > 1)
         raise ConfigError(f"volumes: {dup} is listed twice")
     return sorted(raw)
-
-
-def _looks(raw: Any) -> list[int]:
-    if raw is None:
-        return list(DEFAULT_LOOKS)
-    if not isinstance(raw, list) or not raw:
-        raise ConfigError(f"looks: must be a list of seed counts, e.g. [10, 20, 40, 80], "
-                          f"got {raw!r}")
-    out: list[int] = []
-    for k, v in enumerate(raw):
-        if isinstance(v, bool) or not isinstance(v, int) or v < 2:
-            raise ConfigError(f"looks[{k}]: must be a seed count >= 2, got {v!r}")
-        if out and v <= out[-1]:
-            raise ConfigError(f"looks[{k}]: must be larger than the look before it "
-                              f"({out[-1]}), got {v}")
-        out.append(v)
-    return out
 
 
 def _seconds(data: Mapping[str, Any], key: str, default: float) -> float:
@@ -191,7 +181,7 @@ def regimes_from_dict(data: Mapping[str, Any], folder: str | Path = ".",
                               f"duration_s, warmup_s; entry limits off), not allowed here")
     grid = scenario_from_dict({**base, "seed": 1}).make_grid()
     volumes = _volumes(data.get("volumes"), grid.n_cells)
-    looks = _looks(data.get("looks"))
+    looks = list(parse_looks(data.get("looks"), DEFAULT_LOOKS, "[10, 20, 40, 80]"))
     duration = _seconds(data, "duration_s", DEFAULT_DURATION_S)
     warmup = _seconds(data, "warmup_s", DEFAULT_WARMUP_S)
     if not warmup < duration:
